@@ -1,0 +1,102 @@
+cmake_minimum_required(VERSION 3.21)
+project(sphshear VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+set(SPHSHEAR_BACKEND "OpenMP" CACHE STRING "Kokkos execution space the code runs on: OpenMP, Serial, Cuda or HIP")
+set_property(CACHE SPHSHEAR_BACKEND PROPERTY STRINGS OpenMP Serial Cuda HIP)
+option(SPHSHEAR_ENABLE_TESTS "Build the GoogleTest suite" ON)
+option(SPHSHEAR_ENABLE_BENCHMARKS "Build the benchmarks in perf/" ON)
+option(SPHSHEAR_SANITIZE "Build with address and undefined-behaviour sanitizers" OFF)
+
+# ---- Kokkos ---------------------------------------------------------------------------------------
+# scripts/setup.sh builds Kokkos 3.4.1 (OpenMP + Serial) into one of these prefixes; Kokkos_ROOT wins.
+set(_sphshear_kokkos_hints
+    /opt/sphshear-deps/kokkos-3.4.1-openmp
+    $ENV{HOME}/.cache/sphshear-deps/kokkos-3.4.1-openmp)
+if(DEFINED ENV{SPHSHEAR_DEPS})
+  list(PREPEND _sphshear_kokkos_hints $ENV{SPHSHEAR_DEPS}/kokkos-3.4.1-openmp)
+endif()
+find_package(Kokkos REQUIRED HINTS ${_sphshear_kokkos_hints})
+if(Kokkos_DIR MATCHES "^/usr/lib" OR Kokkos_DIR MATCHES "^/usr/share")
+  message(FATAL_ERROR
+    "Found Kokkos in ${Kokkos_DIR}: this is the system package (Debian's libtrilinos-kokkos-dev is "
+    "Serial-only with a broken include path). Run scripts/setup.sh, or pass -DKokkos_ROOT=<your Kokkos install>.")
+endif()
+string(TOUPPER "${SPHSHEAR_BACKEND}" _backend_upper)
+if(NOT _backend_upper MATCHES "^(OPENMP|SERIAL|CUDA|HIP)$")
+  message(FATAL_ERROR "SPHSHEAR_BACKEND='${SPHSHEAR_BACKEND}' is not one of OpenMP, Serial, Cuda, HIP")
+endif()
+if(NOT "${_backend_upper}" IN_LIST Kokkos_DEVICES)
+  message(FATAL_ERROR
+    "SPHSHEAR_BACKEND=${SPHSHEAR_BACKEND} but the Kokkos found in ${Kokkos_DIR} (version ${Kokkos_VERSION}) "
+    "enables only: ${Kokkos_DEVICES}. Point Kokkos_ROOT at a Kokkos built with ${SPHSHEAR_BACKEND}.")
+endif()
+if(NOT "SERIAL" IN_LIST Kokkos_DEVICES)
+  message(FATAL_ERROR "the Kokkos found in ${Kokkos_DIR} lacks the Serial backend (enabled: ${Kokkos_DEVICES}); "
+                      "sphshear uses Serial for host-side reference work and tests")
+endif()
+message(STATUS "sphshear: Kokkos ${Kokkos_VERSION} from ${Kokkos_DIR}, devices ${Kokkos_DEVICES}, backend ${SPHSHEAR_BACKEND}")
+find_package(KokkosKernels REQUIRED HINTS ${_sphshear_kokkos_hints} ${Kokkos_DIR}/../../..)
+
+# ---- Other dependencies (Debian packages) ---------------------------------------------------------
+find_package(HDF5 REQUIRED COMPONENTS C)
+find_package(PkgConfig REQUIRED)
+find_package(fmt REQUIRED)
+find_package(CLI11 CONFIG QUIET)
+if(NOT CLI11_FOUND)
+  find_path(CLI11_INCLUDE_DIR CLI/CLI.hpp REQUIRED)
+  add_library(CLI11::CLI11 INTERFACE IMPORTED)
+  target_include_directories(CLI11::CLI11 INTERFACE ${CLI11_INCLUDE_DIR})
+endif()
+find_package(tomlplusplus CONFIG QUIET)
+if(NOT tomlplusplus_FOUND)
+  pkg_check_modules(TOMLPP REQUIRED IMPORTED_TARGET tomlplusplus)
+  add_library(tomlplusplus::tomlplusplus ALIAS PkgConfig::TOMLPP)
+endif()
+
+# ---- Warnings and sanitizers ----------------------------------------------------------------------
+add_library(sphshear_options INTERFACE)
+target_compile_options(sphshear_options INTERFACE
+  $<$<COMPILE_LANG_AND_ID:CXX,GNU,Clang>:-Wall -Wextra>)
+if(SPHSHEAR_SANITIZE)
+  target_compile_options(sphshear_options INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer)
+  target_link_options(sphshear_options INTERFACE -fsanitize=address,undefined)
+endif()
+
+# ---- Generated headers: build configuration and the embedded default input ------------------------
+file(READ ${CMAKE_CURRENT_SOURCE_DIR}/inputs/default.toml SPHSHEAR_DEFAULT_TOML)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/inputs/default.toml)
+configure_file(cmake/sphshear_config.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/sphshear_config.hpp @ONLY)
+
+# ---- Kernels (header-only) ------------------------------------------------------------------------
+add_library(sphshear_kernels INTERFACE)
+target_include_directories(sphshear_kernels INTERFACE
+  ${CMAKE_CURRENT_SOURCE_DIR}/kernels ${CMAKE_CURRENT_BINARY_DIR}/generated)
+target_link_libraries(sphshear_kernels INTERFACE Kokkos::kokkos)
+
+# ---- Library: everything in src/ but main.cpp -----------------------------------------------------
+file(GLOB SPHSHEAR_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+list(FILTER SPHSHEAR_SOURCES EXCLUDE REGEX ".*/main\\.cpp$")
+add_library(sphshear_core STATIC ${SPHSHEAR_SOURCES})
+target_include_directories(sphshear_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(sphshear_core
+  PUBLIC sphshear_kernels Kokkos::kokkos Kokkos::kokkoskernels fmt::fmt
+  PRIVATE sphshear_options tomlplusplus::tomlplusplus hdf5::hdf5 CLI11::CLI11)
+target_include_directories(sphshear_core PRIVATE ${HDF5_C_INCLUDE_DIRS})
+target_link_libraries(sphshear_core PRIVATE ${HDF5_C_LIBRARIES})
+
+add_executable(sphshear src/main.cpp)
+target_link_libraries(sphshear PRIVATE sphshear_core sphshear_options CLI11::CLI11)
+
+if(SPHSHEAR_ENABLE_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(SPHSHEAR_ENABLE_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/perf/CMakeLists.txt)
+  add_subdirectory(perf)
+endif()

@@ -1,0 +1,127 @@
+#!/usr/bin/env bash
+# Install what sphshear needs on Debian 12 and build Kokkos + Kokkos Kernels 3.4.1 (OpenMP + Serial)
+# from Debian's own trilinos source package into a cached prefix.
+#
+#   scripts/setup.sh [--prefix DIR] [--no-apt] [--jobs N]
+#
+# The prefix (default: $SPHSHEAR_DEPS, else /opt/sphshear-deps as root, else ~/.cache/sphshear-deps)
+# receives kokkos-3.4.1-openmp/ with a stamp of the versions and options it was built with; a complete,
+# matching install is reused, anything else is rebuilt. Prints the Kokkos_ROOT to use on its last line.
+set -euo pipefail
+
+KOKKOS_VERSION=3.4.1
+TRILINOS_VERSION=13.2.0
+TRILINOS_SHA256=0ddb47784ba7b8a6b9a07a4822b33be508feb4ccd54301b2a5d10c9e54524b90
+KOKKOS_OPTIONS="-DKokkos_ENABLE_OPENMP=ON -DKokkos_ENABLE_SERIAL=ON -DCMAKE_CXX_STANDARD=17 -DCMAKE_BUILD_TYPE=Release -DCMAKE_POSITION_INDEPENDENT_CODE=ON"
+KK_OPTIONS="-DKokkosKernels_ADD_DEFAULT_ETI=OFF -DKokkosKernels_INST_DOUBLE=OFF -DKokkosKernels_INST_FLOAT=OFF -DKokkosKernels_INST_COMPLEX_DOUBLE=OFF -DKokkosKernels_INST_COMPLEX_FLOAT=OFF -DKokkosKernels_INST_ORDINAL_INT=OFF -DKokkosKernels_INST_ORDINAL_INT64_T=OFF -DKokkosKernels_INST_OFFSET_INT=OFF -DKokkosKernels_INST_OFFSET_SIZE_T=OFF -DKokkosKernels_INST_LAYOUTLEFT=OFF -DKokkosKernels_INST_LAYOUTRIGHT=OFF -DKokkosKernels_ENABLE_TESTS=OFF -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_STANDARD=17"
+
+PACKAGES="g++ cmake ninja-build pkg-config xz-utils libhdf5-dev hdf5-tools libgtest-dev libgmock-dev libbenchmark-dev
+libtomlplusplus-dev libcli11-dev libfmt-dev python3 python3-numpy python3-scipy python3-matplotlib python3-h5py"
+
+say() { printf '[setup] %s\n' "$*" >&2; }
+die() { printf '[setup] error: %s\n' "$*" >&2; exit 1; }
+
+prefix="${SPHSHEAR_DEPS:-}"
+use_apt=1
+jobs=$(nproc 2>/dev/null || echo 2)
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --prefix) prefix="$2"; shift 2 ;;
+    --prefix=*) prefix="${1#--prefix=}"; shift ;;
+    --no-apt) use_apt=0; shift ;;
+    --jobs) jobs="$2"; shift 2 ;;
+    -h|--help) sed -n '2,10p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    *) die "unknown option '$1' (allowed: --prefix DIR, --no-apt, --jobs N)" ;;
+  esac
+done
+if [ -z "$prefix" ]; then
+  if [ "$(id -u)" = 0 ]; then prefix=/opt/sphshear-deps; else prefix="$HOME/.cache/sphshear-deps"; fi
+fi
+
+# ---- 1. Debian packages -------------------------------------------------------------------------
+missing=""
+for p in $PACKAGES; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed' || missing="$missing $p"
+done
+if [ -n "$missing" ]; then
+  if [ "$use_apt" = 1 ] && [ "$(id -u)" = 0 ]; then
+    say "installing Debian packages:$missing"
+    export DEBIAN_FRONTEND=noninteractive
+    apt-get update -qq
+    # shellcheck disable=SC2086
+    apt-get install -y -qq --no-install-recommends $missing >/dev/null
+  else
+    die "missing Debian packages:$missing (install them as root, or run this script as root)"
+  fi
+fi
+
+# ---- 2. Kokkos + Kokkos Kernels from Debian's trilinos source ------------------------------------
+kroot="$prefix/kokkos-$KOKKOS_VERSION-openmp"
+stamp_text="kokkos=$KOKKOS_VERSION trilinos=$TRILINOS_VERSION sha256=$TRILINOS_SHA256 cxx=$(g++ -dumpfullversion)
+kokkos: $KOKKOS_OPTIONS
+kokkos-kernels: $KK_OPTIONS"
+if [ -f "$kroot/.sphshear-stamp" ] && [ "$(cat "$kroot/.sphshear-stamp")" = "$stamp_text" ] \
+   && [ -f "$kroot/lib/cmake/Kokkos/KokkosConfig.cmake" ] \
+   && { [ -f "$kroot/lib/cmake/KokkosKernels/KokkosKernelsConfig.cmake" ] || [ -f "$kroot/lib64/cmake/KokkosKernels/KokkosKernelsConfig.cmake" ]; }; then
+  say "Kokkos $KOKKOS_VERSION (OpenMP+Serial) and Kokkos Kernels already complete in $kroot"
+  echo "$kroot"
+  exit 0
+fi
+
+say "building Kokkos $KOKKOS_VERSION and Kokkos Kernels from Debian's trilinos $TRILINOS_VERSION source into $kroot"
+work=$(mktemp -d "${TMPDIR:-/tmp}/sphshear-kokkos.XXXXXX")
+trap 'rm -rf "$work"' EXIT
+
+# The archive address is the one this machine's apt already uses (deb822 .sources or sources.list).
+archive=""
+for f in /etc/apt/sources.list.d/*.sources; do
+  [ -f "$f" ] || continue
+  archive=$(awk '
+    /^[[:space:]]*$/ { if (deb && main && uri != "") { print uri; exit } deb=0; main=0; uri=""; next }
+    /^Types:/ && /deb/ { deb=1 }
+    /^URIs:/ { uri=$2 }
+    /^Suites:/ { for (i=2;i<=NF;i++) if ($i=="bookworm") main=1 }
+    END { if (deb && main && uri != "") print uri }' "$f" | head -n 1)
+  [ -n "$archive" ] && break
+done
+if [ -z "$archive" ] && [ -f /etc/apt/sources.list ]; then
+  archive=$(awk '$1=="deb" && $0 ~ / bookworm / { for (i=2;i<=NF;i++) if ($i ~ /^[a-z]+:\/\//) { print $i; exit } }' /etc/apt/sources.list)
+fi
+[ -n "$archive" ] || die "could not find the Debian archive address in /etc/apt/sources.list.d/*.sources or /etc/apt/sources.list"
+
+mkdir -p "$work/apt/lists/partial" "$work/apt/cache/archives/partial" "$work/src"
+echo "deb-src [signed-by=/usr/share/keyrings/debian-archive-keyring.gpg] $archive bookworm main" > "$work/apt/sources.list"
+aptopts=(-o "Dir::Etc::SourceList=$work/apt/sources.list" -o "Dir::Etc::SourceParts=/dev/null"
+         -o "Dir::State::Lists=$work/apt/lists" -o "Dir::Cache=$work/apt/cache" -o "Debug::NoLocking=1")
+say "fetching the trilinos source index (private apt list)"
+apt-get "${aptopts[@]}" update -qq
+( cd "$work/src" && apt-get "${aptopts[@]}" source --download-only -qq "trilinos" ) \
+  || die "apt-get source trilinos failed"
+orig=$(ls "$work"/src/trilinos_"$TRILINOS_VERSION"*.orig.tar.* 2>/dev/null | head -n 1)
+[ -n "$orig" ] || die "no trilinos $TRILINOS_VERSION orig tarball was downloaded (found: $(ls "$work/src"))"
+got=$(sha256sum "$orig" | cut -d' ' -f1)
+[ "$got" = "$TRILINOS_SHA256" ] || die "checksum mismatch for $(basename "$orig"): $got, expected $TRILINOS_SHA256"
+say "checksum verified; extracting packages/kokkos and packages/kokkos-kernels"
+tar -xf "$orig" -C "$work/src" --wildcards '*/packages/kokkos/*' '*/packages/kokkos-kernels/*'
+top=$(find "$work/src" -maxdepth 1 -mindepth 1 -type d | head -n 1)
+
+rm -rf "$kroot"
+say "configuring and building Kokkos core"
+# shellcheck disable=SC2086
+cmake -S "$top/packages/kokkos" -B "$work/build-kokkos" -G Ninja -DCMAKE_INSTALL_PREFIX="$kroot" \
+  -DCMAKE_CXX_COMPILER=g++ $KOKKOS_OPTIONS >"$work/kokkos-configure.log" 2>&1 \
+  || { tail -n 40 "$work/kokkos-configure.log" >&2; die "Kokkos configure failed"; }
+cmake --build "$work/build-kokkos" -j "$jobs" >"$work/kokkos-build.log" 2>&1 \
+  || { tail -n 40 "$work/kokkos-build.log" >&2; die "Kokkos build failed"; }
+cmake --install "$work/build-kokkos" >/dev/null
+say "configuring and building Kokkos Kernels (no explicit instantiation)"
+# shellcheck disable=SC2086
+cmake -S "$top/packages/kokkos-kernels" -B "$work/build-kk" -G Ninja -DCMAKE_INSTALL_PREFIX="$kroot" \
+  -DCMAKE_CXX_COMPILER=g++ -DKokkos_ROOT="$kroot" $KK_OPTIONS >"$work/kk-configure.log" 2>&1 \
+  || { tail -n 40 "$work/kk-configure.log" >&2; die "Kokkos Kernels configure failed"; }
+cmake --build "$work/build-kk" -j "$jobs" >"$work/kk-build.log" 2>&1 \
+  || { tail -n 40 "$work/kk-build.log" >&2; die "Kokkos Kernels build failed"; }
+cmake --install "$work/build-kk" >/dev/null
+printf '%s' "$stamp_text" > "$kroot/.sphshear-stamp"
+say "done: $kroot"
+echo "$kroot"

@@ -1,0 +1,88 @@
+// Input of one run: the TOML keys of docs/input.md, validated, plus the quantities derived from them.
+#pragma once
+
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace sph {
+
+// Thrown for any bad input: the message names the key, the value and the allowed range.
+struct ConfigError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+struct ParticlesConfig {
+  std::int64_t n_per_side = 10;
+  double spacing = 1.0e-4;
+  double h_over_s = 1.0;
+};
+struct FluidConfig {
+  double rho0 = 1000.0;
+  double eos_exponent = 7.0;
+  double B = 4.0e2;
+  double eta0 = 0.1;
+  double xi = 23.9;
+  double epsilon = 0.01;
+};
+struct ShearConfig {
+  double shear_rate = 1000.0;
+  double total_strain = 50.0;
+};
+struct PackingConfig {
+  double perturbation = 0.0;
+  std::int64_t seed = 1;
+  double tolerance = 1.0e-10;
+  std::int64_t max_steps = 200000;
+};
+struct OutputConfig {
+  std::string file = "run.h5";
+  std::int64_t sample_every = 10;
+  std::int64_t snapshot_every = 0;
+};
+struct RunConfig {
+  std::int64_t step_limit = 2000000;
+  bool allow_long = false;
+};
+
+struct Config {
+  ParticlesConfig particles;
+  FluidConfig fluid;
+  ShearConfig shear;
+  PackingConfig packing;
+  OutputConfig output;
+  RunConfig run;
+};
+
+// Parses TOML text (every key optional; absent keys keep the defaults above). Unknown sections or keys,
+// wrong types and out-of-range values throw ConfigError naming the key. `origin` names the source in messages.
+Config parse_config(const std::string& toml_text, const std::string& origin = "input");
+// Reads and parses a file (ConfigError if it cannot be read).
+Config load_config_file(const std::string& path);
+// The embedded default input (inputs/default.toml compiled into the binary).
+Config default_config();
+// Applies "section.key=value" overrides in order; the value is parsed as a TOML value of the key's type
+// (strings may be given bare). Throws ConfigError for unknown keys, bad syntax or out-of-range values.
+void apply_overrides(Config& config, const std::vector<std::string>& overrides);
+// Checks every value and the cross-key conditions (2h < L/2, ...); throws ConfigError on the first failure.
+void validate(const Config& config);
+// The resolved configuration as TOML text; parse_config(to_toml(c)) reproduces c exactly.
+std::string to_toml(const Config& config);
+
+// Quantities that follow from a configuration (SI units; docs/physics.md gives the formulas).
+struct Derived {
+  double s, h, L, volume;
+  std::int64_t n_particles;
+  double mass;
+  double sound_speed;   // c_s = sqrt(gamma B / rho0)
+  double dt;            // min(0.25 h/c_s, 0.05 h^2 rho0/eta0)
+  std::int64_t n_steps; // ceil(total_strain / (shear_rate dt)); 0 when shear_rate = 0 (see below)
+  double Re, Ma, Re_system;
+  double Sigma_inert, Sigma_shear, Sigma_stiff;
+};
+// With shear_rate = 0 the run length cannot come from a strain: n_steps is then 0 and callers that run such
+// a case (tests) choose the step count themselves.
+Derived derive(const Config& config);
+
+}  // namespace sph

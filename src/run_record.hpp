@@ -1,0 +1,70 @@
+// Plain host-side records that a run produces and the HDF5 run file stores (docs/hdf5-schema.md).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "config.hpp"
+
+namespace sph {
+
+using Tensor = std::array<double, 9>;  // row-major 3x3: t[3*a + b] = T_ab, axes x (gradient), y, z (flow)
+
+// Outcome of the Colagrossi packing that precedes a run.
+struct PackingOutcome {
+  std::int64_t steps = 0;          // packing steps taken (0: the start already met the tolerance)
+  bool converged = false;
+  double max_grad_gamma = 0.0;     // max_i |grad Gamma_i| s at the end
+  double max_speed = 0.0;          // max_i |u_i| in units of s per unit packing time at the end
+  double mean_gamma = 0.0;         // <Gamma_i> = <s^3 sum_j W_ij> at the end
+  double resting_pressure = 0.0;   // P_tot = tr(sigma)/3 of the packed state at rest [Pa]
+  double resting_density_mean = 0.0;  // <rho_i> of the packed state [kg/m^3]
+};
+
+// Everything written once when a run file is created.
+struct RunHeader {
+  Config config;
+  Derived derived;
+  std::string code_version;
+  std::string kokkos_version;
+  std::string execution_space;  // name and concurrency, e.g. "OpenMP (2 threads)"
+  std::string created_utc;      // ISO 8601
+  PackingOutcome packing;
+};
+
+// One stress sample on a synchronised state (positions and velocities of the same time).
+struct Sample {
+  std::int64_t step = 0;
+  double time = 0.0, strain = 0.0;
+  Tensor stress_kinetic{}, stress_potential{}, stress_dissipative{};  // pressure tensors [Pa]
+  double density_mean = 0.0;            // <rho_i> [kg/m^3]
+  double pressure_eos_mean = 0.0;       // <P_i> [Pa]
+  double kinetic_energy_peculiar = 0.0; // sum_i m |c_i|^2 / 2 [J]
+};
+
+// A stored state; every field is evaluated on exactly these positions and velocities.
+struct Snapshot {
+  std::int64_t step = 0;
+  double time = 0.0, strain = 0.0, lees_edwards_offset = 0.0;
+  std::int64_t n_particles = 0;
+  std::vector<double> position, velocity, acceleration;  // n_particles x 3, row-major
+  std::vector<double> density, pressure;                 // n_particles
+  Tensor stress_kinetic{}, stress_potential{}, stress_dissipative{};
+};
+
+struct Estimate {
+  double value = 0.0;
+  double stderr_ = 0.0;  // standard error of the time average (block averaging)
+};
+
+// Time averages over the stationary second half.
+struct Results {
+  Estimate S_kin, S_pot, S_diss, S_tot, P_tot, density_mean, pressure_eos_mean, I;
+  double averaging_start_strain = 0.0;
+  std::int64_t n_samples_averaged = 0;
+  Tensor stress_kinetic_mean{}, stress_potential_mean{}, stress_dissipative_mean{};
+};
+
+}  // namespace sph
