@@ -63,12 +63,16 @@ Config load_config_file(const std::string& path);
 // The embedded default input (inputs/default.toml compiled into the binary).
 Config default_config();
 // Applies "section.key=value" overrides in order; the value is parsed as a TOML value of the key's type
-// (strings may be given bare). Throws ConfigError for unknown keys, bad syntax or out-of-range values.
+// (strings may be given bare). Throws ConfigError for unknown keys, bad syntax or wrong types, naming the
+// override. Ranges are not checked here (an intermediate state may be out of range): callers run validate()
+// after all overrides.
 void apply_overrides(Config& config, const std::vector<std::string>& overrides);
 // Checks every value and the cross-key conditions (2h < L/2, ...); throws ConfigError on the first failure.
 void validate(const Config& config);
 // The resolved configuration as TOML text; parse_config(to_toml(c)) reproduces c exactly.
 std::string to_toml(const Config& config);
+// Every input key as "section.key", in the order of docs/input.md and to_toml().
+std::vector<std::string> config_key_names();
 
 // Quantities that follow from a configuration (SI units; docs/physics.md gives the formulas).
 struct Derived {

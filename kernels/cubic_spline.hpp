@@ -1,0 +1,39 @@
+// The cubic spline kernel of Eq. 3: W(r, h) = f(q) / h^3, q = r/h, support 2h, normalised in 3-D.
+#pragma once
+
+#include <Kokkos_Core.hpp>
+
+namespace sph {
+
+struct CubicSpline {
+  static constexpr double inv_4pi = 0.079577471545947667884;  // 1 / (4 pi)
+
+  // f(q) = [(2-q)^3 - 4(1-q)^3] / (4 pi) on [0, 1], (2-q)^3 / (4 pi) on (1, 2), 0 beyond.
+  KOKKOS_INLINE_FUNCTION static double f(double q) {
+    if (q >= 2.0) return 0.0;
+    const double a = 2.0 - q;
+    if (q > 1.0) return inv_4pi * a * a * a;
+    const double b = 1.0 - q;
+    return inv_4pi * (a * a * a - 4.0 * b * b * b);
+  }
+  // df/dq.
+  KOKKOS_INLINE_FUNCTION static double df(double q) {
+    if (q >= 2.0) return 0.0;
+    const double a = 2.0 - q;
+    if (q > 1.0) return -3.0 * inv_4pi * a * a;
+    const double b = 1.0 - q;
+    return inv_4pi * (-3.0 * a * a + 12.0 * b * b);
+  }
+  KOKKOS_INLINE_FUNCTION static double W(double r, double h) {
+    const double ih = 1.0 / h;
+    return f(r * ih) * ih * ih * ih;
+  }
+  // grad W_ij = r_ij f'(q) / (r_ij h^4): this returns the scalar f'(q) / (r h^4) that multiplies r_ij
+  // (finite as r -> 0 only because f'(0) = 0; callers never pass r = 0: the self pair is not a pair).
+  KOKKOS_INLINE_FUNCTION static double grad_factor(double r, double h) {
+    const double ih = 1.0 / h;
+    return df(r * ih) / r * ih * ih * ih * ih;
+  }
+};
+
+}  // namespace sph

@@ -1,0 +1,120 @@
+// Colagrossi et al. (2012) packing: damped fictitious motion du/dt = -beta grad Gamma_i - zeta u with
+// Gamma_i = s^3 sum_j W_ij, in units of the lattice spacing s (positions x/s, smoothing length h/s, box n),
+// so a packed state is the same for every s. Plain periodic boundaries, no shear.
+#pragma once
+
+#include <Kokkos_Core.hpp>
+
+#include "cell_list.hpp"
+#include "cubic_spline.hpp"
+#include "math.hpp"
+#include "pair_geometry.hpp"
+#include "types.hpp"
+
+namespace sph {
+
+struct PackingParams {
+  double h;      // h/s
+  double beta;   // force coefficient
+  double zeta;   // damping rate
+  double dt;     // pseudo time step
+};
+
+struct PackingSums {
+  double max_grad = 0.0;   // max_i |grad Gamma_i|
+  double max_speed = 0.0;  // max_i |u_i|
+  double gamma_sum = 0.0;  // sum_i Gamma_i
+};
+
+template <class Space>
+struct PackingSumsReducer {
+  using reducer = PackingSumsReducer<Space>;
+  using value_type = PackingSums;
+  using result_view_type = Kokkos::View<value_type, Space, Kokkos::MemoryUnmanaged>;
+  KOKKOS_INLINE_FUNCTION explicit PackingSumsReducer(value_type& value) : m_value(&value) {}
+  KOKKOS_INLINE_FUNCTION void join(value_type& dest, const value_type& src) const {
+    dest.max_grad = math::max(dest.max_grad, src.max_grad);
+    dest.max_speed = math::max(dest.max_speed, src.max_speed);
+    dest.gamma_sum += src.gamma_sum;
+  }
+#if KOKKOS_VERSION < 40000
+  // Kokkos 3.x joins through volatile references on some paths (see StateSumsReducer).
+  KOKKOS_INLINE_FUNCTION void join(volatile value_type& dest, const volatile value_type& src) const {
+    join(const_cast<value_type&>(dest), const_cast<const value_type&>(src));
+  }
+#endif
+  KOKKOS_INLINE_FUNCTION void init(value_type& v) const { v = value_type(); }
+  KOKKOS_INLINE_FUNCTION value_type& reference() const { return *m_value.data(); }
+  KOKKOS_INLINE_FUNCTION result_view_type view() const { return m_value; }
+  KOKKOS_INLINE_FUNCTION bool references_scalar() const { return true; }
+
+ private:
+  result_view_type m_value;
+};
+
+// grad Gamma_i = sum_j grad W_ij and Gamma_i = sum_j W_ij including the self term, in units of s (positions
+// x/s, h/s, box n: then Gamma_i = s^3 sum_j W_ij and grad Gamma_i is s times the physical gradient).
+template <class ExecutionSpace, class MemorySpace, class Box>
+void compute_packing_field(const ExecutionSpace& exec, const Box& box, double h,
+                           const VectorView<MemorySpace>& x, const NeighborList<MemorySpace>& list,
+                           const VectorView<MemorySpace>& grad, const ScalarView<MemorySpace>& gamma) {
+  const int n = static_cast<int>(x.extent(0));
+  const auto offsets = list.offsets;
+  const auto neighbors = list.neighbors;
+  Kokkos::parallel_for(
+      "sph::packing_field", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, n), KOKKOS_LAMBDA(const int i) {
+        double g[3] = {0.0, 0.0, 0.0};
+        double sum = CubicSpline::W(0.0, h);
+        for (int q = offsets(i); q < offsets(i + 1); ++q) {
+          const int j = neighbors(q);
+          double d[3] = {x(i, 0) - x(j, 0), x(i, 1) - x(j, 1), x(i, 2) - x(j, 2)};
+          box.minimum_image(d);
+          const double r = math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+          const double f = CubicSpline::grad_factor(r, h);
+          for (int a = 0; a < 3; ++a) g[a] += f * d[a];
+          sum += CubicSpline::W(r, h);
+        }
+        for (int a = 0; a < 3; ++a) grad(i, a) = g[a];
+        gamma(i) = sum;
+      });
+}
+
+template <class ExecutionSpace, class MemorySpace>
+PackingSums reduce_packing(const ExecutionSpace& exec, const VectorView<MemorySpace>& grad,
+                           const VectorView<MemorySpace>& u, const ScalarView<MemorySpace>& gamma) {
+  const int n = static_cast<int>(grad.extent(0));
+  PackingSums result;
+  Kokkos::parallel_reduce(
+      "sph::packing_norms", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, n),
+      KOKKOS_LAMBDA(const int i, PackingSums& s) {
+        const double g = math::sqrt(grad(i, 0) * grad(i, 0) + grad(i, 1) * grad(i, 1) + grad(i, 2) * grad(i, 2));
+        const double w = math::sqrt(u(i, 0) * u(i, 0) + u(i, 1) * u(i, 1) + u(i, 2) * u(i, 2));
+        s.max_grad = math::max(s.max_grad, g);
+        s.max_speed = math::max(s.max_speed, w);
+        s.gamma_sum += gamma(i);
+      },
+      PackingSumsReducer<Kokkos::HostSpace>(result));
+  exec.fence();
+  return result;
+}
+
+// One semi-implicit Euler step of the damped motion: u += dt (-beta grad - zeta u); x += dt u; wrap.
+template <class ExecutionSpace, class MemorySpace>
+void packing_step(const ExecutionSpace& exec, const PackingParams& p, double L, const VectorView<MemorySpace>& x,
+                  const VectorView<MemorySpace>& u, const VectorView<MemorySpace>& grad) {
+  const int n = static_cast<int>(x.extent(0));
+  const double damp = 1.0 / (1.0 + p.zeta * p.dt);  // implicit damping: stable for any zeta dt
+  const double beta_dt = p.beta * p.dt, dt = p.dt;
+  Kokkos::parallel_for(
+      "sph::packing_step", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, n), KOKKOS_LAMBDA(const int i) {
+        for (int a = 0; a < 3; ++a) {
+          const double ua = (u(i, a) - beta_dt * grad(i, a)) * damp;
+          u(i, a) = ua;
+          double xa = x(i, a) + dt * ua;
+          xa -= L * math::floor((xa + 0.5 * L) / L);
+          x(i, a) = xa;
+        }
+      });
+}
+
+}  // namespace sph

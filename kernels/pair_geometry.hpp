@@ -1,0 +1,48 @@
+// Pair geometry of the periodic cell: the minimum-image pair vector r_ij = r_i - r_j and the velocity
+// difference v_ij = v_i - v_j of the nearest image, with the Lees–Edwards shift and velocity jump applied
+// here, once, so that no kernel can forget them.
+//
+// Axes: x gradient, y vorticity, z flow. Box [-L/2, L/2)^3. The image of the cell across +x sits at
+// r + L e_x + delta e_z and moves with v + shear_rate L e_z, delta = (shear_rate L t) mod L.
+#pragma once
+
+#include "math.hpp"
+
+namespace sph {
+
+// Lees–Edwards boundaries: shear in z across x.
+struct LeesEdwardsBox {
+  double L;          // edge length
+  double offset;     // delta in [0, L)
+  double jump;       // velocity jump shear_rate * L across the x faces
+
+  // Pair vector d = r_i - r_j (in: raw coordinate differences; out: nearest image) and, when dv != nullptr,
+  // velocity difference of the same image. n = rint(dx/L); dx -= nL; dz -= n delta; dv_z -= n jump;
+  // then plain periodic wrap of dy and dz.
+  KOKKOS_INLINE_FUNCTION void minimum_image(double d[3], double dv[3]) const {
+    const double n = math::rint(d[0] / L);
+    d[0] -= n * L;
+    d[2] -= n * offset;
+    if (dv) dv[2] -= n * jump;
+    d[1] -= L * math::rint(d[1] / L);
+    d[2] -= L * math::rint(d[2] / L);
+  }
+  KOKKOS_INLINE_FUNCTION void minimum_image(double d[3]) const { minimum_image(d, nullptr); }
+  // The z shift of the cell list's window for a neighbour cell across +x (sign = +1) or -x (sign = -1):
+  // an image of a particle at z across +x sits at z + delta.
+  KOKKOS_INLINE_FUNCTION double seam_shift() const { return offset; }
+};
+
+// Plain periodic boundaries in all three directions (the reference that Lees–Edwards must equal when the
+// shear rate is 0, and the geometry of the packing stage).
+struct PeriodicBox {
+  double L;
+
+  KOKKOS_INLINE_FUNCTION void minimum_image(double d[3], double* /*dv*/) const {
+    for (int a = 0; a < 3; ++a) d[a] -= L * math::rint(d[a] / L);
+  }
+  KOKKOS_INLINE_FUNCTION void minimum_image(double d[3]) const { minimum_image(d, nullptr); }
+  KOKKOS_INLINE_FUNCTION double seam_shift() const { return 0.0; }
+};
+
+}  // namespace sph

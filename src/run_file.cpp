@@ -1,0 +1,677 @@
+// The HDF5 run file (schema "sphshear-run/1", docs/hdf5-schema.md): writer, readers and validator.
+#include "run_file.hpp"
+
+#include <algorithm>
+#include <cstdio>
+#include <iterator>
+#include <stdexcept>
+#include <utility>
+
+#include "h5io.hpp"
+
+namespace sph {
+
+namespace {
+
+using h5::Shape;
+
+// ---- The schema as tables, shared by the writer, the readers and the validator ------------------------
+
+enum class Kind { Float64, Int64, String };
+
+struct AttrSpec {
+  const char* name;
+  Kind kind;
+};
+
+const AttrSpec root_attrs[] = {
+    {"schema", Kind::String},         {"code_version", Kind::String}, {"kokkos_version", Kind::String},
+    {"execution_space", Kind::String}, {"created_utc", Kind::String}, {"input_toml", Kind::String},
+    {"status", Kind::String},
+};
+
+const AttrSpec parameter_attrs[] = {
+    {"s", Kind::Float64},
+    {"h", Kind::Float64},
+    {"L", Kind::Float64},
+    {"n_per_side", Kind::Int64},
+    {"n_particles", Kind::Int64},
+    {"mass", Kind::Float64},
+    {"rho0", Kind::Float64},
+    {"eos_exponent", Kind::Float64},
+    {"B", Kind::Float64},
+    {"eta0", Kind::Float64},
+    {"xi", Kind::Float64},
+    {"epsilon", Kind::Float64},
+    {"shear_rate", Kind::Float64},
+    {"total_strain", Kind::Float64},
+    {"dt", Kind::Float64},
+    {"n_steps", Kind::Int64},
+    {"seed", Kind::Int64},
+    {"packing_perturbation", Kind::Float64},
+    {"packing_tolerance", Kind::Float64},
+    {"packing_max_steps", Kind::Int64},
+};
+
+const AttrSpec dimensionless_attrs[] = {
+    {"Re", Kind::Float64},          {"Ma", Kind::Float64},          {"Re_system", Kind::Float64},
+    {"Sigma_inert", Kind::Float64}, {"Sigma_shear", Kind::Float64}, {"Sigma_stiff", Kind::Float64},
+};
+
+const AttrSpec packing_attrs[] = {
+    {"steps", Kind::Int64},          {"converged", Kind::Int64},        {"max_grad_gamma", Kind::Float64},
+    {"max_speed", Kind::Float64},    {"mean_gamma", Kind::Float64},     {"resting_pressure", Kind::Float64},
+    {"resting_density_mean", Kind::Float64},
+};
+
+const AttrSpec snapshot_attrs[] = {
+    {"step", Kind::Int64},
+    {"time", Kind::Float64},
+    {"strain", Kind::Float64},
+    {"lees_edwards_offset", Kind::Float64},
+};
+
+// One /timeseries dataset and the Sample member it holds: exactly one of the three pointers is set.
+struct SeriesColumn {
+  const char* name;
+  std::int64_t Sample::*integer;
+  double Sample::*scalar;
+  Tensor Sample::*tensor;
+};
+
+const SeriesColumn series_columns[] = {
+    {"step", &Sample::step, nullptr, nullptr},
+    {"time", nullptr, &Sample::time, nullptr},
+    {"strain", nullptr, &Sample::strain, nullptr},
+    {"stress_kinetic", nullptr, nullptr, &Sample::stress_kinetic},
+    {"stress_potential", nullptr, nullptr, &Sample::stress_potential},
+    {"stress_dissipative", nullptr, nullptr, &Sample::stress_dissipative},
+    {"density_mean", nullptr, &Sample::density_mean, nullptr},
+    {"pressure_eos_mean", nullptr, &Sample::pressure_eos_mean, nullptr},
+    {"kinetic_energy_peculiar", nullptr, &Sample::kinetic_energy_peculiar, nullptr},
+};
+
+const std::pair<const char*, Tensor Snapshot::*> snapshot_tensors[] = {
+    {"stress_kinetic", &Snapshot::stress_kinetic},
+    {"stress_potential", &Snapshot::stress_potential},
+    {"stress_dissipative", &Snapshot::stress_dissipative},
+};
+const std::pair<const char*, std::vector<double> Snapshot::*> snapshot_vectors[] = {
+    {"position", &Snapshot::position},
+    {"velocity", &Snapshot::velocity},
+    {"acceleration", &Snapshot::acceleration},
+};
+const std::pair<const char*, std::vector<double> Snapshot::*> snapshot_scalars[] = {
+    {"density", &Snapshot::density},
+    {"pressure", &Snapshot::pressure},
+};
+
+// Each estimate is stored as NAME and NAME_stderr.
+const std::pair<const char*, Estimate Results::*> result_estimates[] = {
+    {"S_kin", &Results::S_kin},
+    {"S_pot", &Results::S_pot},
+    {"S_diss", &Results::S_diss},
+    {"S_tot", &Results::S_tot},
+    {"P_tot", &Results::P_tot},
+    {"density_mean", &Results::density_mean},
+    {"pressure_eos_mean", &Results::pressure_eos_mean},
+    {"I", &Results::I},
+};
+const std::pair<const char*, Tensor Results::*> result_tensors[] = {
+    {"stress_kinetic_mean", &Results::stress_kinetic_mean},
+    {"stress_potential_mean", &Results::stress_potential_mean},
+    {"stress_dissipative_mean", &Results::stress_dissipative_mean},
+};
+
+const Shape tensor_shape{3, 3};
+
+bool is_valid_status(const std::string& status) {
+  static const std::string failed = "failed: ";
+  return status == "running" || status == "complete" ||
+         (status.size() > failed.size() && status.compare(0, failed.size(), failed) == 0);
+}
+
+}  // namespace
+
+std::string snapshot_name(std::int64_t step) {
+  if (step < 0 || step > 9999999999LL)
+    throw std::invalid_argument("snapshot step " + std::to_string(step) + " is outside 0..9999999999");
+  char name[16];
+  std::snprintf(name, sizeof name, "%010lld", static_cast<long long>(step));
+  return name;
+}
+
+// ---- Writer -------------------------------------------------------------------------------------------
+
+struct RunFileWriter::Impl {
+  std::string path;
+  h5::File file;  // declared first: destroyed after the datasets below
+  std::int64_t n_particles = 0;
+  std::int64_t n_samples = 0;
+  std::vector<h5::Dataset> series;  // open /timeseries datasets, in the order of series_columns
+};
+
+RunFileWriter::RunFileWriter(const std::string& path, const RunHeader& header) : impl_(std::make_unique<Impl>()) {
+  Impl& m = *impl_;
+  m.path = path;
+  m.file = h5::File::create(path);
+  m.n_particles = header.derived.n_particles;
+  const Config& c = header.config;
+  const Derived& d = header.derived;
+
+  const h5::File& root = m.file;
+  root.write_attribute("schema", run_file_schema);
+  root.write_attribute("code_version", header.code_version);
+  root.write_attribute("kokkos_version", header.kokkos_version);
+  root.write_attribute("execution_space", header.execution_space);
+  root.write_attribute("created_utc", header.created_utc);
+  root.write_attribute("input_toml", to_toml(c));
+  root.write_attribute("status", "running");
+
+  const h5::Group p = root.create_group("parameters");
+  p.write_attribute("s", d.s);
+  p.write_attribute("h", d.h);
+  p.write_attribute("L", d.L);
+  p.write_attribute("n_per_side", c.particles.n_per_side);
+  p.write_attribute("n_particles", d.n_particles);
+  p.write_attribute("mass", d.mass);
+  p.write_attribute("rho0", c.fluid.rho0);
+  p.write_attribute("eos_exponent", c.fluid.eos_exponent);
+  p.write_attribute("B", c.fluid.B);
+  p.write_attribute("eta0", c.fluid.eta0);
+  p.write_attribute("xi", c.fluid.xi);
+  p.write_attribute("epsilon", c.fluid.epsilon);
+  p.write_attribute("shear_rate", c.shear.shear_rate);
+  p.write_attribute("total_strain", c.shear.total_strain);
+  p.write_attribute("dt", d.dt);
+  p.write_attribute("n_steps", d.n_steps);
+  p.write_attribute("seed", c.packing.seed);
+  p.write_attribute("packing_perturbation", c.packing.perturbation);
+  p.write_attribute("packing_tolerance", c.packing.tolerance);
+  p.write_attribute("packing_max_steps", c.packing.max_steps);
+
+  const h5::Group dl = root.create_group("dimensionless");
+  dl.write_attribute("Re", d.Re);
+  dl.write_attribute("Ma", d.Ma);
+  dl.write_attribute("Re_system", d.Re_system);
+  dl.write_attribute("Sigma_inert", d.Sigma_inert);
+  dl.write_attribute("Sigma_shear", d.Sigma_shear);
+  dl.write_attribute("Sigma_stiff", d.Sigma_stiff);
+
+  const PackingOutcome& po = header.packing;
+  const h5::Group pk = root.create_group("packing");
+  pk.write_attribute("steps", po.steps);
+  pk.write_attribute("converged", std::int64_t{po.converged ? 1 : 0});
+  pk.write_attribute("max_grad_gamma", po.max_grad_gamma);
+  pk.write_attribute("max_speed", po.max_speed);
+  pk.write_attribute("mean_gamma", po.mean_gamma);
+  pk.write_attribute("resting_pressure", po.resting_pressure);
+  pk.write_attribute("resting_density_mean", po.resting_density_mean);
+
+  const h5::Group ts = root.create_group("timeseries");
+  for (const SeriesColumn& col : series_columns) {
+    const h5::Numeric type = col.integer != nullptr ? h5::Numeric::Int64 : h5::Numeric::Float64;
+    m.series.push_back(ts.create_extendible(col.name, type, col.tensor != nullptr ? tensor_shape : Shape{}));
+  }
+  root.create_group("snapshots");
+  m.file.flush();
+}
+
+RunFileWriter::~RunFileWriter() = default;
+RunFileWriter::RunFileWriter(RunFileWriter&&) noexcept = default;
+RunFileWriter& RunFileWriter::operator=(RunFileWriter&&) noexcept = default;
+
+RunFileWriter::Impl& RunFileWriter::impl() const {
+  if (!impl_) throw std::logic_error("RunFileWriter used after it was moved from");
+  return *impl_;
+}
+
+void RunFileWriter::append_samples(const std::vector<Sample>& samples) {
+  Impl& m = impl();
+  if (samples.empty()) return;
+  const hsize_t n = samples.size();
+  for (std::size_t c = 0; c < std::size(series_columns); ++c) {
+    const SeriesColumn& col = series_columns[c];
+    if (col.integer != nullptr) {
+      std::vector<std::int64_t> column;
+      column.reserve(n);
+      for (const Sample& s : samples) column.push_back(s.*col.integer);
+      m.series[c].append_rows(column.data(), n);
+    } else if (col.scalar != nullptr) {
+      std::vector<double> column;
+      column.reserve(n);
+      for (const Sample& s : samples) column.push_back(s.*col.scalar);
+      m.series[c].append_rows(column.data(), n);
+    } else {
+      std::vector<double> column;
+      column.reserve(9 * n);
+      for (const Sample& s : samples) column.insert(column.end(), (s.*col.tensor).begin(), (s.*col.tensor).end());
+      m.series[c].append_rows(column.data(), n);
+    }
+  }
+  m.n_samples += static_cast<std::int64_t>(n);
+}
+
+void RunFileWriter::write_snapshot(const Snapshot& snap) {
+  Impl& m = impl();
+  const std::string name = snapshot_name(snap.step);
+  const std::size_t n = static_cast<std::size_t>(m.n_particles);
+  if (snap.n_particles != m.n_particles)
+    throw std::invalid_argument("snapshot of step " + std::to_string(snap.step) + " has " +
+                                std::to_string(snap.n_particles) + " particles, the run has " +
+                                std::to_string(m.n_particles));
+  for (const auto& [field, member] : snapshot_vectors)
+    if ((snap.*member).size() != 3 * n)
+      throw std::invalid_argument("snapshot " + std::string(field) + " has " + std::to_string((snap.*member).size()) +
+                                  " values, expected 3 x " + std::to_string(n));
+  for (const auto& [field, member] : snapshot_scalars)
+    if ((snap.*member).size() != n)
+      throw std::invalid_argument("snapshot " + std::string(field) + " has " + std::to_string((snap.*member).size()) +
+                                  " values, expected " + std::to_string(n));
+
+  const h5::Group snapshots = m.file.open_group("snapshots");
+  if (snapshots.has_link(name))
+    throw std::runtime_error("snapshot /snapshots/" + name + " already exists in '" + m.path + "'");
+  const h5::Group g = snapshots.create_group(name);
+  g.write_attribute("step", snap.step);
+  g.write_attribute("time", snap.time);
+  g.write_attribute("strain", snap.strain);
+  g.write_attribute("lees_edwards_offset", snap.lees_edwards_offset);
+  for (const auto& [field, member] : snapshot_vectors) g.write_dataset(field, snap.*member, Shape{n, 3});
+  for (const auto& [field, member] : snapshot_scalars) g.write_dataset(field, snap.*member, Shape{n});
+  for (const auto& [field, member] : snapshot_tensors) g.write_dataset(field, (snap.*member).data(), tensor_shape);
+  m.file.flush();
+}
+
+void RunFileWriter::write_results(const Results& r) {
+  Impl& m = impl();
+  if (m.file.has_link("results")) m.file.delete_link("results");
+  const h5::Group g = m.file.create_group("results");
+  for (const auto& [name, member] : result_estimates) {
+    g.write_attribute(name, (r.*member).value);
+    g.write_attribute(std::string(name) + "_stderr", (r.*member).stderr_);
+  }
+  g.write_attribute("averaging_start_strain", r.averaging_start_strain);
+  g.write_attribute("n_samples_averaged", r.n_samples_averaged);
+  for (const auto& [name, member] : result_tensors) g.write_dataset(name, (r.*member).data(), tensor_shape);
+}
+
+void RunFileWriter::set_status(const std::string& status) {
+  Impl& m = impl();
+  if (!is_valid_status(status))
+    throw std::invalid_argument("run status '" + status + "' is not \"running\", \"complete\" or \"failed: <reason>\"");
+  m.file.write_attribute("status", status);
+  m.file.flush();
+}
+
+void RunFileWriter::flush() { impl().file.flush(); }
+
+const std::string& RunFileWriter::path() const { return impl().path; }
+
+std::int64_t RunFileWriter::n_samples() const { return impl().n_samples; }
+
+// ---- Readers ------------------------------------------------------------------------------------------
+
+namespace {
+
+std::map<std::string, double> read_all_attributes(const std::string& path, const std::string& group) {
+  const h5::Group g = h5::File::open(path).open_group(group);
+  std::map<std::string, double> values;
+  for (const std::string& name : g.attribute_names()) values[name] = g.read_attribute_double(name);
+  return values;
+}
+
+Tensor read_tensor(const h5::Group& g, const std::string& name) {
+  const h5::Dataset d = g.open_dataset(name);
+  const std::vector<double> v = d.read_doubles();
+  if (d.shape() != tensor_shape)
+    throw std::runtime_error("'" + d.path() + "' has shape " + h5::describe(d.shape()) + ", expected (3, 3)");
+  Tensor t;
+  std::copy(v.begin(), v.end(), t.begin());
+  return t;
+}
+
+}  // namespace
+
+std::string read_status(const std::string& path) { return h5::File::open(path).read_attribute_string("status"); }
+
+std::map<std::string, double> read_parameters(const std::string& path) {
+  return read_all_attributes(path, "parameters");
+}
+
+std::map<std::string, double> read_dimensionless(const std::string& path) {
+  return read_all_attributes(path, "dimensionless");
+}
+
+PackingOutcome read_packing(const std::string& path) {
+  const h5::Group g = h5::File::open(path).open_group("packing");
+  PackingOutcome p;
+  p.steps = g.read_attribute_int64("steps");
+  p.converged = g.read_attribute_int64("converged") != 0;
+  p.max_grad_gamma = g.read_attribute_double("max_grad_gamma");
+  p.max_speed = g.read_attribute_double("max_speed");
+  p.mean_gamma = g.read_attribute_double("mean_gamma");
+  p.resting_pressure = g.read_attribute_double("resting_pressure");
+  p.resting_density_mean = g.read_attribute_double("resting_density_mean");
+  return p;
+}
+
+std::vector<Sample> read_timeseries(const std::string& path) {
+  const h5::Group ts = h5::File::open(path).open_group("timeseries");
+  std::vector<Sample> samples;
+  bool first = true;
+  for (const SeriesColumn& col : series_columns) {
+    const h5::Dataset d = ts.open_dataset(col.name);
+    const Shape shape = d.shape();
+    if (shape.empty()) throw std::runtime_error("'" + d.path() + "' is scalar, expected one row per sample");
+    if (first) {
+      samples.resize(shape[0]);
+      first = false;
+    } else if (shape[0] != samples.size()) {
+      throw std::runtime_error("'" + d.path() + "' has " + std::to_string(shape[0]) + " rows, /timeseries/step has " +
+                               std::to_string(samples.size()));
+    }
+    if (col.integer != nullptr) {
+      const std::vector<std::int64_t> v = d.read_int64s();
+      for (std::size_t i = 0; i < samples.size(); ++i) samples[i].*col.integer = v[i];
+    } else if (col.scalar != nullptr) {
+      const std::vector<double> v = d.read_doubles();
+      if (v.size() != samples.size()) throw std::runtime_error("'" + d.path() + "' is not one value per sample");
+      for (std::size_t i = 0; i < samples.size(); ++i) samples[i].*col.scalar = v[i];
+    } else {
+      const std::vector<double> v = d.read_doubles();
+      if (v.size() != 9 * samples.size()) throw std::runtime_error("'" + d.path() + "' is not 3 x 3 per sample");
+      for (std::size_t i = 0; i < samples.size(); ++i)
+        std::copy(v.begin() + 9 * i, v.begin() + 9 * (i + 1), (samples[i].*col.tensor).begin());
+    }
+  }
+  return samples;
+}
+
+std::vector<std::int64_t> read_snapshot_steps(const std::string& path) {
+  const h5::Group g = h5::File::open(path).open_group("snapshots");
+  std::vector<std::int64_t> steps;
+  // Zero-padded names sort by step, and link_names() is in name order.
+  for (const std::string& name : g.link_names()) steps.push_back(g.open_group(name).read_attribute_int64("step"));
+  return steps;
+}
+
+Snapshot read_snapshot(const std::string& path, std::int64_t step) {
+  const h5::File file = h5::File::open(path);
+  const h5::Group g = file.open_group("snapshots/" + snapshot_name(step));
+  Snapshot s;
+  s.step = g.read_attribute_int64("step");
+  s.time = g.read_attribute_double("time");
+  s.strain = g.read_attribute_double("strain");
+  s.lees_edwards_offset = g.read_attribute_double("lees_edwards_offset");
+  for (const auto& [name, member] : snapshot_vectors) s.*member = g.open_dataset(name).read_doubles();
+  for (const auto& [name, member] : snapshot_scalars) s.*member = g.open_dataset(name).read_doubles();
+  for (const auto& [name, member] : snapshot_tensors) s.*member = read_tensor(g, name);
+  s.n_particles = static_cast<std::int64_t>(s.density.size());
+  return s;
+}
+
+Results read_results(const std::string& path) {
+  const h5::Group g = h5::File::open(path).open_group("results");
+  Results r;
+  for (const auto& [name, member] : result_estimates) {
+    (r.*member).value = g.read_attribute_double(name);
+    (r.*member).stderr_ = g.read_attribute_double(std::string(name) + "_stderr");
+  }
+  r.averaging_start_strain = g.read_attribute_double("averaging_start_strain");
+  r.n_samples_averaged = g.read_attribute_int64("n_samples_averaged");
+  for (const auto& [name, member] : result_tensors) r.*member = read_tensor(g, name);
+  return r;
+}
+
+// ---- Validation ---------------------------------------------------------------------------------------
+
+namespace {
+
+const char* kind_name(Kind kind) {
+  switch (kind) {
+    case Kind::Float64: return "float64";
+    case Kind::Int64: return "int64";
+    default: return "string";
+  }
+}
+
+bool matches(const h5::TypeInfo& t, Kind kind) {
+  switch (kind) {
+    case Kind::Float64: return t.cls == h5::TypeInfo::Float && t.size == 8;
+    case Kind::Int64: return t.cls == h5::TypeInfo::Integer && t.size == 8 && t.is_signed;
+    default: return t.cls == h5::TypeInfo::String;
+  }
+}
+
+std::string join(const std::string& parent, const std::string& name) {
+  return parent == "/" ? "/" + name : parent + "/" + name;
+}
+
+// "attribute 'status' of /" for messages.
+std::string attr_where(const std::string& obj_path, const std::string& name) {
+  return "attribute '" + name + "' of " + obj_path;
+}
+
+// Collects problems; each check reports what is wrong and returns whether the object is usable.
+class Validator {
+ public:
+  std::vector<std::string> problems;
+
+  void problem(std::string text) { problems.push_back(std::move(text)); }
+
+  // A group below `parent`, or nothing (reported) if it is missing or not a group.
+  bool group(const h5::Group& parent, const std::string& parent_path, const std::string& name, h5::Group& out) {
+    const std::string path = join(parent_path, name);
+    if (!parent.has_link(name)) {
+      problem("missing group " + path);
+      return false;
+    }
+    if (!parent.is_group(name)) {
+      problem(path + " is not a group");
+      return false;
+    }
+    out = parent.open_group(name);
+    return true;
+  }
+
+  bool attribute(const h5::Object& obj, const std::string& obj_path, const AttrSpec& spec) {
+    const std::string where = attr_where(obj_path, spec.name);
+    if (!obj.has_attribute(spec.name)) {
+      problem("missing " + where);
+      return false;
+    }
+    const h5::TypeInfo type = obj.attribute_type(spec.name);
+    const Shape shape = obj.attribute_shape(spec.name);
+    if (!matches(type, spec.kind) || !shape.empty()) {
+      problem(where + " is " + h5::describe(type) + " " + h5::describe(shape) + ", expected " + kind_name(spec.kind) +
+              " scalar");
+      return false;
+    }
+    return true;
+  }
+
+  // `expected` with a dimension of `unknown` accepts any extent there.
+  static constexpr hsize_t unknown = ~hsize_t{0};
+
+  // `note` says where an expected extent comes from, for the shape message.
+  bool dataset(const h5::Group& parent, const std::string& parent_path, const std::string& name, Kind kind,
+               const Shape& expected, const std::string& note = "", h5::Dataset* out = nullptr) {
+    const std::string path = join(parent_path, name);
+    if (!parent.has_link(name)) {
+      problem("missing dataset " + path);
+      return false;
+    }
+    if (!parent.is_dataset(name)) {
+      problem(path + " is not a dataset");
+      return false;
+    }
+    h5::Dataset d = parent.open_dataset(name);
+    const h5::TypeInfo type = d.type();
+    const Shape shape = d.shape();
+    bool ok = matches(type, kind);
+    if (!ok) problem("dataset " + path + " is " + h5::describe(type) + ", expected " + kind_name(kind));
+    bool shape_ok = shape.size() == expected.size();
+    for (std::size_t i = 0; shape_ok && i < shape.size(); ++i)
+      shape_ok = expected[i] == unknown || expected[i] == shape[i];
+    if (!shape_ok) {
+      problem("dataset " + path + " has shape " + h5::describe(shape) + ", expected " + describe_expected(expected) +
+              note);
+      ok = false;
+    }
+    if (ok && out != nullptr) *out = std::move(d);
+    return ok;
+  }
+
+  static std::string describe_expected(const Shape& shape) {
+    std::string text = "(";
+    for (std::size_t i = 0; i < shape.size(); ++i)
+      text += (i > 0 ? ", " : "") + (shape[i] == unknown ? std::string("any") : std::to_string(shape[i]));
+    return text + ")";
+  }
+
+  void check_file(const h5::File& file, bool require_complete);
+
+ private:
+  void check_timeseries(const h5::Group& ts);
+  std::size_t check_snapshots(const h5::Group& snaps, hsize_t n_particles);
+  void check_results(const h5::Group& results);
+};
+
+void Validator::check_file(const h5::File& file, bool require_complete) {
+  // Root attributes, with the values of schema and status.
+  std::string status;
+  for (const AttrSpec& spec : root_attrs) {
+    if (!attribute(file, "/", spec)) continue;
+    const std::string value = file.read_attribute_string(spec.name);
+    if (std::string(spec.name) == "schema" && value != run_file_schema)
+      problem(attr_where("/", "schema") + " is \"" + value + "\", expected \"" + run_file_schema + "\"");
+    if (std::string(spec.name) == "status") {
+      status = value;
+      if (!is_valid_status(value))
+        problem(attr_where("/", "status") + " is \"" + value + "\", expected \"running\", \"complete\" or \"failed: <reason>\"");
+    }
+  }
+  if (require_complete && is_valid_status(status) && status != "complete") problem("status is \"" + status + "\", expected \"complete\"");
+  const bool complete = status == "complete";
+
+  // Parameters; n_particles sizes the snapshots.
+  hsize_t n_particles = unknown;
+  h5::Group g;
+  if (group(file, "/", "parameters", g)) {
+    bool have_n = true, have_side = true;
+    for (const AttrSpec& spec : parameter_attrs) {
+      const bool ok = attribute(g, "/parameters", spec);
+      if (std::string(spec.name) == "n_particles") have_n = ok;
+      if (std::string(spec.name) == "n_per_side") have_side = ok;
+    }
+    if (have_n) {
+      const std::int64_t n = g.read_attribute_int64("n_particles");
+      if (n <= 0) problem(attr_where("/parameters", "n_particles") + " is " + std::to_string(n) + ", expected > 0");
+      else n_particles = static_cast<hsize_t>(n);
+      if (have_side) {
+        const std::int64_t side = g.read_attribute_int64("n_per_side");
+        if (side * side * side != n)
+          problem(attr_where("/parameters", "n_particles") + " is " + std::to_string(n) + ", expected n_per_side^3 = " +
+                  std::to_string(side * side * side));
+      }
+    }
+  }
+  if (group(file, "/", "dimensionless", g))
+    for (const AttrSpec& spec : dimensionless_attrs) attribute(g, "/dimensionless", spec);
+  if (group(file, "/", "packing", g))
+    for (const AttrSpec& spec : packing_attrs) attribute(g, "/packing", spec);
+  if (group(file, "/", "timeseries", g)) check_timeseries(g);
+
+  std::size_t n_snapshots = 0;
+  if (group(file, "/", "snapshots", g)) n_snapshots = check_snapshots(g, n_particles);
+  if (complete && n_snapshots == 0) problem("status is \"complete\" but /snapshots holds no snapshot");
+
+  if (file.has_link("results")) {
+    if (group(file, "/", "results", g)) check_results(g);
+  } else if (complete) {
+    problem("missing group /results (status is \"complete\")");
+  }
+}
+
+void Validator::check_timeseries(const h5::Group& ts) {
+  // The common length n: from step if it is a 1-D dataset, else from the first dataset there is.
+  hsize_t n = unknown;
+  std::string n_from;
+  for (const char* name : {"step", "time", "strain", "density_mean"}) {
+    if (ts.is_dataset(name)) {
+      const Shape shape = ts.open_dataset(name).shape();
+      if (shape.size() == 1) {
+        n = shape[0];
+        n_from = name;
+        break;
+      }
+    }
+  }
+  for (const SeriesColumn& col : series_columns) {
+    const Kind kind = col.integer != nullptr ? Kind::Int64 : Kind::Float64;
+    const Shape expected = col.tensor != nullptr ? Shape{n, 3, 3} : Shape{n};
+    h5::Dataset d;
+    const std::string note = n_from.empty() ? "" : " (n_samples from /timeseries/" + n_from + ")";
+    if (dataset(ts, "/timeseries", col.name, kind, expected, note, &d) && col.integer != nullptr && n != unknown) {
+      const std::vector<std::int64_t> steps = d.read_int64s();
+      for (std::size_t i = 1; i < steps.size(); ++i)
+        if (steps[i] <= steps[i - 1]) {
+          problem("dataset /timeseries/step is not strictly increasing (row " + std::to_string(i) + ": " +
+                  std::to_string(steps[i - 1]) + " then " + std::to_string(steps[i]) + ")");
+          break;
+        }
+    }
+  }
+}
+
+std::size_t Validator::check_snapshots(const h5::Group& snaps, hsize_t n_particles) {
+  std::size_t count = 0;
+  for (const std::string& name : snaps.link_names()) {
+    const std::string path = "/snapshots/" + name;
+    const bool digits = name.size() == 10 && name.find_first_not_of("0123456789") == std::string::npos;
+    if (!digits) problem("snapshot name " + path + " is not a step of 10 digits");
+    h5::Group g;
+    if (!group(snaps, "/snapshots", name, g)) continue;
+    ++count;
+    for (const AttrSpec& spec : snapshot_attrs) {
+      if (attribute(g, path, spec) && digits && std::string(spec.name) == "step") {
+        const std::int64_t step = g.read_attribute_int64("step");
+        if (step < 0 || step > 9999999999LL || snapshot_name(step) != name)
+          problem(attr_where(path, "step") + " is " + std::to_string(step) + ", which does not match the name");
+      }
+    }
+    const std::string note = " (N from /parameters n_particles)";
+    for (const auto& entry : snapshot_vectors) dataset(g, path, entry.first, Kind::Float64, {n_particles, 3}, note);
+    for (const auto& entry : snapshot_scalars) dataset(g, path, entry.first, Kind::Float64, {n_particles}, note);
+    for (const auto& entry : snapshot_tensors) dataset(g, path, entry.first, Kind::Float64, tensor_shape);
+  }
+  return count;
+}
+
+void Validator::check_results(const h5::Group& results) {
+  for (const auto& entry : result_estimates) {
+    const std::string name = entry.first;
+    const std::string err = name + "_stderr";
+    attribute(results, "/results", {name.c_str(), Kind::Float64});
+    attribute(results, "/results", {err.c_str(), Kind::Float64});
+  }
+  attribute(results, "/results", {"averaging_start_strain", Kind::Float64});
+  attribute(results, "/results", {"n_samples_averaged", Kind::Int64});
+  for (const auto& entry : result_tensors) dataset(results, "/results", entry.first, Kind::Float64, tensor_shape);
+}
+
+}  // namespace
+
+std::vector<std::string> validate_run_file(const std::string& path, bool require_complete) {
+  Validator v;
+  try {
+    const h5::File file = h5::File::open(path);
+    v.check_file(file, require_complete);
+  } catch (const std::exception& e) {
+    v.problem(e.what());
+  }
+  return v.problems;
+}
+
+}  // namespace sph

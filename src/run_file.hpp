@@ -1,0 +1,75 @@
+// The HDF5 run file: one per run, schema "sphshear-run/1" (docs/hdf5-schema.md). RunFileWriter creates it and
+// grows it while the run goes on; the free functions read it back and check it against the schema.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "run_record.hpp"
+
+namespace sph {
+
+inline constexpr const char* run_file_schema = "sphshear-run/1";
+
+// Name of a snapshot group below /snapshots: the step as 10 digits, zero padded ("0000012345"), so that name
+// order is step order. Throws std::invalid_argument outside 0 <= step <= 9999999999.
+std::string snapshot_name(std::int64_t step);
+
+// Writes one run file. Every method throws std::runtime_error (naming the object) when HDF5 fails and
+// std::invalid_argument for records of the wrong size. Not thread-safe; use from one thread.
+class RunFileWriter {
+ public:
+  // Creates `path` (replacing an existing file) and writes the root attributes (status "running"),
+  // /parameters, /dimensionless, /packing, the empty extendible /timeseries datasets and an empty /snapshots.
+  RunFileWriter(const std::string& path, const RunHeader& header);
+  ~RunFileWriter();  // closes the file; the status stays whatever was set last
+  RunFileWriter(RunFileWriter&&) noexcept;
+  RunFileWriter& operator=(RunFileWriter&&) noexcept;
+  RunFileWriter(const RunFileWriter&) = delete;
+  RunFileWriter& operator=(const RunFileWriter&) = delete;
+
+  // Appends the samples, in order, as rows of every /timeseries dataset (no flush).
+  void append_samples(const std::vector<Sample>& samples);
+  // Writes /snapshots/<snapshot_name(step)>; its n_particles must be /parameters n_particles, the arrays
+  // n_particles x 3 and n_particles long. A second snapshot of the same step is an error. Flushes.
+  void write_snapshot(const Snapshot& snapshot);
+  // Writes (or replaces) /results.
+  void write_results(const Results& results);
+  // Rewrites the root attribute status: "running", "complete" or "failed: <reason>" (anything else is
+  // std::invalid_argument). Flushes.
+  void set_status(const std::string& status);
+  // H5Fflush: everything written so far survives if the process dies afterwards.
+  void flush();
+
+  const std::string& path() const;
+  std::int64_t n_samples() const;  // rows of /timeseries so far
+
+ private:
+  struct Impl;
+  Impl& impl() const;  // throws std::logic_error after a move
+  std::unique_ptr<Impl> impl_;
+};
+
+// Checks the file against the schema: every group, attribute and dataset, its type (float64, int64, string)
+// and shape (timeseries of one common length, tensors 3 x 3, snapshot arrays N x 3 / N with N from
+// /parameters n_particles), the schema and status values. A file whose status is "complete" must also hold
+// /results and at least one snapshot; with require_complete the status must be "complete". Returns the
+// problems as readable lines, empty if the file is valid. Never throws (a file that cannot be opened is a
+// problem).
+std::vector<std::string> validate_run_file(const std::string& path, bool require_complete);
+
+// Readers (throw std::runtime_error if the file or an object is missing).
+std::string read_status(const std::string& path);
+// All attributes of /parameters and /dimensionless by name, int64 values converted to double.
+std::map<std::string, double> read_parameters(const std::string& path);
+std::map<std::string, double> read_dimensionless(const std::string& path);
+PackingOutcome read_packing(const std::string& path);
+std::vector<Sample> read_timeseries(const std::string& path);
+std::vector<std::int64_t> read_snapshot_steps(const std::string& path);  // ascending
+Snapshot read_snapshot(const std::string& path, std::int64_t step);
+Results read_results(const std::string& path);
+
+}  // namespace sph

@@ -1,0 +1,152 @@
+// The cell list with Lees–Edwards windows against a brute-force O(N^2) minimum image: same neighbour sets,
+// same pair vectors and velocity differences (with the jump), for random positions, particles on cell faces,
+// and offsets 0, just below a cell width, 0.37 L and just below L.
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "backends.hpp"
+#include "cell_list.hpp"
+#include "pair_geometry.hpp"
+
+namespace {
+
+template <class E>
+class Neighbors : public ::testing::Test {};
+TYPED_TEST_SUITE(Neighbors, sph::test::Backends, sph::test::BackendName);
+
+struct Pair {
+  int j;
+  double d[3], dv[3];
+};
+
+// Brute force: every j != i, nearest image by explicit search over image shifts (independent of the
+// rint-based minimum image of the kernels): image (kx, ky, kz) of j sits at
+// x_j + kx L, y_j + ky L, z_j + kx delta + kz L and moves with v_j + kx jump e_z.
+std::vector<std::vector<Pair>> brute_force(const std::vector<double>& x, const std::vector<double>& v, double L,
+                                           double delta, double jump, double cutoff) {
+  const int n = static_cast<int>(x.size() / 3);
+  std::vector<std::vector<Pair>> out(n);
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) {
+      if (j == i) continue;
+      for (int kx = -1; kx <= 1; ++kx)
+        for (int ky = -1; ky <= 1; ++ky)
+          for (int kz = -2; kz <= 2; ++kz) {
+            const double d[3] = {x[3 * i] - (x[3 * j] + kx * L), x[3 * i + 1] - (x[3 * j + 1] + ky * L),
+                                 x[3 * i + 2] - (x[3 * j + 2] + kx * delta + kz * L)};
+            const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            if (r2 < cutoff * cutoff) {
+              Pair p{j, {d[0], d[1], d[2]},
+                     {v[3 * i] - v[3 * j], v[3 * i + 1] - v[3 * j + 1], v[3 * i + 2] - (v[3 * j + 2] + kx * jump)}};
+              out[i].push_back(p);
+            }
+          }
+    }
+  for (auto& list : out) std::sort(list.begin(), list.end(), [](const Pair& a, const Pair& b) { return a.j < b.j; });
+  return out;
+}
+
+template <class E>
+std::vector<std::vector<Pair>> cell_list_pairs(const std::vector<double>& x, const std::vector<double>& v, double L,
+                                               double delta, double jump, double cutoff, int* nc_out) {
+  using M = typename E::memory_space;
+  const int n = static_cast<int>(x.size() / 3);
+  sph::VectorView<M> xd("x", n);
+  auto xh = Kokkos::create_mirror_view(xd);
+  for (int i = 0; i < n; ++i)
+    for (int a = 0; a < 3; ++a) xh(i, a) = x[3 * i + a];
+  Kokkos::deep_copy(xd, xh);
+  const sph::LeesEdwardsBox box{L, delta, jump};
+  sph::CellList<M> cells;
+  sph::NeighborList<M> list;
+  E exec;
+  sph::build_cell_list(exec, L, cutoff, xd, cells);
+  sph::build_neighbor_list(exec, box, cutoff, xd, cells, list);
+  exec.fence();
+  *nc_out = cells.nc;
+  auto off = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), list.offsets);
+  auto nb = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), list.neighbors);
+  std::vector<std::vector<Pair>> out(n);
+  for (int i = 0; i < n; ++i) {
+    for (int p = off(i); p < off(i + 1); ++p) {
+      const int j = nb(p);
+      Pair q{j, {x[3 * i] - x[3 * j], x[3 * i + 1] - x[3 * j + 1], x[3 * i + 2] - x[3 * j + 2]},
+             {v[3 * i] - v[3 * j], v[3 * i + 1] - v[3 * j + 1], v[3 * i + 2] - v[3 * j + 2]}};
+      box.minimum_image(q.d, q.dv);
+      out[i].push_back(q);
+    }
+    std::sort(out[i].begin(), out[i].end(), [](const Pair& a, const Pair& b) { return a.j < b.j; });
+  }
+  return out;
+}
+
+void expect_same(const std::vector<std::vector<Pair>>& a, const std::vector<std::vector<Pair>>& b, double L,
+                 const char* what) {
+  ASSERT_EQ(a.size(), b.size());
+  long pairs = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    ASSERT_EQ(a[i].size(), b[i].size()) << what << ": particle " << i;
+    for (std::size_t k = 0; k < a[i].size(); ++k) {
+      ASSERT_EQ(a[i][k].j, b[i][k].j) << what << ": particle " << i;
+      for (int c = 0; c < 3; ++c) {
+        ASSERT_NEAR(a[i][k].d[c], b[i][k].d[c], 1e-12 * L) << what << ": pair " << i << "," << a[i][k].j;
+        ASSERT_NEAR(a[i][k].dv[c], b[i][k].dv[c], 1e-12) << what << ": pair " << i << "," << a[i][k].j;
+      }
+    }
+    pairs += static_cast<long>(a[i].size());
+  }
+  EXPECT_GT(pairs, 0) << what;
+}
+
+TYPED_TEST(Neighbors, CellListEqualsBruteForceLeesEdwards) {
+  std::mt19937_64 gen(12345);
+  std::uniform_real_distribution<double> u(-0.5, 0.5);
+  struct Case {
+    double L, cutoff;
+    int n;
+  };
+  // nc = 5 (the paper's cell: L = 10 s, cutoff 2 s), nc = 3 (smallest cell grid), nc = 4, nc = 7 with
+  // cell width above the cutoff, and a box too small for cells (brute-force path).
+  for (const Case c : {Case{10.0, 2.0, 600}, Case{6.3, 2.0, 300}, Case{8.0, 2.0, 400}, Case{15.0, 2.1, 900},
+                       Case{5.0, 2.0, 200}}) {
+    const double w = c.L / std::max(1, static_cast<int>(c.L / c.cutoff));
+    for (double delta : {0.0, w * (1.0 - 1e-12), 0.37 * c.L, c.L * (1.0 - 1e-12)}) {
+      std::vector<double> x(3 * c.n), v(3 * c.n);
+      for (double& xa : x) xa = c.L * u(gen);
+      for (double& va : v) va = u(gen);
+      // Some particles exactly on cell faces and on the box faces.
+      for (int k = 0; k < c.n / 10; ++k) {
+        const int a = k % 3;
+        x[3 * k + a] = -0.5 * c.L + w * (k % std::max(1, static_cast<int>(c.L / w)));
+      }
+      const double jump = 2.5;
+      int nc = 0;
+      const auto cells = cell_list_pairs<TypeParam>(x, v, c.L, delta, jump, c.cutoff, &nc);
+      const auto brute = brute_force(x, v, c.L, delta, jump, c.cutoff);
+      SCOPED_TRACE(::testing::Message() << "L = " << c.L << ", nc = " << nc << ", delta = " << delta);
+      expect_same(cells, brute, c.L, "Lees-Edwards");
+    }
+  }
+}
+
+TYPED_TEST(Neighbors, DeterministicOrder) {
+  // Two builds of the same state give identical lists in identical order.
+  std::mt19937_64 gen(7);
+  std::uniform_real_distribution<double> u(-5.0, 5.0);
+  std::vector<double> x(3000), v(3000, 0.0);
+  for (double& xa : x) xa = u(gen);
+  int nc = 0;
+  const auto a = cell_list_pairs<TypeParam>(x, v, 10.0, 0.4, 1.0, 2.0, &nc);
+  const auto b = cell_list_pairs<TypeParam>(x, v, 10.0, 0.4, 1.0, 2.0, &nc);
+  EXPECT_EQ(nc, 5);
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    ASSERT_EQ(a[i].size(), b[i].size());
+    for (std::size_t k = 0; k < a[i].size(); ++k) ASSERT_EQ(a[i][k].j, b[i][k].j);
+  }
+}
+
+}  // namespace
