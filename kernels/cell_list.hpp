@@ -35,7 +35,8 @@ inline int cells_per_side(double L, double cutoff) {
 
 namespace detail {
 KOKKOS_INLINE_FUNCTION int cell_coordinate(double x, double half_L, double inv_w, int nc) {
-  int c = static_cast<int>(math::floor((x + half_L) * inv_w));
+  // Truncation is floor for the non-negative values of a position in the box; the clamp catches the rest.
+  int c = static_cast<int>((x + half_L) * inv_w);
   return c < 0 ? 0 : (c >= nc ? nc - 1 : c);
 }
 }  // namespace detail

@@ -10,6 +10,27 @@
 
 namespace sph {
 
+// Nearest periodic image of a coordinate difference d: subtracts whole box lengths until |d| <= L/2.
+// The same as d - L rint(d/L) except at exact ties |d| = L/2 (left as they are, so wrap(-d) = -wrap(d)
+// exactly, which keeps pair forces antisymmetric bit for bit), and branch-only: no libm rounding call in the
+// innermost loops. Valid for |d| < 2.5 L, which holds for any pair of wrapped positions after a
+// Lees–Edwards shift (|d_z| < L + delta < 2L).
+KOKKOS_INLINE_FUNCTION double wrap_difference(double d, double L) {
+  const double half = 0.5 * L;
+  if (d > half) d -= L;
+  if (d > half) d -= L;
+  if (d < -half) d += L;
+  if (d < -half) d += L;
+  return d;
+}
+
+// The image index n of d_x -> d_x - n L for |d_x| < 1.5 L (positions in the box), with the tie rule of
+// wrap_difference: n = +1 means the nearest image of j lies across +x of the box (i near +x, j near -x).
+KOKKOS_INLINE_FUNCTION double image_index(double d, double L) {
+  const double half = 0.5 * L;
+  return d > half ? 1.0 : (d < -half ? -1.0 : 0.0);
+}
+
 // Lees–Edwards boundaries: shear in z across x.
 struct LeesEdwardsBox {
   double L;          // edge length
@@ -17,15 +38,15 @@ struct LeesEdwardsBox {
   double jump;       // velocity jump shear_rate * L across the x faces
 
   // Pair vector d = r_i - r_j (in: raw coordinate differences; out: nearest image) and, when dv != nullptr,
-  // velocity difference of the same image. n = rint(dx/L); dx -= nL; dz -= n delta; dv_z -= n jump;
-  // then plain periodic wrap of dy and dz.
+  // velocity difference of the same image. n = image_index(dx) (rint(dx/L) for |dx| < L); dx -= nL;
+  // dz -= n delta; dv_z -= n jump; then plain periodic wrap of dy and dz.
   KOKKOS_INLINE_FUNCTION void minimum_image(double d[3], double dv[3]) const {
-    const double n = math::rint(d[0] / L);
+    const double n = image_index(d[0], L);
     d[0] -= n * L;
     d[2] -= n * offset;
     if (dv) dv[2] -= n * jump;
-    d[1] -= L * math::rint(d[1] / L);
-    d[2] -= L * math::rint(d[2] / L);
+    d[1] = wrap_difference(d[1], L);
+    d[2] = wrap_difference(d[2], L);
   }
   KOKKOS_INLINE_FUNCTION void minimum_image(double d[3]) const { minimum_image(d, nullptr); }
   // The z shift of the cell list's window for a neighbour cell across +x (sign = +1) or -x (sign = -1):
@@ -39,7 +60,9 @@ struct PeriodicBox {
   double L;
 
   KOKKOS_INLINE_FUNCTION void minimum_image(double d[3], double* /*dv*/) const {
-    for (int a = 0; a < 3; ++a) d[a] -= L * math::rint(d[a] / L);
+    d[0] -= image_index(d[0], L) * L;
+    d[1] = wrap_difference(d[1], L);
+    d[2] = wrap_difference(d[2], L);
   }
   KOKKOS_INLINE_FUNCTION void minimum_image(double d[3]) const { minimum_image(d, nullptr); }
   KOKKOS_INLINE_FUNCTION double seam_shift() const { return 0.0; }

@@ -1,2 +1,135 @@
-// Placeholder entry point; replaced by the CLI.
-int main() { return 0; }
+// sphshear command line: parses, then calls the library. Exit status 0 on success; otherwise one clear
+// line on stderr and a non-zero status (2 bad input, 3 refused long run, 4 packing failed, 5 output error,
+// 6 non-finite state, 130 interrupted).
+#include <cstdio>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <Kokkos_Core.hpp>
+#include <fmt/format.h>
+
+#include "config.hpp"
+#include "run.hpp"
+#include "run_file.hpp"
+#include "sphshear_config.hpp"
+
+namespace {
+
+std::string kokkos_version() {
+  return fmt::format("{}.{}.{}", KOKKOS_VERSION / 10000, KOKKOS_VERSION / 100 % 100, KOKKOS_VERSION % 100);
+}
+
+std::string enabled_backends() {
+  std::string s;
+  auto add = [&](const char* name) { s += s.empty() ? name : std::string(", ") + name; };
+#ifdef KOKKOS_ENABLE_SERIAL
+  add("Serial");
+#endif
+#ifdef KOKKOS_ENABLE_OPENMP
+  add("OpenMP");
+#endif
+#ifdef KOKKOS_ENABLE_THREADS
+  add("Threads");
+#endif
+#ifdef KOKKOS_ENABLE_CUDA
+  add("Cuda");
+#endif
+#ifdef KOKKOS_ENABLE_HIP
+  add("HIP");
+#endif
+#ifdef KOKKOS_ENABLE_SYCL
+  add("SYCL");
+#endif
+  return s;
+}
+
+int cmd_info() {
+  std::cout << "sphshear " << SPHSHEAR_VERSION_STRING << "\n"
+            << "  Kokkos version:          " << kokkos_version() << "\n"
+            << "  enabled backends:        " << enabled_backends() << "\n"
+            << "  build backend:           " << SPHSHEAR_BACKEND_NAME << "\n"
+            << "  run execution space:     " << sph::default_execution_space_description() << "\n"
+            << "  Kokkos default space:    " << Kokkos::DefaultExecutionSpace::name() << " (concurrency "
+            << Kokkos::DefaultExecutionSpace().concurrency() << ")\n";
+  return 0;
+}
+
+int cmd_run(const std::string& file, const std::vector<std::string>& overrides, bool allow_long,
+            const std::string& progress, bool print_config) {
+  sph::Config config = file.empty() ? sph::default_config() : sph::load_config_file(file);
+  sph::apply_overrides(config, overrides);
+  sph::validate(config);
+  if (print_config) {
+    std::cout << sph::to_toml(config);
+    return 0;
+  }
+  sph::RunOptions options;
+  options.allow_long = allow_long;
+  options.progress = progress == "none" ? sph::ProgressMode::None
+                     : progress == "lines" ? sph::ProgressMode::Lines
+                                           : sph::ProgressMode::Auto;
+  const sph::RunSummary summary = sph::run_case_default(config, options);
+  std::cout << sph::format_results_table(summary);
+  return 0;
+}
+
+int cmd_validate(const std::string& path) {
+  const std::vector<std::string> problems = sph::validate_run_file(path, false);
+  if (problems.empty()) {
+    std::cout << path << ": valid " << sph::run_file_schema << " file, status " << sph::read_status(path) << "\n";
+    return 0;
+  }
+  for (const std::string& p : problems) std::cerr << path << ": " << p << "\n";
+  return 1;
+}
+
+}  // namespace
+
+int main(int argc, char* argv[]) {
+  Kokkos::ScopeGuard kokkos(argc, argv);  // takes the --kokkos-* options out of argv
+
+  CLI::App app{"sphshear: SPH shear cell with Lees-Edwards boundaries and implicit-viscosity measurement"};
+  app.set_version_flag("--version", std::string("sphshear ") + SPHSHEAR_VERSION_STRING);
+  app.require_subcommand(1);
+  app.footer("Kokkos options (--kokkos-threads=N, ...) are accepted before or after the command.");
+
+  auto* run = app.add_subcommand("run", "run one shear case (the embedded default when no FILE is given)");
+  std::string run_file;
+  std::vector<std::string> overrides;
+  bool allow_long = false, print_config = false;
+  std::string progress = "auto";
+  run->add_option("FILE", run_file, "TOML input (docs/input.md)")->check(CLI::ExistingFile);
+  run->add_option("--set", overrides, "override one key: section.key=value (repeatable)")->take_all();
+  run->add_flag("--allow-long", allow_long, "allow runs above run.step_limit steps");
+  run->add_option("--progress", progress, "progress display: auto (live line on a terminal), lines, none")
+      ->check(CLI::IsMember({"auto", "lines", "none"}));
+  run->add_flag("--print-config", print_config, "print the resolved input as TOML and exit");
+
+  auto* info = app.add_subcommand("info", "code version, Kokkos version, backends, execution space");
+  auto* validate = app.add_subcommand("validate", "check a run file against the HDF5 schema");
+  std::string validate_path;
+  validate->add_option("FILE", validate_path, "run file (.h5)")->required();
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  try {
+    if (*info) return cmd_info();
+    if (*run) return cmd_run(run_file, overrides, allow_long, progress, print_config);
+    if (*validate) return cmd_validate(validate_path);
+  } catch (const sph::ConfigError& e) {
+    std::cerr << "sphshear: input error: " << e.what() << "\n";
+    return 2;
+  } catch (const sph::RunError& e) {
+    std::cerr << "sphshear: " << e.what() << "\n";
+    return e.exit_code;
+  } catch (const std::exception& e) {
+    std::cerr << "sphshear: error: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}

@@ -48,9 +48,12 @@ std::vector<double> copy_out1(const View& view) {
 double uniform01(std::mt19937_64& gen) { return static_cast<double>(gen() >> 11) * 0x1.0p-53; }
 
 // Packing constants, in units of s and of the packing pseudo time (docs/physics.md).
+// The pseudo time step and damping scale with h/s (the stiffest mode's frequency goes as s/h); at h = s,
+// dt = 0.9 is safely below the stability limit (about 1.1) and zeta = 0.25 damps the slow modes of a packing
+// from perturbation 0.2 in about 1200 steps (measured; zeta = 1 needed 20000).
 constexpr double kPackingBeta = 1.0;
-constexpr double kPackingZeta = 1.0;
-constexpr double kPackingDt = 0.2;
+constexpr double kPackingZeta = 0.25;  // times s/h
+constexpr double kPackingDt = 0.9;     // times h/s
 
 }  // namespace
 
@@ -166,7 +169,7 @@ PackingOutcome Simulation<E>::pack() {
   }
   CellList<memory_space> cells;
   NeighborList<memory_space> list;
-  const PackingParams pp{hs, kPackingBeta, kPackingZeta, kPackingDt};
+  const PackingParams pp{hs, kPackingBeta, kPackingZeta / hs, kPackingDt * hs};
   const double tol = config_.packing.tolerance;
   PackingOutcome out;
   std::int64_t k = 0;

@@ -1,0 +1,60 @@
+// One whole run: packing, shear run, sampling, averaging and the HDF5 run file, with progress, a step limit,
+// and safe stops (non-finite state, SIGINT/SIGTERM) that keep everything written so far.
+#pragma once
+
+#include <cstdint>
+#include <iosfwd>
+#include <stdexcept>
+#include <string>
+
+#include "config.hpp"
+#include "run_record.hpp"
+
+namespace sph {
+
+enum class ProgressMode {
+  Auto,   // a live line on a terminal, plain log lines otherwise
+  Lines,  // plain log lines (about every 10 % and at least every minute)
+  None
+};
+
+struct RunOptions {
+  ProgressMode progress = ProgressMode::Auto;
+  bool allow_long = false;     // also allowed by run.allow_long in the input
+  bool write_file = true;      // false: no HDF5 output (tests, benchmarks)
+  std::ostream* log = nullptr; // where progress and log lines go (default std::cerr)
+};
+
+struct RunSummary {
+  Config config;
+  Derived derived;
+  PackingOutcome packing;
+  Results results;
+  std::int64_t steps = 0;
+  double wall_seconds = 0.0;      // time loop only (packing excluded)
+  double packing_seconds = 0.0;
+  double microseconds_per_step = 0.0;
+  std::string file;               // run file written ("" if none)
+  std::string execution_space;
+};
+
+// The run was refused or stopped; the message is one line for the user. `exit_code` is what the CLI returns.
+struct RunError : std::runtime_error {
+  RunError(const std::string& what, int code) : std::runtime_error(what), exit_code(code) {}
+  int exit_code;
+};
+
+// Runs a validated configuration on execution space E (an instantiated one: see simulation.hpp).
+template <class E>
+RunSummary run_case(const Config& config, const RunOptions& options = RunOptions());
+
+// Runs on the execution space this build was configured for (SPHSHEAR_BACKEND).
+RunSummary run_case_default(const Config& config, const RunOptions& options = RunOptions());
+
+// "OpenMP (2 threads)" and the like, for the execution space this build runs on.
+std::string default_execution_space_description();
+
+// The results table printed at the end of a run.
+std::string format_results_table(const RunSummary& summary);
+
+}  // namespace sph
