@@ -6,6 +6,7 @@
 #include <csignal>
 #include <ctime>
 #include <iostream>
+#include <limits>
 #include <sstream>
 
 #include <unistd.h>
@@ -237,6 +238,12 @@ RunSummary run_case(const Config& config, const RunOptions& options) {
   const auto t0 = Clock::now();
   for (std::int64_t k = 1; k <= d.n_steps; ++k) {
     sim.step();
+    if (k == options.inject_nan_at_step) {
+      std::vector<double> v = sim.velocities();
+      v[0] = std::numeric_limits<double>::quiet_NaN();
+      sim.set_state(sim.positions(), v);
+    }
+    if (k == options.raise_sigint_at_step) std::raise(SIGINT);
     if (k % sample_every == 0 || k == d.n_steps) take_sample();
     if (file && snapshot_every > 0 && k % snapshot_every == 0 && k != d.n_steps) file->write_snapshot(sim.snapshot());
     flush_samples(false);

@@ -23,6 +23,9 @@ struct RunOptions {
   bool allow_long = false;     // also allowed by run.allow_long in the input
   bool write_file = true;      // false: no HDF5 output (tests, benchmarks)
   std::ostream* log = nullptr; // where progress and log lines go (default std::cerr)
+  // Fault injection for tests (0: never): after this step, make one velocity NaN, or raise SIGINT.
+  std::int64_t inject_nan_at_step = 0;
+  std::int64_t raise_sigint_at_step = 0;
 };
 
 struct RunSummary {

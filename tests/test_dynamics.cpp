@@ -18,14 +18,21 @@ template <class E>
 class Dynamics : public ::testing::Test {};
 TYPED_TEST_SUITE(Dynamics, sph::test::Backends, sph::test::BackendName);
 
-// Streaming velocity plus seeded random peculiar velocities of amplitude `noise` * shear_rate * s.
+// Adds seeded random peculiar velocities of amplitude `noise` * shear_rate * s with zero total momentum
+// (a net x momentum P_x would make sum m c_z drift as -shear_rate P_x t, which is physics, not an error).
 template <class E>
 void add_noise(sph::Simulation<E>& sim, double noise, unsigned seed) {
   std::vector<double> x = sim.positions(), v = sim.velocities();
   std::mt19937_64 gen(seed);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   const double scale = noise * std::max(sim.config().shear.shear_rate, 1.0) * sim.derived().s;
-  for (double& va : v) va += scale * u(gen);
+  std::vector<double> dv(v.size());
+  double mean[3] = {0, 0, 0};
+  for (std::size_t k = 0; k < v.size(); ++k) {
+    dv[k] = scale * u(gen);
+    mean[k % 3] += dv[k] / sim.n_particles();
+  }
+  for (std::size_t k = 0; k < v.size(); ++k) v[k] += dv[k] - mean[k % 3];
   sim.set_state(x, v);
 }
 
@@ -49,6 +56,7 @@ TYPED_TEST(Dynamics, PairForcesSumToZero) {
 
 TYPED_TEST(Dynamics, PeculiarMomentumConservedThroughCrossings) {
   sph::Config c = sph::default_config();
+  c.fluid.eta0 = 1e-3;  // Re = 10: the random motion survives long enough for particles to cross the x faces
   sph::Simulation<TypeParam> sim(c);
   sim.perturb(0.25, 11);
   sim.set_streaming_velocity();
@@ -84,14 +92,14 @@ TYPED_TEST(Dynamics, PeculiarMomentumConservedThroughCrossings) {
 TYPED_TEST(Dynamics, ZeroShearEqualsPlainPeriodicBitForBit) {
   sph::Config c = sph::default_config();
   c.shear.shear_rate = 0.0;
+  c.fluid.eta0 = 1e-3;
   sph::Simulation<TypeParam> le(c, sph::Boundary::LeesEdwards), pe(c, sph::Boundary::Periodic);
   for (auto* sim : {&le, &pe}) {
     sim->perturb(0.3, 5);
     std::vector<double> v(3 * sim->n_particles());
     std::mt19937_64 gen(6);
-    for (double& va : v) va = 1e-3 * (static_cast<double>(gen() >> 11) * 0x1.0p-53 - 0.5);
+    for (double& va : v) va = 0.4 * (static_cast<double>(gen() >> 11) * 0x1.0p-53 - 0.5);  // m/s, c_s = 1.67 m/s
     sim->set_state(sim->positions(), v);
-    sim->set_time_step(sph::derive([&] { sph::Config d = c; d.shear.shear_rate = 1000.0; return d; }()).dt);
     sim->prepare();
   }
   for (int k = 0; k < 150; ++k) {
@@ -111,33 +119,47 @@ TYPED_TEST(Dynamics, ZeroShearEqualsPlainPeriodicBitForBit) {
   EXPECT_GT(crossings, 0);
 }
 
-TYPED_TEST(Dynamics, EnergyConservedWithoutViscosity) {
+// Largest relative error of E = K + sum m e(rho) over a fixed physical time, with the time step scaled.
+template <class E>
+double energy_error(double dt_scale, double* exchanged) {
   sph::Config c = sph::default_config();
   c.fluid.eta0 = 0.0;
   c.shear.shear_rate = 0.0;
-  sph::Simulation<TypeParam> sim(c);
+  sph::Simulation<E> sim(c);
   sim.perturb(0.1, 21);
+  sim.set_time_step(sim.time_step() * dt_scale);
   sim.prepare();
-  auto energy = [&]() {
-    const sph::StateSums s = sim.sums();
-    return s.kinetic_energy_peculiar + s.internal_energy;
-  };
-  const double e0 = energy();
-  ASSERT_GT(e0, 0.0);
+  sph::StateSums s = sim.sums();
+  const double e0 = s.kinetic_energy_peculiar + s.internal_energy;
   double worst = 0.0, ke_max = 0.0;
-  for (int k = 0; k < 2000; ++k) {
+  const int steps = static_cast<int>(std::lround(1000 / dt_scale));
+  for (int k = 1; k <= steps; ++k) {
     sim.step();
-    if (k % 10 == 9) {
-      const sph::StateSums s = sim.sums();
+    if (k % 5 == 0) {
+      s = sim.sums();
       worst = std::max(worst, std::fabs(s.kinetic_energy_peculiar + s.internal_energy - e0) / e0);
       ke_max = std::max(ke_max, s.kinetic_energy_peculiar);
     }
   }
-  // Energy flows between kinetic and internal parts (a real exchange) ...
-  EXPECT_GT(ke_max, 0.1 * e0);
-  // ... while the total stays within the bound of velocity Verlet at this time step (dt = 0.25 h/c_s).
-  EXPECT_LT(worst, 2e-3) << "relative energy error " << worst;
-  this->RecordProperty("relative_energy_error", std::to_string(worst));
+  *exchanged = ke_max / e0;
+  return worst;
+}
+
+TYPED_TEST(Dynamics, EnergyConservedWithoutViscosity) {
+  // eta0 = 0, no shear, perturbed lattice: velocity Verlet keeps E bounded with an error of order dt^2.
+  // Measured over 1000 steps of dt = 0.25 h/c_s, checked every 5 steps: 1.11e-2 at dt, 2.8e-3 at dt/2
+  // (ratio 4.0), no drift.
+  double exchanged = 0.0, exchanged_half = 0.0;
+  const double err = energy_error<TypeParam>(1.0, &exchanged);
+  const double err_half = energy_error<TypeParam>(0.5, &exchanged_half);
+  EXPECT_GT(exchanged, 0.3);  // a real exchange between kinetic and internal energy
+  EXPECT_LT(err, 1.5e-2);
+  EXPECT_LT(err_half, 4e-3);
+  // Second order: halving dt divides the error by about 4.
+  EXPECT_GT(err / err_half, 3.0);
+  EXPECT_LT(err / err_half, 5.5);
+  this->RecordProperty("relative_energy_error_dt", std::to_string(err));
+  this->RecordProperty("relative_energy_error_half_dt", std::to_string(err_half));
 }
 
 TYPED_TEST(Dynamics, EnergyBalanceUnderShear) {
@@ -147,7 +169,7 @@ TYPED_TEST(Dynamics, EnergyBalanceUnderShear) {
   sim.perturb(0.2, 31);
   sim.set_streaming_velocity();
   sim.prepare();
-  const double V = sim.derived().volume, rate = c.shear.shear_rate, dt = sim.time_step();
+  const double rate = c.shear.shear_rate, dt = sim.time_step();
   auto power = [&](const sph::StateSums& s) {
     const double sigma_xz = s.kinetic(0, 2) + s.potential(0, 2) + s.dissipative(0, 2);  // sums, x V
     return -rate * sigma_xz;  // shear_rate V S_tot with S_tot = -sigma_xz

@@ -89,7 +89,9 @@ TYPED_TEST(Lattice, AffinelyShearedLatticeKeepsDensityAcrossTheSeam) {
       ASSERT_NEAR(gamma[i], gamma[0], 1e-13) << "strain " << strain << " particle " << i;
       ASSERT_LT(grad[i], 1e-13) << "strain " << strain << " particle " << i;
     }
-    if (strain == 0.0) EXPECT_NEAR(gamma[0], kRhoLattice, 5e-9);
+    if (strain == 0.0) {
+      EXPECT_NEAR(gamma[0], kRhoLattice, 5e-9);
+    }
   }
 }
 
