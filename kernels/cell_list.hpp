@@ -4,7 +4,9 @@
 // Cells have width w = L / nc >= cutoff, nc = floor(L / cutoff). A particle in cell (cx, cy, cz) searches the
 // 3 x 3 x 3 block around it, except that a neighbour cell across an x face holds images shifted in z by the
 // Lees–Edwards offset: there the z window is shifted by -(+-)delta and widened to 4 cells (delta is not a
-// whole number of cells). With nc < 3 every particle is a candidate of every other (one cell, brute force).
+// whole number of cells). The stencil hands each candidate over with the shift of the image it sees, so the
+// candidate test needs no minimum-image search. With nc < 3 every particle is a candidate of every other
+// (one cell, brute force).
 // Inside a cell particles are sorted by index, so neighbour lists and every sum over them come out in the
 // same order on every backend and thread count.
 #pragma once
@@ -107,19 +109,17 @@ void build_cell_list(const ExecutionSpace& exec, double L, double cutoff, const 
       });
 }
 
-// Calls visit(j) for every candidate neighbour j != i of particle i (a superset of the particles within the
-// cutoff, each exactly once), in a fixed order. `seam_shift` is the Lees–Edwards offset delta (0 for plain
-// periodic boxes).
+// Calls visit(j, sx, sy, sz) for every candidate neighbour j != i of particle i, with the shift s of the
+// image of j that the cell stencil looks at (the image sits at x_j + s): every j within the cutoff of i comes
+// with the shift of its nearest image, exactly once, in a fixed order. `seam_shift` is the Lees–Edwards
+// offset delta (0 for plain periodic boxes). Needs nc >= 3. Across an x face the z window spans 4 cells; with
+// nc = 3 its first and last cell are the same cell seen through two images a box length apart, and at most
+// one of them can be within the cutoff (2 cutoff < L).
 template <class MemorySpace, class Visitor>
 KOKKOS_INLINE_FUNCTION void for_each_candidate(const CellList<MemorySpace>& cells, const int i,
                                                const double seam_shift, Visitor&& visit) {
   const int nc = cells.nc;
-  if (nc == 1) {
-    const int n = static_cast<int>(cells.particles.extent(0));
-    for (int j = 0; j < n; ++j)
-      if (j != i) visit(j);
-    return;
-  }
+  const double L = cells.L;
   const int c = cells.cell_of(i);
   const int cx = c / (nc * nc), cy = (c / nc) % nc, cz = c % nc;
   const double shift_cells = seam_shift / cells.width;
@@ -127,35 +127,48 @@ KOKKOS_INLINE_FUNCTION void for_each_candidate(const CellList<MemorySpace>& cell
     int X = cx + ox, cross = 0;
     if (X < 0) { X += nc; cross = -1; }
     if (X >= nc) { X -= nc; cross = 1; }
-    // Images across +x sit at z + delta: i needs j with z_j in [z_lo - w - delta, z_lo + 2w - delta).
+    const double sx = cross * L;
+    // An image across +x sits at z + delta: i needs j with z_j in [z_lo - w - delta, z_lo + 2w - delta).
     int zfirst = cz - 1, zcount = 3;
     if (cross != 0) {
       zfirst = static_cast<int>(math::floor(cz - cross * shift_cells)) - 1;
-      zcount = nc < 4 ? nc : 4;
+      zcount = 4;
     }
     for (int oy = -1; oy <= 1; ++oy) {
-      const int Y = (cy + oy + nc) % nc;
+      int Y = cy + oy;
+      double sy = 0.0;
+      if (Y < 0) { Y += nc; sy = -L; }
+      if (Y >= nc) { Y -= nc; sy = L; }
       for (int k = 0; k < zcount; ++k) {
-        int Z = (zfirst + k) % nc;
-        if (Z < 0) Z += nc;
+        const int Zu = zfirst + k;  // unwrapped cell index
+        const int wraps = Zu >= 0 ? Zu / nc : -((-Zu + nc - 1) / nc);
+        const int Z = Zu - wraps * nc;
+        const double sz = cross * seam_shift + wraps * L;
         const int cell = (X * nc + Y) * nc + Z;
-        for (int p = cells.cell_start(cell); p < cells.cell_start(cell + 1); ++p) {
+        const int end = cells.cell_start(cell + 1);
+        for (int p = cells.cell_start(cell); p < end; ++p) {
           const int j = cells.particles(p);
-          if (j != i) visit(j);
+          if (j != i) visit(j, sx, sy, sz);
         }
       }
     }
   }
 }
 
-// Full neighbour list in compressed rows: the neighbours of i are neighbors(offsets(i) .. offsets(i+1)-1),
-// all j != i whose minimum-image distance is below the cutoff.
+// Full neighbour list: the neighbours of i are neighbor(i, 0 .. count(i)-1), all j != i whose
+// minimum-image distance is below the cutoff, in the fixed candidate order of for_each_candidate. Stored
+// as an n x capacity array (row i contiguous on host; with the GPU's LayoutLeft, entry k of consecutive
+// particles is contiguous, so a warp's loads coalesce), filled in one pass; a row that overflows makes the
+// build grow the capacity and fill again.
 template <class MemorySpace>
 struct NeighborList {
-  CountView<MemorySpace> offsets;   // n + 1
-  CountView<MemorySpace> counts;    // n, scratch of the build
-  IndexView<MemorySpace> neighbors;
+  CountView<MemorySpace> counts;                    // n
+  Kokkos::View<int**, MemorySpace> neighbors;       // n x capacity
+  int capacity = 0;
   int max_neighbors = 0;
+
+  KOKKOS_INLINE_FUNCTION int count(const int i) const { return counts(i); }
+  KOKKOS_INLINE_FUNCTION int neighbor(const int i, const int k) const { return neighbors(i, k); }
 };
 
 template <class ExecutionSpace, class MemorySpace, class Box>
@@ -164,53 +177,50 @@ void build_neighbor_list(const ExecutionSpace& exec, const Box& box, double cuto
   static_assert(Kokkos::SpaceAccessibility<ExecutionSpace, MemorySpace>::accessible,
                 "build_neighbor_list: the execution space cannot access the particle memory");
   const int n = static_cast<int>(x.extent(0));
-  if (static_cast<int>(list.offsets.extent(0)) != n + 1) {
-    list.offsets = CountView<MemorySpace>("sph::neighbor_offsets", n + 1);
-    list.counts = CountView<MemorySpace>("sph::neighbor_counts", n);
-  }
-  auto offsets = list.offsets;
-  auto counts = list.counts;
+  if (static_cast<int>(list.counts.extent(0)) != n) list.counts = CountView<MemorySpace>("sph::neighbor_counts", n);
+  if (list.capacity == 0) list.capacity = 48;
   const double cut2 = cutoff * cutoff;
   const double shift = box.seam_shift();
-
-  // Pass 1: count.
-  Kokkos::parallel_for(
-      "sph::neighbor_count", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, n), KOKKOS_LAMBDA(const int i) {
-        int count = 0;
-        for_each_candidate(cells, i, shift, [&](const int j) {
-          double d[3] = {x(i, 0) - x(j, 0), x(i, 1) - x(j, 1), x(i, 2) - x(j, 2)};
-          box.minimum_image(d);
-          if (d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < cut2) ++count;
-        });
-        counts(i) = count;
-      });
-  int total = 0, max_count = 0;
-  Kokkos::parallel_reduce(
-      "sph::neighbor_max", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, n),
-      KOKKOS_LAMBDA(const int i, int& m) { m = counts(i) > m ? counts(i) : m; }, Kokkos::Max<int>(max_count));
-  Kokkos::parallel_scan(
-      "sph::neighbor_offsets", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, n + 1),
-      KOKKOS_LAMBDA(const int i, int& running, const bool final) {
-        const int count = i < n ? counts(i) : 0;
-        if (final) offsets(i) = running;
-        running += count;
-      },
-      total);
-  list.max_neighbors = max_count;
-  if (static_cast<int>(list.neighbors.extent(0)) < total)
-    list.neighbors = IndexView<MemorySpace>(Kokkos::view_alloc(Kokkos::WithoutInitializing, "sph::neighbors"),
-                                            total + total / 8 + 64);
-  auto neighbors = list.neighbors;
-  // Pass 2: fill, in the same order as the count.
-  Kokkos::parallel_for(
-      "sph::neighbor_fill", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, n), KOKKOS_LAMBDA(const int i) {
-        int p = offsets(i);
-        for_each_candidate(cells, i, shift, [&](const int j) {
-          double d[3] = {x(i, 0) - x(j, 0), x(i, 1) - x(j, 1), x(i, 2) - x(j, 2)};
-          box.minimum_image(d);
-          if (d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < cut2) neighbors(p++) = j;
-        });
-      });
+  for (;;) {
+    if (static_cast<int>(list.neighbors.extent(0)) != n || static_cast<int>(list.neighbors.extent(1)) != list.capacity)
+      list.neighbors = Kokkos::View<int**, MemorySpace>(
+          Kokkos::view_alloc(Kokkos::WithoutInitializing, "sph::neighbors"), n, list.capacity);
+    const auto counts = list.counts;
+    const auto neighbors = list.neighbors;
+    const int capacity = list.capacity;
+    int max_count = 0;
+    Kokkos::parallel_reduce(
+        "sph::neighbor_list", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, n),
+        KOKKOS_LAMBDA(const int i, int& m) {
+          const double xi = x(i, 0), yi = x(i, 1), zi = x(i, 2);
+          int count = 0;
+          auto accept = [&](const int j, const double r2) {
+            if (r2 < cut2) {
+              if (count < capacity) neighbors(i, count) = j;
+              ++count;
+            }
+          };
+          if (cells.nc >= 3) {
+            for_each_candidate(cells, i, shift, [&](const int j, double sx, double sy, double sz) {
+              const double dx = xi - x(j, 0) - sx, dy = yi - x(j, 1) - sy, dz = zi - x(j, 2) - sz;
+              accept(j, dx * dx + dy * dy + dz * dz);
+            });
+          } else {  // box too small for a 3 x 3 x 3 stencil: every particle is a candidate
+            for (int j = 0; j < n; ++j) {
+              if (j == i) continue;
+              double d[3] = {xi - x(j, 0), yi - x(j, 1), zi - x(j, 2)};
+              box.minimum_image(d);
+              accept(j, d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+            }
+          }
+          counts(i) = count;
+          if (count > m) m = count;
+        },
+        Kokkos::Max<int>(max_count));
+    list.max_neighbors = max_count;
+    if (max_count <= list.capacity) return;
+    list.capacity = max_count + max_count / 4 + 8;  // rare: grow with room and fill again
+  }
 }
 
 }  // namespace sph

@@ -15,15 +15,14 @@ void compute_density(const ExecutionSpace& exec, const Box& box, const SPHParams
                      const VectorView<MemorySpace>& x, const NeighborList<MemorySpace>& list,
                      const ScalarView<MemorySpace>& rho, const ScalarView<MemorySpace>& pressure) {
   const int n = static_cast<int>(x.extent(0));
-  const auto offsets = list.offsets;
-  const auto neighbors = list.neighbors;
+  const NeighborList<MemorySpace> nl = list;
   const double m = params.mass, h = params.h;
   const TaitEOS eos = params.eos;
   Kokkos::parallel_for(
       "sph::density", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, n), KOKKOS_LAMBDA(const int i) {
         double sum = CubicSpline::W(0.0, h);
-        for (int p = offsets(i); p < offsets(i + 1); ++p) {
-          const int j = neighbors(p);
+        for (int k = 0; k < nl.count(i); ++k) {
+          const int j = nl.neighbor(i, k);
           double d[3] = {x(i, 0) - x(j, 0), x(i, 1) - x(j, 1), x(i, 2) - x(j, 2)};
           box.minimum_image(d);
           sum += CubicSpline::W(math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]), h);

@@ -40,16 +40,15 @@ void compute_accelerations(const ExecutionSpace& exec, const Box& box, const SPH
                            const ScalarView<MemorySpace>& rho, const ScalarView<MemorySpace>& pressure,
                            const NeighborList<MemorySpace>& list, const VectorView<MemorySpace>& acc) {
   const int n = static_cast<int>(x.extent(0));
-  const auto offsets = list.offsets;
-  const auto neighbors = list.neighbors;
+  const NeighborList<MemorySpace> nl = list;
   const SPHParams p = params;
   const double inv_m = 1.0 / params.mass;
   Kokkos::parallel_for(
       "sph::forces", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, n), KOKKOS_LAMBDA(const int i) {
         double f[3] = {0.0, 0.0, 0.0};
         const double rho_i = rho(i), P_i = pressure(i);
-        for (int q = offsets(i); q < offsets(i + 1); ++q) {
-          const int j = neighbors(q);
+        for (int k = 0; k < nl.count(i); ++k) {
+          const int j = nl.neighbor(i, k);
           double d[3] = {x(i, 0) - x(j, 0), x(i, 1) - x(j, 1), x(i, 2) - x(j, 2)};
           double dv[3] = {v(i, 0) - v(j, 0), v(i, 1) - v(j, 1), v(i, 2) - v(j, 2)};
           box.minimum_image(d, dv);

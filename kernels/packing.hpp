@@ -59,14 +59,13 @@ void compute_packing_field(const ExecutionSpace& exec, const Box& box, double h,
                            const VectorView<MemorySpace>& x, const NeighborList<MemorySpace>& list,
                            const VectorView<MemorySpace>& grad, const ScalarView<MemorySpace>& gamma) {
   const int n = static_cast<int>(x.extent(0));
-  const auto offsets = list.offsets;
-  const auto neighbors = list.neighbors;
+  const NeighborList<MemorySpace> nl = list;
   Kokkos::parallel_for(
       "sph::packing_field", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, n), KOKKOS_LAMBDA(const int i) {
         double g[3] = {0.0, 0.0, 0.0};
         double sum = CubicSpline::W(0.0, h);
-        for (int q = offsets(i); q < offsets(i + 1); ++q) {
-          const int j = neighbors(q);
+        for (int k = 0; k < nl.count(i); ++k) {
+          const int j = nl.neighbor(i, k);
           double d[3] = {x(i, 0) - x(j, 0), x(i, 1) - x(j, 1), x(i, 2) - x(j, 2)};
           box.minimum_image(d);
           const double r = math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);

@@ -71,8 +71,7 @@ StateSums reduce_state(const ExecutionSpace& exec, const Box& box, const SPHPara
                        const ScalarView<MemorySpace>& rho, const ScalarView<MemorySpace>& pressure,
                        const NeighborList<MemorySpace>& list) {
   const int n = static_cast<int>(x.extent(0));
-  const auto offsets = list.offsets;
-  const auto neighbors = list.neighbors;
+  const NeighborList<MemorySpace> nl = list;
   const SPHParams p = params;
   StateSums result;
   Kokkos::parallel_reduce(
@@ -86,8 +85,8 @@ StateSums reduce_state(const ExecutionSpace& exec, const Box& box, const SPHPara
         s.density += rho_i;
         s.pressure += P_i;
         s.internal_energy += p.mass * p.eos.energy_per_mass(rho_i);
-        for (int q = offsets(i); q < offsets(i + 1); ++q) {
-          const int j = neighbors(q);
+        for (int k = 0; k < nl.count(i); ++k) {
+          const int j = nl.neighbor(i, k);
           double d[3] = {x(i, 0) - x(j, 0), x(i, 1) - x(j, 1), x(i, 2) - x(j, 2)};
           double dv[3] = {v(i, 0) - v(j, 0), v(i, 1) - v(j, 1), v(i, 2) - v(j, 2)};
           box.minimum_image(d, dv);

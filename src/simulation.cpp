@@ -333,11 +333,11 @@ template <class E>
 std::vector<std::vector<int>> Simulation<E>::neighbor_sets() {
   rebuild_neighbors();
   exec_.fence();
-  auto offsets = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), neighbors_.offsets);
+  auto counts = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), neighbors_.counts);
   auto nb = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), neighbors_.neighbors);
   std::vector<std::vector<int>> out(n_);
   for (int i = 0; i < n_; ++i) {
-    out[i].assign(nb.data() + offsets(i), nb.data() + offsets(i + 1));
+    for (int k = 0; k < counts(i); ++k) out[i].push_back(nb(i, k));
     std::sort(out[i].begin(), out[i].end());
   }
   return out;

@@ -68,12 +68,12 @@ std::vector<std::vector<Pair>> cell_list_pairs(const std::vector<double>& x, con
   sph::build_neighbor_list(exec, box, cutoff, xd, cells, list);
   exec.fence();
   *nc_out = cells.nc;
-  auto off = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), list.offsets);
+  auto counts = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), list.counts);
   auto nb = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), list.neighbors);
   std::vector<std::vector<Pair>> out(n);
   for (int i = 0; i < n; ++i) {
-    for (int p = off(i); p < off(i + 1); ++p) {
-      const int j = nb(p);
+    for (int p = 0; p < counts(i); ++p) {
+      const int j = nb(i, p);
       Pair q{j, {x[3 * i] - x[3 * j], x[3 * i + 1] - x[3 * j + 1], x[3 * i + 2] - x[3 * j + 2]},
              {v[3 * i] - v[3 * j], v[3 * i + 1] - v[3 * j + 1], v[3 * i + 2] - v[3 * j + 2]}};
       box.minimum_image(q.d, q.dv);
