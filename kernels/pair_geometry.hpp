@@ -11,10 +11,10 @@
 namespace sph {
 
 // Nearest periodic image of a coordinate difference d: subtracts whole box lengths until |d| <= L/2.
-// The same as d - L rint(d/L) except at exact ties |d| = L/2 (left as they are, so wrap(-d) = -wrap(d)
-// exactly, which keeps pair forces antisymmetric bit for bit), and branch-only: no libm rounding call in the
-// innermost loops. Valid for |d| < 2.5 L, which holds for any pair of wrapped positions after a
-// Lees–Edwards shift (|d_z| < L + delta < 2L).
+// For |d| < 1.5 L this is d - L rint(d/L) (rint rounds ties to even, so d = +-L/2 stays as it is here too);
+// it is odd, wrap(-d) = -wrap(d) exactly, which keeps pair forces antisymmetric bit for bit, and branch-only:
+// no libm rounding call in the innermost loops. Valid for |d| < 2.5 L, which holds for any pair of wrapped
+// positions after a Lees–Edwards shift (|d_z| < L + delta < 2L).
 KOKKOS_INLINE_FUNCTION double wrap_difference(double d, double L) {
   const double half = 0.5 * L;
   if (d > half) d -= L;
