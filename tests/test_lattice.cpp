@@ -95,6 +95,25 @@ TYPED_TEST(Lattice, AffinelyShearedLatticeKeepsDensityAcrossTheSeam) {
   }
 }
 
+TYPED_TEST(Lattice, ShearedLatticeDensityThroughTheSimulationClock) {
+  // The same check through Simulation: the offset comes from the step count (strain = rate dt step).
+  sph::Config c = sph::default_config();
+  const sph::Derived d = sph::derive(c);
+  for (double strain : {0.21, 0.5, 2.93}) {
+    sph::Simulation<TypeParam> sim(c);
+    std::vector<double> x = sim.positions(), v(x.size(), 0.0);
+    for (std::size_t i = 0; i < x.size() / 3; ++i) x[3 * i + 2] += strain * x[3 * i];
+    sim.set_state(x, v);  // wraps z into the box
+    sim.set_time_step(strain / (c.shear.shear_rate * 7));
+    sim.set_step(7);
+    EXPECT_NEAR(sim.offset(), d.L * (strain - std::floor(strain)), 1e-15);
+    sim.prepare();
+    // All equal (the sheared lattice is another lattice: its density differs from the unsheared one).
+    const std::vector<double> rho = sim.densities();
+    for (double r : rho) ASSERT_NEAR(r / rho[0], 1.0, 1e-13) << "strain " << strain;
+  }
+}
+
 TYPED_TEST(Lattice, StaticLatticePotentialStress) {
   // sigma_pot = 1.02004 P (rho0/rho)^2 I on the lattice at rest, for any stiffness and spacing.
   for (double B : {4e2, 4e4}) {
