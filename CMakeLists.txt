@@ -41,7 +41,10 @@ if(NOT "SERIAL" IN_LIST Kokkos_DEVICES)
                       "sphshear uses Serial for host-side reference work and tests")
 endif()
 message(STATUS "sphshear: Kokkos ${Kokkos_VERSION} from ${Kokkos_DIR}, devices ${Kokkos_DEVICES}, backend ${SPHSHEAR_BACKEND}")
-find_package(KokkosKernels REQUIRED HINTS ${_sphshear_kokkos_hints} ${Kokkos_DIR}/../../..)
+# Kokkos Kernels must come from the same install as Kokkos (mixing installs breaks the link): look next to
+# the Kokkos found above first, so a Kokkos_ROOT for a GPU build never picks up the cached 3.4.1 OpenMP one.
+find_package(KokkosKernels REQUIRED HINTS ${Kokkos_DIR}/../../.. ${_sphshear_kokkos_hints})
+message(STATUS "sphshear: Kokkos Kernels ${KokkosKernels_VERSION} from ${KokkosKernels_DIR}")
 
 # ---- Other dependencies (Debian packages) ---------------------------------------------------------
 find_package(HDF5 REQUIRED COMPONENTS C)

@@ -2,11 +2,13 @@
 # Install what sphshear needs on Debian 12 and build Kokkos + Kokkos Kernels 3.4.1 (OpenMP + Serial)
 # from Debian's own trilinos source package into a cached prefix.
 #
-#   scripts/setup.sh [--prefix DIR] [--no-apt] [--jobs N]
+#   scripts/setup.sh [--prefix DIR] [--no-apt] [--no-kokkos] [--jobs N]
 #
 # The prefix (default: $SPHSHEAR_DEPS, else /opt/sphshear-deps as root, else ~/.cache/sphshear-deps)
 # receives kokkos-3.4.1-openmp/ with a stamp of the versions and options it was built with; a complete,
 # matching install is reused, anything else is rebuilt. Prints the Kokkos_ROOT to use on its last line.
+# --no-apt never calls apt-get (missing packages are an error); --no-kokkos installs only the Debian
+# packages (for GPU builds against your own Kokkos 4.x) and prints nothing on stdout.
 set -euo pipefail
 
 KOKKOS_VERSION=3.4.1
@@ -23,15 +25,17 @@ die() { printf '[setup] error: %s\n' "$*" >&2; exit 1; }
 
 prefix="${SPHSHEAR_DEPS:-}"
 use_apt=1
+build_kokkos=1
 jobs=$(nproc 2>/dev/null || echo 2)
 while [ $# -gt 0 ]; do
   case "$1" in
     --prefix) prefix="$2"; shift 2 ;;
     --prefix=*) prefix="${1#--prefix=}"; shift ;;
     --no-apt) use_apt=0; shift ;;
+    --no-kokkos) build_kokkos=0; shift ;;
     --jobs) jobs="$2"; shift 2 ;;
-    -h|--help) sed -n '2,10p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
-    *) die "unknown option '$1' (allowed: --prefix DIR, --no-apt, --jobs N)" ;;
+    -h|--help) sed -n '2,11p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    *) die "unknown option '$1' (allowed: --prefix DIR, --no-apt, --no-kokkos, --jobs N)" ;;
   esac
 done
 if [ -z "$prefix" ]; then
@@ -46,13 +50,19 @@ done
 if [ -n "$missing" ]; then
   if [ "$use_apt" = 1 ] && [ "$(id -u)" = 0 ]; then
     say "installing Debian packages:$missing"
-    export DEBIAN_FRONTEND=noninteractive
+    export DEBIAN_FRONTEND=noninteractive DEBCONF_NOWARNINGS=yes
     apt-get update -qq
     # shellcheck disable=SC2086
     apt-get install -y -qq --no-install-recommends $missing >/dev/null
   else
     die "missing Debian packages:$missing (install them as root, or run this script as root)"
   fi
+else
+  say "Debian packages: all present"
+fi
+if [ "$build_kokkos" = 0 ]; then
+  say "skipping the Kokkos build (--no-kokkos)"
+  exit 0
 fi
 
 # ---- 2. Kokkos + Kokkos Kernels from Debian's trilinos source ------------------------------------
@@ -93,6 +103,19 @@ mkdir -p "$work/apt/lists/partial" "$work/apt/cache/archives/partial" "$work/src
 echo "deb-src [signed-by=/usr/share/keyrings/debian-archive-keyring.gpg] $archive bookworm main" > "$work/apt/sources.list"
 aptopts=(-o "Dir::Etc::SourceList=$work/apt/sources.list" -o "Dir::Etc::SourceParts=/dev/null"
          -o "Dir::State::Lists=$work/apt/lists" -o "Dir::Cache=$work/apt/cache" -o "Debug::NoLocking=1")
+# As root, apt downloads as its sandbox user _apt, which must be able to write the download directories
+# (as in /var/lib/apt/lists/partial). Hand them to _apt; where _apt cannot reach them (a TMPDIR below a
+# private directory), download as root instead of letting apt warn about it.
+if [ "$(id -u)" = 0 ]; then
+  chmod 755 "$work"
+  if id -u _apt >/dev/null 2>&1 \
+     && chown _apt:root "$work/apt/lists/partial" "$work/apt/cache/archives/partial" "$work/src" \
+     && runuser -u _apt -- test -w "$work/src" 2>/dev/null; then
+    :
+  else
+    aptopts+=(-o "APT::Sandbox::User=root")
+  fi
+fi
 say "fetching the trilinos source index (private apt list)"
 apt-get "${aptopts[@]}" update -qq
 ( cd "$work/src" && apt-get "${aptopts[@]}" source --download-only -qq "trilinos" ) \

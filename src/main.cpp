@@ -1,5 +1,5 @@
 // sphshear command line: parses, then calls the library. Exit status 0 on success; otherwise one clear
-// line on stderr and a non-zero status (2 bad input, 3 refused long run, 4 packing failed, 5 output error,
+// line on stderr and a non-zero status (2 bad input or command line, 3 refused long run, 4 packing failed, 5 output error,
 // 6 non-finite state, 130 interrupted).
 #include <cstdio>
 #include <iostream>
@@ -88,8 +88,6 @@ int cmd_validate(const std::string& path) {
 }  // namespace
 
 int main(int argc, char* argv[]) {
-  Kokkos::ScopeGuard kokkos(argc, argv);  // takes the --kokkos-* options out of argv
-
   CLI::App app{"sphshear: SPH shear cell with Lees-Edwards boundaries and implicit-viscosity measurement"};
   app.set_version_flag("--version", std::string("sphshear ") + SPHSHEAR_VERSION_STRING);
   app.require_subcommand(1);
@@ -112,11 +110,19 @@ int main(int argc, char* argv[]) {
   std::string validate_path;
   validate->add_option("FILE", validate_path, "run file (.h5)")->required();
 
+  // Kokkos' own options (--kokkos-threads=N, ...) pass through CLI11 as extras and go to Kokkos, which is
+  // initialised only once a command runs (so --help and --version print without Kokkos' banner).
+  for (CLI::App* sub : {run, info, validate}) sub->allow_extras();
   try {
     app.parse(argc, argv);
+    for (CLI::App* sub : {run, info, validate})
+      for (const std::string& extra : sub->remaining())
+        if (extra.rfind("--kokkos-", 0) != 0) throw CLI::ExtrasError({extra});
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    const int code = app.exit(e);  // prints help, the version, or the error
+    return code == 0 ? 0 : 2;
   }
+  Kokkos::ScopeGuard kokkos(argc, argv);
   try {
     if (*info) return cmd_info();
     if (*run) return cmd_run(run_file, overrides, allow_long, progress, print_config);

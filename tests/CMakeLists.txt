@@ -13,10 +13,10 @@ target_compile_definitions(sphshear_tests PRIVATE
 # excluded from the default label set and run with `ctest -L long`.
 set(_env "OMP_PROC_BIND=false")
 add_test(NAME unit.threads1
-  COMMAND sphshear_tests --kokkos-threads=1 --gtest_filter=-*Long*)
+  COMMAND sphshear_tests --kokkos-threads=1 --gtest_filter=-LongPhysics.*)
 add_test(NAME unit.threads2
-  COMMAND sphshear_tests --kokkos-threads=2 --gtest_filter=*OpenMP*:-*Long*)
+  COMMAND sphshear_tests --kokkos-threads=2 --gtest_filter=*OpenMP*:-LongPhysics.*)
 add_test(NAME long.threads2
-  COMMAND sphshear_tests --kokkos-threads=2 --gtest_filter=*Long*)
+  COMMAND sphshear_tests --kokkos-threads=2 --gtest_filter=LongPhysics.*)
 set_tests_properties(unit.threads1 unit.threads2 PROPERTIES LABELS "unit" ENVIRONMENT "${_env}" TIMEOUT 900)
 set_tests_properties(long.threads2 PROPERTIES LABELS "long" ENVIRONMENT "${_env}" TIMEOUT 3600)
