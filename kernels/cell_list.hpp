@@ -194,11 +194,11 @@ void build_neighbor_list(const ExecutionSpace& exec, const Box& box, double cuto
         KOKKOS_LAMBDA(const int i, int& m) {
           const double xi = x(i, 0), yi = x(i, 1), zi = x(i, 2);
           int count = 0;
+          // Branch-free accept: j is written to the next free slot either way and the slot is kept only
+          // when j is within the cutoff (the test is unpredictable: about 1 candidate in 7 passes).
           auto accept = [&](const int j, const double r2) {
-            if (r2 < cut2) {
-              if (count < capacity) neighbors(i, count) = j;
-              ++count;
-            }
+            if (count < capacity) neighbors(i, count) = j;
+            count += r2 < cut2 ? 1 : 0;
           };
           if (cells.nc >= 3) {
             for_each_candidate(cells, i, shift, [&](const int j, double sx, double sy, double sz) {

@@ -3,25 +3,24 @@
 
 #include <Kokkos_Core.hpp>
 
+#include "math.hpp"
+
 namespace sph {
 
 struct CubicSpline {
   static constexpr double inv_4pi = 0.079577471545947667884;  // 1 / (4 pi)
 
-  // f(q) = [(2-q)^3 - 4(1-q)^3] / (4 pi) on [0, 1], (2-q)^3 / (4 pi) on (1, 2), 0 beyond.
+  // f(q) = [(2-q)^3 - 4(1-q)^3] / (4 pi) on [0, 1], (2-q)^3 / (4 pi) on (1, 2), 0 beyond; written with
+  // a = max(2-q, 0) and b = max(1-q, 0) as one branch-free expression (a pair loop would otherwise
+  // mispredict the q > 1 test about every other pair). Same values as the piecewise form: on (1, 2)
+  // subtracting 4 b^3 = 0 is exact.
   KOKKOS_INLINE_FUNCTION static double f(double q) {
-    if (q >= 2.0) return 0.0;
-    const double a = 2.0 - q;
-    if (q > 1.0) return inv_4pi * a * a * a;
-    const double b = 1.0 - q;
+    const double a = math::max(2.0 - q, 0.0), b = math::max(1.0 - q, 0.0);
     return inv_4pi * (a * a * a - 4.0 * b * b * b);
   }
-  // df/dq.
+  // df/dq = [-3(2-q)^2 + 12(1-q)^2] / (4 pi) on [0, 1], -3(2-q)^2 / (4 pi) on (1, 2), 0 beyond.
   KOKKOS_INLINE_FUNCTION static double df(double q) {
-    if (q >= 2.0) return 0.0;
-    const double a = 2.0 - q;
-    if (q > 1.0) return -3.0 * inv_4pi * a * a;
-    const double b = 1.0 - q;
+    const double a = math::max(2.0 - q, 0.0), b = math::max(1.0 - q, 0.0);
     return inv_4pi * (-3.0 * a * a + 12.0 * b * b);
   }
   KOKKOS_INLINE_FUNCTION static double W(double r, double h) {
