@@ -2,6 +2,8 @@
 // line on stderr and a non-zero status (2 bad input or command line, 3 refused long run, 4 packing failed, 5 output error,
 // 6 non-finite state, 130 interrupted).
 #include <cstdio>
+
+#include <unistd.h>
 #include <iostream>
 #include <string>
 #include <vector>
@@ -13,6 +15,7 @@
 #include "config.hpp"
 #include "run.hpp"
 #include "run_file.hpp"
+#include "sweep.hpp"
 #include "sphshear_config.hpp"
 
 namespace {
@@ -75,6 +78,27 @@ int cmd_run(const std::string& file, const std::vector<std::string>& overrides, 
   return 0;
 }
 
+int cmd_sweep(const std::string& file, const std::string& tier, int jobs, int threads, bool dry_run,
+              const std::string& progress) {
+  const sph::SweepSpec spec = sph::load_sweep_spec(file);
+  sph::SweepOptions options;
+  options.tier = tier;
+  options.jobs = jobs;
+  options.threads_per_run = threads;
+  options.dry_run = dry_run;
+  options.executable = "/proc/self/exe";
+  {
+    char buf[4096];
+    const ssize_t n = readlink("/proc/self/exe", buf, sizeof buf - 1);
+    if (n > 0) options.executable.assign(buf, static_cast<std::size_t>(n));
+  }
+  options.progress = progress == "none" ? sph::ProgressMode::None
+                     : progress == "lines" ? sph::ProgressMode::Lines
+                                           : sph::ProgressMode::Auto;
+  const sph::SweepOutcome out = sph::run_sweep(spec, options);
+  return out.runs_failed > 0 ? 1 : 0;
+}
+
 int cmd_validate(const std::string& path) {
   const std::vector<std::string> problems = sph::validate_run_file(path, false);
   if (problems.empty()) {
@@ -105,6 +129,19 @@ int main(int argc, char* argv[]) {
       ->check(CLI::IsMember({"auto", "lines", "none"}));
   run->add_flag("--print-config", print_config, "print the resolved input as TOML and exit");
 
+  auto* sweep = app.add_subcommand("sweep", "run a parameter sweep (inputs/paper-table1.toml: the paper's Table 1)");
+  std::string sweep_file, tier;
+  int jobs = 0, threads = 1;
+  bool dry_run = false;
+  std::string sweep_progress = "auto";
+  sweep->add_option("FILE", sweep_file, "sweep TOML (docs/sweep.md)")->required()->check(CLI::ExistingFile);
+  sweep->add_option("--tier", tier, "tier to run (default: the file's default_tier)");
+  sweep->add_option("--jobs", jobs, "runs at once (default: one per core)")->check(CLI::Range(0, 1024));
+  sweep->add_option("--threads-per-run", threads, "Kokkos threads of each run")->check(CLI::Range(1, 1024));
+  sweep->add_flag("--dry-run", dry_run, "print the plan and the estimated time, run nothing");
+  sweep->add_option("--progress", sweep_progress, "progress display: auto, lines, none")
+      ->check(CLI::IsMember({"auto", "lines", "none"}));
+
   auto* info = app.add_subcommand("info", "code version, Kokkos version, backends, execution space");
   auto* validate = app.add_subcommand("validate", "check a run file against the HDF5 schema");
   std::string validate_path;
@@ -112,10 +149,10 @@ int main(int argc, char* argv[]) {
 
   // Kokkos' own options (--kokkos-threads=N, ...) pass through CLI11 as extras and go to Kokkos, which is
   // initialised only once a command runs (so --help and --version print without Kokkos' banner).
-  for (CLI::App* sub : {run, info, validate}) sub->allow_extras();
+  for (CLI::App* sub : {run, sweep, info, validate}) sub->allow_extras();
   try {
     app.parse(argc, argv);
-    for (CLI::App* sub : {run, info, validate})
+    for (CLI::App* sub : {run, sweep, info, validate})
       for (const std::string& extra : sub->remaining())
         if (extra.rfind("--kokkos-", 0) != 0) throw CLI::ExtrasError({extra});
   } catch (const CLI::ParseError& e) {
@@ -127,6 +164,7 @@ int main(int argc, char* argv[]) {
     if (*info) return cmd_info();
     if (*run) return cmd_run(run_file, overrides, allow_long, progress, print_config);
     if (*validate) return cmd_validate(validate_path);
+    if (*sweep) return cmd_sweep(sweep_file, tier, jobs, threads, dry_run, sweep_progress);
   } catch (const sph::ConfigError& e) {
     std::cerr << "sphshear: input error: " << e.what() << "\n";
     return 2;

@@ -1,0 +1,676 @@
+#include "sweep.hpp"
+
+#include <algorithm>
+#include <cerrno>
+#include <chrono>
+#include <cmath>
+#include <csignal>
+#include <cstring>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+#include <thread>
+
+#include <fcntl.h>
+#include <poll.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <fmt/format.h>
+#include <toml++/toml.h>
+
+#include "h5io.hpp"
+#include "run_file.hpp"
+#include "simulation.hpp"
+#include "sphshear_config.hpp"
+
+namespace fs = std::filesystem;
+
+namespace sph {
+
+const char* const NormalisedResults::names[NormalisedResults::count] = {
+    "S_kin_over_Sigma_shear", "S_pot_over_Sigma_shear", "S_diss_over_Sigma_shear", "S_tot_over_Sigma_shear",
+    "P_tot_over_Sigma_stiff", "rho_over_rho0",          "P_eos_over_Sigma_stiff",  "I"};
+
+NormalisedResults normalise(const Results& r, const Derived& d, const Config& c) {
+  NormalisedResults n{};
+  const Estimate* e[NormalisedResults::count] = {&r.S_kin, &r.S_pot, &r.S_diss, &r.S_tot,
+                                                 &r.P_tot, &r.density_mean, &r.pressure_eos_mean, &r.I};
+  const double scale[NormalisedResults::count] = {d.Sigma_shear, d.Sigma_shear, d.Sigma_shear, d.Sigma_shear,
+                                                  d.Sigma_stiff, c.fluid.rho0,  d.Sigma_stiff, 1.0};
+  for (int k = 0; k < NormalisedResults::count; ++k) {
+    n.value[k] = e[k]->value / scale[k];
+    n.stderr_[k] = e[k]->stderr_ / scale[k];
+  }
+  return n;
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Sweep input
+
+namespace {
+
+std::vector<double> number_list(const toml::table& t, const char* key, const std::string& where) {
+  const toml::node* node = t.get(key);
+  if (!node) throw ConfigError(fmt::format("{}: missing key 'grid.{}' (a list of numbers)", where, key));
+  const toml::array* arr = node->as_array();
+  if (!arr || arr->empty())
+    throw ConfigError(fmt::format("{}: 'grid.{}' must be a non-empty list of numbers", where, key));
+  std::vector<double> out;
+  for (const toml::node& v : *arr) {
+    if (auto d = v.value<double>()) {
+      if (!std::isfinite(*d) || *d <= 0.0)
+        throw ConfigError(fmt::format("{}: grid.{} holds {}, allowed: finite values > 0", where, key, *d));
+      out.push_back(*d);
+    } else {
+      throw ConfigError(fmt::format("{}: grid.{} must hold numbers only", where, key));
+    }
+  }
+  return out;
+}
+
+void reject_unknown(const toml::table& t, const std::vector<std::string>& allowed, const std::string& section,
+                    const std::string& where) {
+  for (auto&& [k, v] : t) {
+    (void)v;
+    if (std::find(allowed.begin(), allowed.end(), std::string(k.str())) == allowed.end()) {
+      std::string list;
+      for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
+      throw ConfigError(fmt::format("{}: unknown key '{}{}' (allowed: {})", where,
+                                    section.empty() ? "" : section + ".", k.str(), list));
+    }
+  }
+}
+
+}  // namespace
+
+SweepSpec parse_sweep_spec(const std::string& text, const std::string& origin, const std::string& base_dir) {
+  toml::table root;
+  try {
+    root = toml::parse(text, origin);
+  } catch (const toml::parse_error& e) {
+    throw ConfigError(fmt::format("{}:{}: TOML syntax error: {}", origin, e.source().begin.line, e.description()));
+  }
+  reject_unknown(root, {"sweep", "grid", "tiers", "base"}, "", origin);
+  SweepSpec spec;
+  bool explicit_default_tier = false;
+  if (const toml::table* s = root["sweep"].as_table()) {
+    reject_unknown(*s, {"name", "output_dir", "max_re_system", "default_tier", "similarity_checks"}, "sweep", origin);
+    spec.name = (*s)["name"].value_or(spec.name);
+    spec.output_dir = (*s)["output_dir"].value_or(std::string());
+    spec.max_re_system = (*s)["max_re_system"].value_or(spec.max_re_system);
+    explicit_default_tier = static_cast<bool>((*s)["default_tier"]);
+    spec.default_tier = (*s)["default_tier"].value_or(spec.default_tier);
+    spec.similarity_checks = (*s)["similarity_checks"].value_or(spec.similarity_checks);
+  }
+  if (!(spec.max_re_system > 0.0))
+    throw ConfigError(fmt::format("{}: sweep.max_re_system = {} is out of range (allowed: > 0)", origin, spec.max_re_system));
+  if (spec.similarity_checks < 0 || spec.similarity_checks > 100)
+    throw ConfigError(fmt::format("{}: sweep.similarity_checks = {} is out of range (allowed: 0..100)", origin,
+                                  spec.similarity_checks));
+  if (spec.output_dir.empty()) spec.output_dir = spec.name;
+  if (fs::path(spec.output_dir).is_relative()) spec.output_dir = (fs::path(base_dir) / spec.output_dir).string();
+
+  const toml::table* grid = root["grid"].as_table();
+  if (!grid) throw ConfigError(fmt::format("{}: missing table [grid] (spacing, shear_rate, eta0, B)", origin));
+  reject_unknown(*grid, {"spacing", "shear_rate", "eta0", "B"}, "grid", origin);
+  spec.spacing = number_list(*grid, "spacing", origin);
+  spec.shear_rate = number_list(*grid, "shear_rate", origin);
+  spec.eta0 = number_list(*grid, "eta0", origin);
+  spec.B = number_list(*grid, "B", origin);
+
+  if (const toml::table* base = root["base"].as_table()) {
+    std::ostringstream os;
+    os << *base;
+    spec.base = parse_config(os.str(), origin + " [base]");
+  } else {
+    spec.base = default_config();
+  }
+  if (const toml::table* tiers = root["tiers"].as_table()) {
+    for (auto&& [k, v] : *tiers) {
+      const auto cap = v.value<double>();
+      if (!cap || std::isnan(*cap) || *cap < 0 || *cap > 9.2e18)
+        throw ConfigError(fmt::format("{}: tiers.{} must be a step cap >= 0 (0: no cap)", origin, k.str()));
+      spec.tiers[std::string(k.str())] = static_cast<std::int64_t>(*cap);
+    }
+  }
+  if (spec.tiers.empty()) {
+    spec.tiers["complete"] = 0;
+    if (!explicit_default_tier) spec.default_tier = "complete";
+  }
+  if (!spec.tiers.count(spec.default_tier))
+    throw ConfigError(fmt::format("{}: sweep.default_tier = '{}' is not one of the [tiers]", origin, spec.default_tier));
+
+  return spec;
+}
+
+SweepSpec load_sweep_spec(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw ConfigError(fmt::format("cannot read the sweep file '{}'", path));
+  std::ostringstream text;
+  text << in.rdbuf();
+  const std::string dir = fs::path(path).has_parent_path() ? fs::path(path).parent_path().string() : ".";
+  return parse_sweep_spec(text.str(), path, dir);
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Plan
+
+SweepPlan plan_sweep(const SweepSpec& spec, const std::string& tier_name) {
+  SweepPlan plan;
+  plan.tier = tier_name.empty() ? spec.default_tier : tier_name;
+  const auto tier = spec.tiers.find(plan.tier);
+  if (tier == spec.tiers.end()) {
+    std::string list;
+    for (const auto& t : spec.tiers) list += (list.empty() ? "" : ", ") + t.first;
+    throw ConfigError(fmt::format("unknown tier '{}' (tiers of this sweep: {})", plan.tier, list));
+  }
+  plan.step_cap = tier->second;
+  const std::size_t ns = spec.spacing.size(), ng = spec.shear_rate.size(), ne = spec.eta0.size(), nb = spec.B.size();
+  plan.grid_size = static_cast<int>(ns * ng * ne * nb);
+  for (std::size_t is = 0; is < ns; ++is)
+    for (std::size_t ig = 0; ig < ng; ++ig)
+      for (std::size_t ie = 0; ie < ne; ++ie)
+        for (std::size_t ib = 0; ib < nb; ++ib) {
+          SweepMember m;
+          m.index = static_cast<int>(((is * ng + ig) * ne + ie) * nb + ib);
+          m.spacing = spec.spacing[is];
+          m.shear_rate = spec.shear_rate[ig];
+          m.eta0 = spec.eta0[ie];
+          m.B = spec.B[ib];
+          m.config = spec.base;
+          m.config.particles.spacing = m.spacing;
+          m.config.shear.shear_rate = m.shear_rate;
+          m.config.fluid.eta0 = m.eta0;
+          m.config.fluid.B = m.B;
+          validate(m.config);
+          const Derived d = derive(m.config);
+          m.Re = d.Re;
+          m.Ma = d.Ma;
+          m.Re_system = d.Re_system;
+          m.n_steps = d.n_steps;
+          if (m.Re_system <= spec.max_re_system * (1.0 + 1e-12)) plan.members.push_back(m);
+        }
+  // Classes of equal (Re, Ma), to 1e-9 relative.
+  auto same = [](double a, double b) { return std::fabs(a - b) <= 1e-9 * std::max(std::fabs(a), std::fabs(b)); };
+  for (std::size_t k = 0; k < plan.members.size(); ++k) {
+    SweepMember& m = plan.members[k];
+    for (SweepClass& c : plan.classes)
+      if (same(c.Re, m.Re) && same(c.Ma, m.Ma)) {
+        m.class_id = c.id;
+        c.members.push_back(static_cast<int>(k));
+        break;
+      }
+    if (m.class_id < 0) {
+      SweepClass c;
+      c.id = static_cast<int>(plan.classes.size());
+      c.Re = m.Re;
+      c.Ma = m.Ma;
+      c.n_steps = m.n_steps;
+      c.members.push_back(static_cast<int>(k));
+      c.representative = static_cast<int>(k);
+      m.class_id = c.id;
+      plan.classes.push_back(c);
+    }
+  }
+  // Order classes by cost (then Re, Ma) and renumber.
+  std::vector<SweepClass> ordered = plan.classes;
+  std::stable_sort(ordered.begin(), ordered.end(), [](const SweepClass& a, const SweepClass& b) {
+    if (a.n_steps != b.n_steps) return a.n_steps < b.n_steps;
+    if (a.Re != b.Re) return a.Re < b.Re;
+    return a.Ma < b.Ma;
+  });
+  for (std::size_t id = 0; id < ordered.size(); ++id) {
+    ordered[id].id = static_cast<int>(id);
+    for (int k : ordered[id].members) plan.members[k].class_id = static_cast<int>(id);
+  }
+  plan.classes = ordered;
+  for (const SweepClass& c : plan.classes) {
+    if (plan.step_cap > 0 && c.n_steps > plan.step_cap) continue;
+    plan.selected.push_back(c.id);
+    for (std::size_t k = 1; k < c.members.size() && static_cast<std::int64_t>(k) <= spec.similarity_checks; ++k)
+      plan.checks.push_back(c.members[k]);
+  }
+  return plan;
+}
+
+namespace {
+
+std::string format_duration(double seconds) {
+  if (!std::isfinite(seconds) || seconds < 0) return "?";
+  const long s = std::lround(seconds);
+  if (s < 60) return fmt::format("{}s", s);
+  if (s < 3600) return fmt::format("{}m{:02d}s", s / 60, s % 60);
+  if (s < 86400) return fmt::format("{}h{:02d}m", s / 3600, (s % 3600) / 60);
+  return fmt::format("{}d{:02d}h", s / 86400, (s % 86400) / 3600);
+}
+
+}  // namespace
+
+std::string format_plan(const SweepPlan& plan, double seconds_per_step, int jobs) {
+  std::ostringstream out;
+  std::int64_t steps = 0, longest = 0;
+  for (int id : plan.selected) {
+    steps += plan.classes[id].n_steps;
+    longest = std::max(longest, plan.classes[id].n_steps);
+  }
+  for (int k : plan.checks) steps += plan.members[k].n_steps;
+  out << fmt::format("sweep plan: {} combinations, {} kept (Re_system limit), {} classes of equal (Re, Ma)\n",
+                     plan.grid_size, plan.members.size(), plan.classes.size());
+  out << fmt::format("tier '{}' (step cap {}): {} classes, {} similarity checks, {} steps in all\n", plan.tier,
+                     plan.step_cap > 0 ? fmt::format("{}", plan.step_cap) : std::string("none"), plan.selected.size(),
+                     plan.checks.size(), steps);
+  out << fmt::format("  {:>5} {:>12} {:>12} {:>12} {:>7} {:>9}\n", "class", "Re", "Ma", "n_steps", "members", "in tier");
+  for (const SweepClass& c : plan.classes) {
+    const bool in = std::find(plan.selected.begin(), plan.selected.end(), c.id) != plan.selected.end();
+    out << fmt::format("  {:>5} {:>12.4g} {:>12.4g} {:>12} {:>7} {:>9}\n", c.id, c.Re, c.Ma, c.n_steps,
+                       c.members.size(), in ? "yes" : "-");
+  }
+  const double serial = steps * seconds_per_step;
+  const double wall = std::max(serial / std::max(1, jobs), longest * seconds_per_step);
+  out << fmt::format("estimated time: {} with {} runs at once ({:.0f} steps/s per run measured here)\n",
+                     format_duration(wall), jobs, seconds_per_step > 0 ? 1.0 / seconds_per_step : 0.0);
+  return out.str();
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Execution
+
+namespace {
+
+volatile std::sig_atomic_t g_sweep_signal = 0;
+extern "C" void on_sweep_signal(int sig) { g_sweep_signal = sig; }
+
+struct Job {
+  int member = 0;          // index into plan.members
+  bool check = false;      // a similarity check (not the class representative)
+  std::string toml_path, run_path;
+  Config config;
+  // State while running.
+  pid_t pid = -1;
+  int err_fd = -1;
+  std::string err_buffer, last_lines;
+  std::int64_t steps_done = 0;
+  int status = 0;          // 0 pending, 1 running, 2 complete, 3 failed, 4 reused
+  std::string message;
+  Results results;
+};
+
+std::string read_input_toml(const std::string& path) {
+  try {
+    const h5::File f = h5::File::open(path);
+    return f.read_attribute_string("input_toml");
+  } catch (const std::exception&) {
+    return std::string();
+  }
+}
+
+bool complete_and_matching(const Job& job) {
+  if (!fs::exists(job.run_path)) return false;
+  if (!validate_run_file(job.run_path, true).empty()) return false;
+  return read_input_toml(job.run_path) == to_toml(job.config);
+}
+
+void start_job(Job& job, const std::string& exe, int threads) {
+  int fds[2];
+  if (pipe(fds) != 0) throw std::runtime_error(fmt::format("pipe failed: {}", std::strerror(errno)));
+  const pid_t pid = fork();
+  if (pid < 0) throw std::runtime_error(fmt::format("fork failed: {}", std::strerror(errno)));
+  if (pid == 0) {
+    // Child: stderr into the pipe, stdout (the results table) discarded; threads unpinned, since several
+    // runs share the cores.
+    dup2(fds[1], STDERR_FILENO);
+    close(fds[0]);
+    close(fds[1]);
+    const int devnull = open("/dev/null", O_WRONLY);
+    if (devnull >= 0) dup2(devnull, STDOUT_FILENO);
+    setenv("OMP_PROC_BIND", "false", 1);
+    const std::string threads_arg = fmt::format("--kokkos-threads={}", threads);
+    const char* argv[] = {exe.c_str(), "run", job.toml_path.c_str(), "--allow-long", "--progress", "lines",
+                          threads_arg.c_str(), nullptr};
+    execv(exe.c_str(), const_cast<char* const*>(argv));
+    std::fprintf(stderr, "sphshear sweep: cannot execute %s: %s\n", exe.c_str(), std::strerror(errno));
+    _exit(127);
+  }
+  close(fds[1]);
+  fcntl(fds[0], F_SETFL, fcntl(fds[0], F_GETFL) | O_NONBLOCK);
+  job.pid = pid;
+  job.err_fd = fds[0];
+  job.status = 1;
+}
+
+// Reads what a child wrote to stderr; keeps the progress (steps done) and the last lines for messages.
+void drain(Job& job) {
+  char buf[4096];
+  for (;;) {
+    const ssize_t n = read(job.err_fd, buf, sizeof buf);
+    if (n <= 0) break;
+    job.err_buffer.append(buf, static_cast<std::size_t>(n));
+  }
+  std::size_t pos;
+  while ((pos = job.err_buffer.find('\n')) != std::string::npos) {
+    const std::string line = job.err_buffer.substr(0, pos);
+    job.err_buffer.erase(0, pos + 1);
+    long long k = 0, total = 0;
+    if (std::sscanf(line.c_str(), "[sphshear] step %lld/%lld", &k, &total) == 2) job.steps_done = k;
+    if (line.find("WARNING") == std::string::npos && line.find("OMP_P") == std::string::npos &&
+        line.find("For ") == std::string::npos && line.find("In general") == std::string::npos)
+      job.last_lines = line;
+  }
+}
+
+std::string utc_now() {
+  const std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
+// The sweep file, written whole to a temporary file and renamed over the old one, so it is never half
+// written (docs/sweep.md has the layout).
+void write_sweep_file(const std::string& path, const SweepSpec& spec, const SweepPlan& plan,
+                      const std::vector<Job>& jobs) {
+  const std::string tmp = path + ".tmp";
+  {
+    h5::File f = h5::File::create(tmp);
+    f.write_attribute("schema", std::string("sphshear-sweep/1"));
+    f.write_attribute("name", spec.name);
+    f.write_attribute("code_version", std::string(SPHSHEAR_VERSION_STRING));
+    f.write_attribute("updated_utc", utc_now());
+    f.write_attribute("tier", plan.tier);
+    f.write_attribute("step_cap", plan.step_cap);
+    f.write_attribute("grid_size", static_cast<std::int64_t>(plan.grid_size));
+    f.write_attribute("max_re_system", spec.max_re_system);
+    f.write_attribute("base_input_toml", to_toml(spec.base));
+    f.write_attribute("status_codes", std::string("0 outside the tier, 1 pending, 2 complete, 3 failed"));
+
+    // Per class: status and normalised results of the representative run.
+    const std::size_t nc = plan.classes.size(), nm = plan.members.size();
+    std::vector<std::int64_t> cstatus(nc, 0), crep(nc), cmembers(nc), csteps(nc), cid(nc);
+    std::vector<double> cre(nc), cma(nc);
+    std::vector<std::vector<double>> cval(NormalisedResults::count, std::vector<double>(nc, NAN)),
+        cerr(NormalisedResults::count, std::vector<double>(nc, NAN));
+    std::vector<std::string> crun(nc);
+    for (const SweepClass& c : plan.classes) {
+      cid[c.id] = c.id;
+      cre[c.id] = c.Re;
+      cma[c.id] = c.Ma;
+      csteps[c.id] = c.n_steps;
+      crep[c.id] = plan.members[c.representative].index;
+      cmembers[c.id] = static_cast<std::int64_t>(c.members.size());
+    }
+    for (const Job& j : jobs) {
+      if (j.check) continue;
+      const SweepMember& m = plan.members[j.member];
+      const int c = m.class_id;
+      cstatus[c] = (j.status == 2 || j.status == 4) ? 2 : (j.status == 3 ? 3 : 1);
+      crun[c] = fs::path(j.run_path).lexically_relative(fs::path(path).parent_path()).string();
+      if (cstatus[c] == 2) {
+        const NormalisedResults n = normalise(j.results, derive(j.config), j.config);
+        for (int k = 0; k < NormalisedResults::count; ++k) {
+          cval[k][c] = n.value[k];
+          cerr[k][c] = n.stderr_[k];
+        }
+      }
+    }
+    h5::Group g = f.create_group("classes");
+    g.write_dataset("id", cid, {nc});
+    g.write_dataset("Re", cre, {nc});
+    g.write_dataset("Ma", cma, {nc});
+    g.write_dataset("n_steps", csteps, {nc});
+    g.write_dataset("representative", crep, {nc});
+    g.write_dataset("n_members", cmembers, {nc});
+    g.write_dataset("status", cstatus, {nc});
+    for (int k = 0; k < NormalisedResults::count; ++k) {
+      g.write_dataset(NormalisedResults::names[k], cval[k], {nc});
+      g.write_dataset(std::string(NormalisedResults::names[k]) + "_stderr", cerr[k], {nc});
+    }
+    for (std::size_t c = 0; c < nc; ++c) g.write_attribute(fmt::format("run_file_{:03d}", c), crun[c]);
+
+    // Per member (one row per kept combination): inputs, numbers, status, and the normalised results of
+    // its class (or of its own run, for a similarity check) with the dimensional values they imply.
+    std::vector<std::int64_t> index(nm), mclass(nm), msteps(nm), mstatus(nm), own(nm, 0);
+    std::vector<double> s(nm), rate(nm), eta(nm), B(nm), re(nm), ma(nm), res(nm);
+    std::vector<std::vector<double>> mval(NormalisedResults::count, std::vector<double>(nm, NAN)),
+        merr(NormalisedResults::count, std::vector<double>(nm, NAN));
+    for (std::size_t k = 0; k < nm; ++k) {
+      const SweepMember& m = plan.members[k];
+      index[k] = m.index;
+      s[k] = m.spacing;
+      rate[k] = m.shear_rate;
+      eta[k] = m.eta0;
+      B[k] = m.B;
+      re[k] = m.Re;
+      ma[k] = m.Ma;
+      res[k] = m.Re_system;
+      mclass[k] = m.class_id;
+      msteps[k] = m.n_steps;
+      mstatus[k] = cstatus[m.class_id];
+      for (int q = 0; q < NormalisedResults::count; ++q) {
+        mval[q][k] = cval[q][m.class_id];
+        merr[q][k] = cerr[q][m.class_id];
+      }
+    }
+    for (const Job& j : jobs) {
+      if (!j.check) {
+        own[j.member] = 1;
+        continue;
+      }
+      const std::size_t k = static_cast<std::size_t>(j.member);
+      mstatus[k] = (j.status == 2 || j.status == 4) ? 2 : (j.status == 3 ? 3 : 1);
+      own[k] = 1;
+      if (mstatus[k] == 2) {
+        const NormalisedResults n = normalise(j.results, derive(j.config), j.config);
+        for (int q = 0; q < NormalisedResults::count; ++q) {
+          mval[q][k] = n.value[q];
+          merr[q][k] = n.stderr_[q];
+        }
+      }
+    }
+    h5::Group mg = f.create_group("members");
+    mg.write_dataset("index", index, {nm});
+    mg.write_dataset("spacing", s, {nm});
+    mg.write_dataset("shear_rate", rate, {nm});
+    mg.write_dataset("eta0", eta, {nm});
+    mg.write_dataset("B", B, {nm});
+    mg.write_dataset("Re", re, {nm});
+    mg.write_dataset("Ma", ma, {nm});
+    mg.write_dataset("Re_system", res, {nm});
+    mg.write_dataset("class_id", mclass, {nm});
+    mg.write_dataset("n_steps", msteps, {nm});
+    mg.write_dataset("status", mstatus, {nm});
+    mg.write_dataset("own_run", own, {nm});
+    for (int q = 0; q < NormalisedResults::count; ++q) {
+      mg.write_dataset(NormalisedResults::names[q], mval[q], {nm});
+      mg.write_dataset(std::string(NormalisedResults::names[q]) + "_stderr", merr[q], {nm});
+    }
+    for (const Job& j : jobs)
+      mg.write_attribute(fmt::format("run_file_{:04d}", plan.members[j.member].index),
+                         fs::path(j.run_path).lexically_relative(fs::path(path).parent_path()).string());
+    f.flush();
+  }
+  fs::rename(tmp, path);
+}
+
+// Seconds per step of one run of the base case on one thread, timed here (for the plan's estimate).
+double calibrate_seconds_per_step(const Config& base) {
+  Simulation<Kokkos::Serial> sim(base);
+  sim.set_streaming_velocity();
+  sim.prepare();
+  const auto t0 = std::chrono::steady_clock::now();
+  int steps = 0;
+  while (steps < 10 || std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < 0.3) {
+    sim.step();
+    ++steps;
+  }
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / steps;
+}
+
+}  // namespace
+
+SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
+  std::ostream& log = options.log ? *options.log : std::cerr;
+  const auto t_start = std::chrono::steady_clock::now();
+  const SweepPlan plan = plan_sweep(spec, options.tier);
+  int jobs_at_once = options.jobs > 0 ? options.jobs : std::max(1u, std::thread::hardware_concurrency());
+  const double sps = calibrate_seconds_per_step(spec.base);
+  log << format_plan(plan, sps, jobs_at_once);
+  SweepOutcome outcome;
+  fs::create_directories(fs::path(spec.output_dir) / "runs");
+  outcome.sweep_file = (fs::path(spec.output_dir) / "sweep.h5").string();
+  if (options.dry_run) return outcome;
+  if (options.executable.empty() || !fs::exists(options.executable))
+    throw std::runtime_error(fmt::format("sweep: the sphshear executable '{}' does not exist", options.executable));
+
+  std::vector<Job> jobs;
+  auto add_job = [&](int member, bool check) {
+    Job j;
+    j.member = member;
+    j.check = check;
+    const std::string stem = fmt::format("member-{:04d}", plan.members[member].index);
+    j.toml_path = (fs::path(spec.output_dir) / "runs" / (stem + ".toml")).string();
+    j.run_path = (fs::path(spec.output_dir) / "runs" / (stem + ".h5")).string();
+    j.config = plan.members[member].config;
+    j.config.output.file = j.run_path;
+    j.config.run.allow_long = true;
+    jobs.push_back(j);
+  };
+  for (int id : plan.selected) add_job(plan.classes[id].representative, false);
+  for (int k : plan.checks) add_job(k, true);
+  outcome.runs_total = static_cast<int>(jobs.size());
+
+  // Resume: a complete run file made from the same input is kept.
+  std::int64_t steps_total = 0, steps_reused = 0;
+  for (Job& j : jobs) {
+    const std::int64_t n = plan.members[j.member].n_steps;
+    steps_total += n;
+    if (complete_and_matching(j)) {
+      j.results = read_results(j.run_path);
+      j.status = 4;
+      steps_reused += n;
+      ++outcome.runs_reused;
+    } else {
+      std::ofstream(j.toml_path) << to_toml(j.config);
+    }
+  }
+  if (outcome.runs_reused > 0)
+    log << fmt::format("[sweep] resuming: {} of {} runs are complete and kept\n", outcome.runs_reused, outcome.runs_total);
+  write_sweep_file(outcome.sweep_file, spec, plan, jobs);
+
+  g_sweep_signal = 0;
+  auto old_int = std::signal(SIGINT, on_sweep_signal);
+  auto old_term = std::signal(SIGTERM, on_sweep_signal);
+  const bool live = options.progress == ProgressMode::Auto && isatty(STDERR_FILENO) && &log == &std::cerr;
+  const auto t0 = std::chrono::steady_clock::now();
+  auto last_report = t0 - std::chrono::hours(1);
+  std::size_t next = 0;
+  int running = 0;
+  std::int64_t steps_finished = 0;
+  bool stopping = false;
+  for (;;) {
+    if (g_sweep_signal != 0 && !stopping) {
+      stopping = true;
+      for (Job& j : jobs)
+        if (j.status == 1) kill(j.pid, SIGTERM);
+    }
+    while (!stopping && running < jobs_at_once && next < jobs.size()) {
+      Job& j = jobs[next++];
+      if (j.status != 0) continue;
+      start_job(j, options.executable, options.threads_per_run);
+      ++running;
+    }
+    if (running == 0) break;
+    std::vector<pollfd> fds;
+    for (const Job& j : jobs)
+      if (j.status == 1) fds.push_back(pollfd{j.err_fd, POLLIN, 0});
+    poll(fds.data(), fds.size(), 500);
+    for (Job& j : jobs) {
+      if (j.status != 1) continue;
+      drain(j);
+      int wstatus = 0;
+      const pid_t r = waitpid(j.pid, &wstatus, WNOHANG);
+      if (r != j.pid) continue;
+      drain(j);
+      close(j.err_fd);
+      --running;
+      const int code = WIFEXITED(wstatus) ? WEXITSTATUS(wstatus) : 128 + WTERMSIG(wstatus);
+      if (code == 0 && validate_run_file(j.run_path, true).empty()) {
+        j.results = read_results(j.run_path);
+        j.status = 2;
+        ++outcome.runs_done;
+        steps_finished += plan.members[j.member].n_steps;
+      } else {
+        j.status = 3;
+        j.message = fmt::format("exit status {}: {}", code, j.last_lines);
+        ++outcome.runs_failed;
+        log << fmt::format("\n[sweep] run of member {} (class {}) failed: {}\n", plan.members[j.member].index,
+                           plan.members[j.member].class_id, j.message);
+      }
+      write_sweep_file(outcome.sweep_file, spec, plan, jobs);
+    }
+    const auto now = std::chrono::steady_clock::now();
+    if (options.progress != ProgressMode::None &&
+        (now - last_report > std::chrono::seconds(live ? 1 : 60) || running == 0)) {
+      last_report = now;
+      std::int64_t in_flight = 0;
+      for (const Job& j : jobs)
+        if (j.status == 1) in_flight += j.steps_done;
+      const double elapsed = std::chrono::duration<double>(now - t0).count();
+      const double done_steps = static_cast<double>(steps_finished + in_flight);
+      const double rate = elapsed > 0 ? done_steps / elapsed : 0;
+      const double left = rate > 0 ? (steps_total - steps_reused - done_steps) / rate : NAN;
+      const std::string line = fmt::format(
+          "[sweep] runs {}/{} done ({} kept, {} failed, {} running)  {:.0f} steps/s  elapsed {}  left {}",
+          outcome.runs_done + outcome.runs_reused, outcome.runs_total, outcome.runs_reused, outcome.runs_failed,
+          running, rate, format_duration(elapsed), format_duration(left));
+      if (live) log << '\r' << line << "\033[K" << std::flush;
+      else log << line << '\n' << std::flush;
+    }
+  }
+  if (live) log << '\n';
+  std::signal(SIGINT, old_int);
+  std::signal(SIGTERM, old_term);
+  write_sweep_file(outcome.sweep_file, spec, plan, jobs);
+
+  // Similarity checks against their class representative.
+  for (const Job& j : jobs) {
+    if (!j.check || (j.status != 2 && j.status != 4)) continue;
+    const SweepMember& m = plan.members[j.member];
+    const SweepMember& rep = plan.members[plan.classes[m.class_id].representative];
+    const Job* rj = nullptr;
+    for (const Job& q : jobs)
+      if (!q.check && q.member == plan.classes[m.class_id].representative) rj = &q;
+    if (!rj || (rj->status != 2 && rj->status != 4)) continue;
+    const NormalisedResults a = normalise(j.results, derive(j.config), j.config);
+    const NormalisedResults b = normalise(rj->results, derive(rep.config), rep.config);
+    double worst = 0;
+    for (int k = 0; k < NormalisedResults::count; ++k) {
+      if (std::isnan(a.value[k]) && std::isnan(b.value[k])) continue;  // e.g. I of a negative P_tot in both
+      const double diff = std::fabs(a.value[k] - b.value[k]);
+      if (diff == 0) continue;
+      // Standard errors of (near-)constant series can be 0: round-off of the value is the floor.
+      double err = std::hypot(a.stderr_[k], b.stderr_[k]);
+      if (!(err > 0)) err = 1e-12 * std::max(std::fabs(a.value[k]), std::fabs(b.value[k]));
+      worst = std::max(worst, err > 0 ? diff / err : INFINITY);
+    }
+    outcome.similarity_deviation.emplace_back(m.index, worst);
+    log << fmt::format("[sweep] similarity check: member {} vs member {} (class {}): largest difference {:.2f} "
+                       "combined standard errors{}\n",
+                       m.index, rep.index, m.class_id, worst, worst <= 3.0 ? "" : "  << outside the error bars");
+  }
+  outcome.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  log << fmt::format("[sweep] {} runs: {} done, {} kept from before, {} failed, in {}; sweep file {}\n",
+                     outcome.runs_total, outcome.runs_done, outcome.runs_reused, outcome.runs_failed,
+                     format_duration(outcome.wall_seconds), outcome.sweep_file);
+  if (g_sweep_signal != 0)
+    throw RunError(fmt::format("sweep interrupted by signal {}; complete runs are kept, start it again to resume",
+                               static_cast<int>(g_sweep_signal)),
+                   130);
+  return outcome;
+}
+
+}  // namespace sph

@@ -1,0 +1,179 @@
+// Sweeps: the paper's Table 1 grid (72 combinations in 27 classes, the tiers), input errors, a small sweep
+// with a similarity check that is interrupted and resumed, and the smoke tier of the paper's sweep.
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include <gtest/gtest.h>
+
+#include "h5io.hpp"
+#include "run_file.hpp"
+#include "sweep.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::string kSource = SPHSHEAR_SOURCE_DIR;
+const std::string kExe = std::string(SPHSHEAR_BINARY_DIR) + "/sphshear";
+
+TEST(Sweep, PaperTable1GridClassesAndTiers) {
+  const sph::SweepSpec spec = sph::load_sweep_spec(kSource + "/inputs/paper-table1.toml");
+  const std::map<std::string, std::size_t> expected = {{"smoke", 3}, {"ci", 10}, {"full", 16}, {"complete", 27}};
+  for (const auto& [tier, n_classes] : expected) {
+    const sph::SweepPlan plan = sph::plan_sweep(spec, tier);
+    EXPECT_EQ(plan.grid_size, 108);
+    EXPECT_EQ(plan.members.size(), 72u);
+    EXPECT_EQ(plan.classes.size(), 27u);
+    EXPECT_EQ(plan.selected.size(), n_classes) << tier;
+  }
+  const sph::SweepPlan plan = sph::plan_sweep(spec, "complete");
+  std::size_t members = 0;
+  for (const sph::SweepClass& c : plan.classes) {
+    members += c.members.size();
+    for (int k : c.members) {
+      const sph::SweepMember& m = plan.members[k];
+      EXPECT_LE(m.Re_system, 10.0 * (1 + 1e-12));
+      EXPECT_NEAR(m.Re / c.Re, 1.0, 1e-9);
+      EXPECT_NEAR(m.Ma / c.Ma, 1.0, 1e-9);
+      EXPECT_EQ(m.n_steps, c.n_steps);
+      // n_steps = ceil(max(200/Ma, 1000/Re)) for strain 50 at h = s (up to the round-off guard of derive).
+      const double expect = std::ceil(std::max(200.0 / m.Ma, 1000.0 / m.Re));
+      EXPECT_LE(std::fabs(static_cast<double>(m.n_steps) - expect), 1.0) << m.index;
+    }
+  }
+  EXPECT_EQ(members, 72u);
+  // The cheapest class is the embedded default case.
+  EXPECT_EQ(plan.classes[0].n_steps, 10000);
+  EXPECT_NEAR(plan.classes[0].Re, 0.1, 1e-12);
+}
+
+TEST(Sweep, InputErrorsNameTheKey) {
+  const std::string grid = "[grid]\nspacing=[1e-4]\nshear_rate=[1000.0]\neta0=[0.1]\nB=[400.0]\n";
+  auto message = [](const std::string& text) {
+    try {
+      sph::parse_sweep_spec(text, "test.toml", ".");
+    } catch (const sph::ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(message(grid + "[sweep]\nnmae='x'\n").find("sweep.nmae"), std::string::npos);
+  EXPECT_NE(message("[grid]\nspacing=[1e-4]\n").find("grid.shear_rate"), std::string::npos);
+  EXPECT_NE(message(grid + "[base.fluid]\netta0=1.0\n").find("fluid.etta0"), std::string::npos);
+  EXPECT_NE(message("[grid]\nspacing=[-1.0]\nshear_rate=[1.0]\neta0=[0.1]\nB=[400.0]\n").find("grid.spacing"),
+            std::string::npos);
+  const sph::SweepSpec spec = sph::parse_sweep_spec(grid, "test.toml", ".");
+  try {
+    sph::plan_sweep(spec, "nonsense");
+    FAIL();
+  } catch (const sph::ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("nonsense"), std::string::npos);
+  }
+}
+
+std::string small_sweep(const std::string& dir) {
+  // Six kept combinations; (1e-4, 1000, 0.1, 4e4) and (1e-3, 10, 0.1, 400) share Re = 0.1, Ma = 0.005976.
+  // Strain 0.05 (10, 34 and 335 steps); the tier cap leaves out the two slow classes (Re = 0.001, 1000 steps).
+  return "[sweep]\nname='small'\noutput_dir='" + dir + "'\nsimilarity_checks=1\ndefault_tier='test'\n"
+         "[grid]\nspacing=[1e-4, 1e-3]\nshear_rate=[10.0, 1000.0]\neta0=[0.1]\nB=[400.0, 4e4]\n"
+         "[tiers]\ntest=400\n"
+         "[base.shear]\ntotal_strain=0.05\n[base.packing]\nperturbation=0.2\n[base.output]\nsample_every=2\n";
+}
+
+TEST(Sweep, ResumeKeepsCompleteRunsAndRedoesTheRest) {
+  const std::string dir = (fs::temp_directory_path() / "sphshear-tests" / "small-sweep").string();
+  fs::remove_all(dir);
+  const sph::SweepSpec spec = sph::parse_sweep_spec(small_sweep(dir), "small.toml", ".");
+  const sph::SweepPlan plan = sph::plan_sweep(spec, "");
+  ASSERT_EQ(plan.members.size(), 6u);
+  ASSERT_EQ(plan.selected.size(), 3u);
+  ASSERT_EQ(plan.checks.size(), 1u);
+  sph::SweepOptions options;
+  options.executable = kExe;
+  options.jobs = 2;
+  options.progress = sph::ProgressMode::None;
+  std::ostringstream log;
+  options.log = &log;
+  const sph::SweepOutcome first = sph::run_sweep(spec, options);
+  ASSERT_EQ(first.runs_total, 4);
+  ASSERT_EQ(first.runs_done, 4) << log.str();
+  EXPECT_EQ(first.runs_reused, 0);
+  // The similarity check ran (it differs from its representative only by round-off in its inputs).
+  ASSERT_EQ(first.similarity_deviation.size(), 1u);
+  EXPECT_LT(first.similarity_deviation[0].second, 3.0) << log.str();
+
+  // Interrupted state: one run file missing, one left "running" (a run killed midway), two complete.
+  std::vector<std::string> files;
+  for (const auto& e : fs::directory_iterator(dir + "/runs"))
+    if (e.path().extension() == ".h5") files.push_back(e.path().string());
+  std::sort(files.begin(), files.end());
+  ASSERT_EQ(files.size(), 4u);
+  fs::remove(files[0]);
+  {
+    sph::h5::File f = sph::h5::File::open(files[1], true);
+    f.write_attribute("status", std::string("running"));
+  }
+  const auto kept_time_2 = fs::last_write_time(files[2]), kept_time_3 = fs::last_write_time(files[3]);
+  log.str("");
+  const sph::SweepOutcome second = sph::run_sweep(spec, options);
+  EXPECT_EQ(second.runs_reused, 2) << log.str();
+  EXPECT_EQ(second.runs_done, 2);
+  EXPECT_EQ(second.runs_failed, 0);
+  EXPECT_EQ(fs::last_write_time(files[2]), kept_time_2);  // nothing recomputed that had finished
+  EXPECT_EQ(fs::last_write_time(files[3]), kept_time_3);
+  for (const std::string& f : files) EXPECT_TRUE(sph::validate_run_file(f, true).empty()) << f;
+
+  // The sweep file: every selected class complete, members of a class share its normalised results.
+  const sph::h5::File sweep = sph::h5::File::open(second.sweep_file);
+  EXPECT_EQ(sweep.read_attribute_string("schema"), "sphshear-sweep/1");
+  const auto status = sweep.open_dataset("classes/status").read_int64s();
+  int complete = 0;
+  for (auto s : status) complete += s == 2;
+  EXPECT_EQ(complete, 3);
+  const auto cls = sweep.open_dataset("members/class_id").read_int64s();
+  const auto own = sweep.open_dataset("members/own_run").read_int64s();
+  const auto sdiss = sweep.open_dataset("members/S_diss_over_Sigma_shear").read_doubles();
+  const auto cdiss = sweep.open_dataset("classes/S_diss_over_Sigma_shear").read_doubles();
+  for (std::size_t k = 0; k < cls.size(); ++k)
+    if (status[cls[k]] == 2 && !own[k]) {
+      EXPECT_EQ(sdiss[k], cdiss[cls[k]]);
+    }
+  // A third start has nothing left to do.
+  const sph::SweepOutcome third = sph::run_sweep(spec, options);
+  EXPECT_EQ(third.runs_reused, 4);
+  EXPECT_EQ(third.runs_done, 0);
+}
+
+TEST(Sweep, PaperSmokeTier) {
+  // The smoke tier of the paper's sweep: 3 classes, 143 467 steps in all, two runs at once.
+  sph::SweepSpec spec = sph::load_sweep_spec(kSource + "/inputs/paper-table1.toml");
+  spec.output_dir = (fs::temp_directory_path() / "sphshear-tests" / "paper-smoke").string();
+  fs::remove_all(spec.output_dir);
+  sph::SweepOptions options;
+  options.executable = kExe;
+  options.tier = "smoke";
+  options.jobs = 2;
+  options.progress = sph::ProgressMode::Lines;
+  std::ostringstream log;
+  options.log = &log;
+  const sph::SweepOutcome out = sph::run_sweep(spec, options);
+  EXPECT_EQ(out.runs_total, 3);
+  EXPECT_EQ(out.runs_done, 3) << log.str();
+  const sph::h5::File sweep = sph::h5::File::open(out.sweep_file);
+  const auto status = sweep.open_dataset("classes/status").read_int64s();
+  const auto sdiss = sweep.open_dataset("classes/S_diss_over_Sigma_shear").read_doubles();
+  const auto ptot = sweep.open_dataset("classes/P_tot_over_Sigma_stiff").read_doubles();
+  for (int c = 0; c < 3; ++c) {
+    EXPECT_EQ(status[c], 2);
+    EXPECT_NEAR(sdiss[c], 1.0, 0.15) << "class " << c;  // dissipative viscosity near eta0
+    EXPECT_TRUE(std::isfinite(ptot[c]));
+  }
+  for (std::size_t c = 3; c < status.size(); ++c) EXPECT_EQ(status[c], 0);
+  RecordProperty("wall_seconds", std::to_string(out.wall_seconds));
+  std::cerr << log.str();
+}
+
+}  // namespace
