@@ -12,7 +12,9 @@
 #include <Kokkos_Core.hpp>
 #include <fmt/format.h>
 
+#include "analysis.hpp"
 #include "config.hpp"
+#include "predict.hpp"
 #include "run.hpp"
 #include "run_file.hpp"
 #include "sweep.hpp"
@@ -99,6 +101,31 @@ int cmd_sweep(const std::string& file, const std::string& tier, int jobs, int th
   return out.runs_failed > 0 ? 1 : 0;
 }
 
+int cmd_analyze(const std::string& sweep_file, std::string prefix) {
+  if (prefix.empty()) {
+    const std::size_t slash = sweep_file.find_last_of('/');
+    prefix = (slash == std::string::npos ? std::string() : sweep_file.substr(0, slash + 1)) + "analysis";
+  }
+  const sph::Analysis a = sph::analyze_points(sph::load_analysis_points(sweep_file));
+  sph::write_analysis(a, prefix, sweep_file);
+  std::cout << sph::format_analysis_report(a, sweep_file);
+  std::cerr << "[analyze] wrote " << prefix << ".h5, " << prefix << ".csv, " << prefix << ".md\n";
+  return 0;
+}
+
+int cmd_predict(const sph::PredictInput& in, double h_over_s, const std::string& fits) {
+  if (h_over_s != 1.0)
+    throw sph::ConfigError(fmt::format("--h-over-s = {} is not covered: the fitted laws are for h/s = 1 (the "
+                                       "paper's resolution); sweep and analyze at your h/s to predict there",
+                                       h_over_s));
+  if (fits.empty())
+    throw sph::ConfigError("no fitted laws given: pass --fits ANALYSIS.h5 (written by `sphshear analyze`); this "
+                           "version carries no reference fits of its own yet");
+  const sph::ScalingLaws laws = sph::load_scaling_laws(fits);
+  std::cout << sph::format_prediction(sph::predict(laws, in), in, laws);
+  return 0;
+}
+
 int cmd_validate(const std::string& path) {
   const std::vector<std::string> problems = sph::validate_run_file(path, false);
   if (problems.empty()) {
@@ -142,6 +169,25 @@ int main(int argc, char* argv[]) {
   sweep->add_option("--progress", sweep_progress, "progress display: auto, lines, none")
       ->check(CLI::IsMember({"auto", "lines", "none"}));
 
+  auto* analyze = app.add_subcommand("analyze", "fit the scaling laws (Eqs. 16-19) to a sweep's results");
+  std::string analyze_file, analyze_prefix;
+  analyze->add_option("SWEEP", analyze_file, "sweep file (sweep.h5 of a sweep's output_dir)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  analyze->add_option("--out", analyze_prefix, "output prefix (default: analysis next to the sweep file)");
+
+  auto* predict = app.add_subcommand("predict", "predict density and viscosity errors at your resolution from fitted laws");
+  sph::PredictInput pin{0, 0, 0, 0};
+  double h_over_s = 1.0;
+  std::string fits_file;
+  predict->add_option("--s", pin.spacing, "particle spacing s [m]")->required()->check(CLI::PositiveNumber);
+  predict->add_option("--shear-rate", pin.shear_rate, "shear rate [1/s]")->required()->check(CLI::PositiveNumber);
+  predict->add_option("--eta0", pin.eta0, "dynamic viscosity [Pa s]")->required()->check(CLI::PositiveNumber);
+  predict->add_option("--B", pin.B, "Tait stiffness [Pa]")->required()->check(CLI::PositiveNumber);
+  predict->add_option("--rho0", pin.rho0, "reference density [kg/m^3] (default 1000)")->check(CLI::PositiveNumber);
+  predict->add_option("--h-over-s", h_over_s, "smoothing length / spacing (the fits cover 1)");
+  predict->add_option("--fits", fits_file, "analysis file of `sphshear analyze`")->check(CLI::ExistingFile);
+
   auto* info = app.add_subcommand("info", "code version, Kokkos version, backends, execution space");
   auto* validate = app.add_subcommand("validate", "check a run file against the HDF5 schema");
   std::string validate_path;
@@ -149,10 +195,10 @@ int main(int argc, char* argv[]) {
 
   // Kokkos' own options (--kokkos-threads=N, ...) pass through CLI11 as extras and go to Kokkos, which is
   // initialised only once a command runs (so --help and --version print without Kokkos' banner).
-  for (CLI::App* sub : {run, sweep, info, validate}) sub->allow_extras();
+  for (CLI::App* sub : {run, sweep, analyze, predict, info, validate}) sub->allow_extras();
   try {
     app.parse(argc, argv);
-    for (CLI::App* sub : {run, sweep, info, validate})
+    for (CLI::App* sub : {run, sweep, analyze, predict, info, validate})
       for (const std::string& extra : sub->remaining())
         if (extra.rfind("--kokkos-", 0) != 0) throw CLI::ExtrasError({extra});
   } catch (const CLI::ParseError& e) {
@@ -164,6 +210,8 @@ int main(int argc, char* argv[]) {
     if (*info) return cmd_info();
     if (*run) return cmd_run(run_file, overrides, allow_long, progress, print_config);
     if (*validate) return cmd_validate(validate_path);
+    if (*predict) return cmd_predict(pin, h_over_s, fits_file);
+    if (*analyze) return cmd_analyze(analyze_file, analyze_prefix);
     if (*sweep) return cmd_sweep(sweep_file, tier, jobs, threads, dry_run, sweep_progress);
   } catch (const sph::ConfigError& e) {
     std::cerr << "sphshear: input error: " << e.what() << "\n";

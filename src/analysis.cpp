@@ -1,0 +1,253 @@
+#include "analysis.hpp"
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+#include "h5io.hpp"
+
+namespace sph {
+
+namespace {
+
+std::vector<double> read(const h5::File& f, const std::string& name) { return f.open_dataset(name).read_doubles(); }
+
+// Relative errors of a product or ratio, added in quadrature (the inputs' correlation is neglected).
+double ratio_error(double value, double a, double ea, double b, double eb) {
+  return std::fabs(value) * std::hypot(ea / a, eb / b);
+}
+
+}  // namespace
+
+std::vector<AnalysisPoint> load_analysis_points(const std::string& sweep_file) {
+  const h5::File f = h5::File::open(sweep_file);
+  if (!f.has_attribute("schema") || f.read_attribute_string("schema") != "sphshear-sweep/1")
+    throw std::runtime_error(fmt::format("{} is not a sphshear sweep file (schema sphshear-sweep/1)", sweep_file));
+  const auto status = f.open_dataset("classes/status").read_int64s();
+  const auto re = read(f, "classes/Re"), ma = read(f, "classes/Ma");
+  const auto rho = read(f, "classes/rho_over_rho0"), rho_e = read(f, "classes/rho_over_rho0_stderr");
+  const auto p = read(f, "classes/P_tot_over_Sigma_stiff"), p_e = read(f, "classes/P_tot_over_Sigma_stiff_stderr");
+  const auto sd = read(f, "classes/S_diss_over_Sigma_shear"), sd_e = read(f, "classes/S_diss_over_Sigma_shear_stderr");
+  const auto sk = read(f, "classes/S_kin_over_Sigma_shear"), sk_e = read(f, "classes/S_kin_over_Sigma_shear_stderr");
+  const auto sp = read(f, "classes/S_pot_over_Sigma_shear"), sp_e = read(f, "classes/S_pot_over_Sigma_shear_stderr");
+  const auto I = read(f, "classes/I"), I_e = read(f, "classes/I_stderr");
+  std::vector<AnalysisPoint> out;
+  for (std::size_t c = 0; c < status.size(); ++c) {
+    if (status[c] != 2) continue;
+    AnalysisPoint q;
+    q.class_id = static_cast<int>(c);
+    q.Re = re[c];
+    q.Ma = ma[c];
+    q.rho_dev = rho[c] - 1.0;
+    q.rho_dev_stderr = rho_e[c];
+    q.P_norm = p[c];
+    q.P_norm_stderr = p_e[c];
+    q.diss_dev = sd[c] - 1.0;
+    q.diss_dev_stderr = sd_e[c];
+    q.kin = sk[c];
+    q.kin_stderr = sk_e[c];
+    q.Re_over_I = re[c] / I[c];                      // NaN when I is (P_tot <= 0)
+    q.Re_over_I_stderr = re[c] * I_e[c] / (I[c] * I[c]);
+    // S_pot/P_tot = (S_pot/Sigma_shear) / (P_tot/Sigma_stiff) * Sigma_shear/Sigma_stiff, and
+    // Sigma_shear/Sigma_stiff = Ma^2/Re.
+    q.pot_ratio = sp[c] / p[c] * (ma[c] * ma[c] / re[c]);
+    q.pot_ratio_stderr = ratio_error(q.pot_ratio, sp[c], sp_e[c], p[c], p_e[c]);
+    q.J = p[c];  // (Ma/I)^2 = P_tot/Sigma_stiff exactly
+    q.J_stderr = p_e[c];
+    q.x19 = ma[c] / std::sqrt(re[c]);
+    out.push_back(q);
+  }
+  return out;
+}
+
+Analysis analyze_points(const std::vector<AnalysisPoint>& points) {
+  Analysis a;
+  a.points = points;
+  std::vector<double> rho, rho_e, p, p_e, rei, rei_e, kin, kin_e, J, J_e, pot, pot_e, x19, diss, diss_e;
+  for (const AnalysisPoint& q : points) {
+    rho.push_back(q.rho_dev);
+    rho_e.push_back(q.rho_dev_stderr);
+    p.push_back(q.P_norm);
+    p_e.push_back(q.P_norm_stderr);
+    rei.push_back(q.Re_over_I);
+    rei_e.push_back(q.Re_over_I_stderr);
+    kin.push_back(q.kin);
+    kin_e.push_back(q.kin_stderr);
+    J.push_back(q.J);
+    J_e.push_back(q.J_stderr);
+    pot.push_back(q.pot_ratio);
+    pot_e.push_back(q.pot_ratio_stderr);
+    x19.push_back(q.x19);
+    diss.push_back(q.diss_dev + 1.0);
+    diss_e.push_back(q.diss_dev_stderr);
+  }
+  auto attempt = [&](const char* what, auto&& f) {
+    try {
+      f();
+    } catch (const std::exception& e) {
+      a.notes.push_back(fmt::format("{}: not fitted ({})", what, e.what()));
+    }
+  };
+  // A fit that ran but did not converge is reported and left out (no curve, no prediction from it).
+  auto keep = [&](const char* what, auto& fit) {
+    if (fit && !fit->fit.converged) {
+      a.notes.push_back(fmt::format("{}: fit did not converge ({}); left out", what, fit->fit.message));
+      fit.reset();
+    }
+  };
+  attempt("Eq. 16", [&] { a.eq16 = fit::fit_eq16_pressure_density(rho, rho_e, p, p_e); });
+  attempt("Eq. 17", [&] { a.eq17 = fit::fit_eq17_kinetic_stress(rei, rei_e, kin, kin_e); });
+  attempt("Eq. 18", [&] { a.eq18 = fit::fit_eq18_potential_stress(J, J_e, pot, pot_e); });
+  attempt("Eq. 19", [&] { a.eq19 = fit::fit_eq19_pressure(x19, p, p_e); });
+  keep("Eq. 16", a.eq16);
+  keep("Eq. 17", a.eq17);
+  keep("Eq. 18", a.eq18);
+  keep("Eq. 19", a.eq19);
+  a.threshold = fit::dissipative_threshold(p, diss, diss_e);
+  return a;
+}
+
+namespace {
+
+void write_fit_attrs(const h5::Group& g, const fit::FitResult& r, int n_points) {
+  g.write_attribute("chi2", r.chi2);
+  g.write_attribute("dof", static_cast<std::int64_t>(r.dof));
+  g.write_attribute("reduced_chi2", r.reduced_chi2);
+  g.write_attribute("p_value", r.p_value);
+  g.write_attribute("n_points", static_cast<std::int64_t>(n_points));
+  g.write_attribute("converged", static_cast<std::int64_t>(r.converged ? 1 : 0));
+}
+void write_param(const h5::Group& g, const std::string& name, const fit::FitParameter& p) {
+  g.write_attribute(name, p.value);
+  g.write_attribute(name + "_stderr", p.stderr_);
+}
+
+std::string pm(const fit::FitParameter& p) { return fmt::format("{:.4g} ± {:.2g}", p.value, p.stderr_); }
+std::string gof(const fit::FitResult& r) {
+  return fmt::format("chi2/dof = {:.3g}/{} = {:.3g}, p = {:.3g}", r.chi2, r.dof, r.reduced_chi2, r.p_value);
+}
+
+}  // namespace
+
+std::string format_analysis_report(const Analysis& a, const std::string& source) {
+  std::ostringstream out;
+  out << "# Scaling laws of the implicit viscosities: fitted values\n\n";
+  out << fmt::format("Source: `{}`, {} complete classes of equal (Re, Ma). Standard errors are scaled by "
+                     "sqrt(chi2/dof) (docs/analysis.md).\n\n",
+                     source, a.points.size());
+  out << "| law | fitted | paper | goodness of fit |\n|---|---|---|---|\n";
+  if (a.eq16)
+    out << fmt::format("| Eq. 16, P_tot/Sigma_stiff = k (rho/rho0 - 1) | k = {} | k = 1 | {} ({} points) |\n",
+                       pm(a.eq16->k), gof(a.eq16->fit), a.eq16->n_used);
+  if (a.eq17)
+    out << fmt::format("| Eq. 17, abs(S_kin)/Sigma_shear = a (Re/I)^b | a = {}, b = {} | b ~ 2 | {} ({} points) |\n",
+                       pm(a.eq17->a), pm(a.eq17->b), gof(a.eq17->fit), a.eq17->n_used);
+  if (a.eq18)
+    out << fmt::format("| Eq. 18, S_pot/P_tot = mu_s + (1 - mu_s)/(I0/J + 1) | mu_s = {}, I0 = {} | constant below "
+                       "J ~ 1e-3, rising above | {} ({} points) |\n",
+                       pm(a.eq18->mu_s), pm(a.eq18->I0), gof(a.eq18->fit), a.eq18->n_used);
+  if (a.eq19)
+    out << fmt::format("| Eq. 19, P_tot/Sigma_stiff vs x = Ma/Re^(1/2) | beta_inert = {}, beta_int = {}, m_int = {}, "
+                       "x_c = {} | m_int ~ 2/3, x_c ~ 3e-3 | {} ({} points) |\n",
+                       pm(a.eq19->beta_inert), pm(a.eq19->beta_int), pm(a.eq19->m_int), pm(a.eq19->x_c),
+                       gof(a.eq19->fit), a.eq19->n_used);
+  out << fmt::format("| S_diss within 0.5 % of Sigma_shear below P_tot/Sigma_stiff | {} ({}; bracket {:.3g} .. {:.3g}) "
+                     "| ~1e-3 | {} points |\n",
+                     std::isfinite(a.threshold.threshold) ? fmt::format("{:.3g}", a.threshold.threshold) : "-",
+                     fit::to_string(a.threshold.status), a.threshold.lower, a.threshold.upper, a.threshold.n_used);
+  for (const std::string& n : a.notes) out << "\n- " << n;
+  out << "\n\n## Points\n\n| class | Re | Ma | rho/rho0 - 1 | P_tot/Sigma_stiff | S_diss/Sigma_shear - 1 | "
+         "S_kin/Sigma_shear | Re/I | S_pot/P_tot | Ma/Re^(1/2) |\n|---|---|---|---|---|---|---|---|---|---|\n";
+  for (const AnalysisPoint& q : a.points)
+    out << fmt::format("| {} | {:.3g} | {:.3g} | {:.3g} ± {:.1g} | {:.3g} ± {:.1g} | {:.3g} ± {:.1g} | {:.3g} ± {:.1g} | "
+                       "{:.3g} ± {:.1g} | {:.3g} ± {:.1g} | {:.3g} |\n",
+                       q.class_id, q.Re, q.Ma, q.rho_dev, q.rho_dev_stderr, q.P_norm, q.P_norm_stderr, q.diss_dev,
+                       q.diss_dev_stderr, q.kin, q.kin_stderr, q.Re_over_I, q.Re_over_I_stderr, q.pot_ratio,
+                       q.pot_ratio_stderr, q.x19);
+  return out.str();
+}
+
+void write_analysis(const Analysis& a, const std::string& prefix, const std::string& source) {
+  const std::size_t n = a.points.size();
+  {
+    h5::File f = h5::File::create(prefix + ".h5");
+    f.write_attribute("schema", std::string("sphshear-analysis/1"));
+    f.write_attribute("source", source);
+    h5::Group g = f.create_group("points");
+    auto column = [&](const char* name, double AnalysisPoint::*member) {
+      std::vector<double> v;
+      for (const AnalysisPoint& q : a.points) v.push_back(q.*member);
+      g.write_dataset(name, v, {n});
+    };
+    std::vector<std::int64_t> ids;
+    for (const AnalysisPoint& q : a.points) ids.push_back(q.class_id);
+    g.write_dataset("class_id", ids, {n});
+    column("Re", &AnalysisPoint::Re);
+    column("Ma", &AnalysisPoint::Ma);
+    column("rho_dev", &AnalysisPoint::rho_dev);
+    column("rho_dev_stderr", &AnalysisPoint::rho_dev_stderr);
+    column("P_norm", &AnalysisPoint::P_norm);
+    column("P_norm_stderr", &AnalysisPoint::P_norm_stderr);
+    column("diss_dev", &AnalysisPoint::diss_dev);
+    column("diss_dev_stderr", &AnalysisPoint::diss_dev_stderr);
+    column("kin", &AnalysisPoint::kin);
+    column("kin_stderr", &AnalysisPoint::kin_stderr);
+    column("Re_over_I", &AnalysisPoint::Re_over_I);
+    column("Re_over_I_stderr", &AnalysisPoint::Re_over_I_stderr);
+    column("pot_ratio", &AnalysisPoint::pot_ratio);
+    column("pot_ratio_stderr", &AnalysisPoint::pot_ratio_stderr);
+    column("J", &AnalysisPoint::J);
+    column("J_stderr", &AnalysisPoint::J_stderr);
+    column("x19", &AnalysisPoint::x19);
+    h5::Group fits = f.create_group("fits");
+    if (a.eq16) {
+      h5::Group e = fits.create_group("eq16");
+      write_param(e, "k", a.eq16->k);
+      write_fit_attrs(e, a.eq16->fit, a.eq16->n_used);
+    }
+    if (a.eq17) {
+      h5::Group e = fits.create_group("eq17");
+      write_param(e, "a", a.eq17->a);
+      write_param(e, "b", a.eq17->b);
+      write_fit_attrs(e, a.eq17->fit, a.eq17->n_used);
+    }
+    if (a.eq18) {
+      h5::Group e = fits.create_group("eq18");
+      write_param(e, "mu_s", a.eq18->mu_s);
+      write_param(e, "I0", a.eq18->I0);
+      write_fit_attrs(e, a.eq18->fit, a.eq18->n_used);
+    }
+    if (a.eq19) {
+      h5::Group e = fits.create_group("eq19");
+      write_param(e, "beta_inert", a.eq19->beta_inert);
+      write_param(e, "beta_int", a.eq19->beta_int);
+      write_param(e, "m_int", a.eq19->m_int);
+      write_param(e, "x_c", a.eq19->x_c);
+      write_fit_attrs(e, a.eq19->fit, a.eq19->n_used);
+    }
+    h5::Group t = fits.create_group("threshold");
+    t.write_attribute("value", a.threshold.threshold);
+    t.write_attribute("lower", a.threshold.lower);
+    t.write_attribute("upper", a.threshold.upper);
+    t.write_attribute("status", std::string(fit::to_string(a.threshold.status)));
+    t.write_attribute("n_points", static_cast<std::int64_t>(a.threshold.n_used));
+    f.flush();
+  }
+  {
+    std::ofstream csv(prefix + ".csv");
+    csv << "class_id,Re,Ma,rho_dev,rho_dev_stderr,P_norm,P_norm_stderr,diss_dev,diss_dev_stderr,kin,kin_stderr,"
+           "Re_over_I,Re_over_I_stderr,pot_ratio,pot_ratio_stderr,J,J_stderr,x19\n";
+    for (const AnalysisPoint& q : a.points)
+      csv << fmt::format("{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},"
+                         "{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g}\n",
+                         q.class_id, q.Re, q.Ma, q.rho_dev, q.rho_dev_stderr, q.P_norm, q.P_norm_stderr, q.diss_dev,
+                         q.diss_dev_stderr, q.kin, q.kin_stderr, q.Re_over_I, q.Re_over_I_stderr, q.pot_ratio,
+                         q.pot_ratio_stderr, q.J, q.J_stderr, q.x19);
+  }
+  std::ofstream(prefix + ".md") << format_analysis_report(a, source);
+}
+
+}  // namespace sph
