@@ -1,6 +1,6 @@
 // sphshear command line: parses, then calls the library. Exit status 0 on success; otherwise one clear
 // line on stderr and a non-zero status (2 bad input or command line, 3 refused long run, 4 packing failed, 5 output error,
-// 6 non-finite state, 130 interrupted).
+// 6 non-finite state, 130 interrupted; `sweep`: 1 when a run failed).
 #include <cstdio>
 
 #include <unistd.h>

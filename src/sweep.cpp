@@ -98,12 +98,24 @@ SweepSpec parse_sweep_spec(const std::string& text, const std::string& origin, c
   bool explicit_default_tier = false;
   if (const toml::table* s = root["sweep"].as_table()) {
     reject_unknown(*s, {"name", "output_dir", "max_re_system", "default_tier", "similarity_checks"}, "sweep", origin);
-    spec.name = (*s)["name"].value_or(spec.name);
-    spec.output_dir = (*s)["output_dir"].value_or(std::string());
-    spec.max_re_system = (*s)["max_re_system"].value_or(spec.max_re_system);
-    explicit_default_tier = static_cast<bool>((*s)["default_tier"]);
-    spec.default_tier = (*s)["default_tier"].value_or(spec.default_tier);
-    spec.similarity_checks = (*s)["similarity_checks"].value_or(spec.similarity_checks);
+    auto text = [&](const char* key, std::string& out) {
+      if (const toml::node* n = s->get(key)) {
+        if (!n->is_string()) throw ConfigError(fmt::format("{}: sweep.{} must be a string", origin, key));
+        out = n->value<std::string>().value_or(out);
+      }
+    };
+    text("name", spec.name);
+    text("output_dir", spec.output_dir);
+    if (s->get("default_tier")) explicit_default_tier = true;
+    text("default_tier", spec.default_tier);
+    if (const toml::node* n = s->get("max_re_system")) {
+      if (!n->is_number()) throw ConfigError(fmt::format("{}: sweep.max_re_system must be a number", origin));
+      spec.max_re_system = n->value<double>().value_or(spec.max_re_system);
+    }
+    if (const toml::node* n = s->get("similarity_checks")) {
+      if (!n->is_integer()) throw ConfigError(fmt::format("{}: sweep.similarity_checks must be an integer", origin));
+      spec.similarity_checks = n->value<std::int64_t>().value_or(0);
+    }
   }
   if (!(spec.max_re_system > 0.0))
     throw ConfigError(fmt::format("{}: sweep.max_re_system = {} is out of range (allowed: > 0)", origin, spec.max_re_system));
@@ -307,15 +319,23 @@ std::string read_input_toml(const std::string& path) {
   }
 }
 
+// A run file is reused when it is complete and was made from the same input. The output file name is left
+// out of the comparison (it holds the output directory as typed, which may differ between starts).
 bool complete_and_matching(const Job& job) {
   if (!fs::exists(job.run_path)) return false;
   if (!validate_run_file(job.run_path, true).empty()) return false;
-  return read_input_toml(job.run_path) == to_toml(job.config);
+  try {
+    Config stored = parse_config(read_input_toml(job.run_path), job.run_path);
+    stored.output.file = job.config.output.file;
+    return to_toml(stored) == to_toml(job.config);
+  } catch (const std::exception&) {
+    return false;
+  }
 }
 
 void start_job(Job& job, const std::string& exe, int threads) {
   int fds[2];
-  if (pipe(fds) != 0) throw std::runtime_error(fmt::format("pipe failed: {}", std::strerror(errno)));
+  if (pipe2(fds, O_CLOEXEC) != 0) throw std::runtime_error(fmt::format("pipe failed: {}", std::strerror(errno)));
   const pid_t pid = fork();
   if (pid < 0) throw std::runtime_error(fmt::format("fork failed: {}", std::strerror(errno)));
   if (pid == 0) {
@@ -373,7 +393,8 @@ std::string utc_now() {
 // The sweep file, written whole to a temporary file and renamed over the old one, so it is never half
 // written (docs/sweep.md has the layout).
 void write_sweep_file(const std::string& path, const SweepSpec& spec, const SweepPlan& plan,
-                      const std::vector<Job>& jobs) {
+                      const std::vector<Job>& jobs,
+                      const std::vector<std::pair<int, double>>& similarity = {}) {
   const std::string tmp = path + ".tmp";
   {
     h5::File f = h5::File::create(tmp);
@@ -407,8 +428,9 @@ void write_sweep_file(const std::string& path, const SweepSpec& spec, const Swee
       if (j.check) continue;
       const SweepMember& m = plan.members[j.member];
       const int c = m.class_id;
-      cstatus[c] = (j.status == 2 || j.status == 4) ? 2 : (j.status == 3 ? 3 : 1);
-      crun[c] = fs::path(j.run_path).lexically_relative(fs::path(path).parent_path()).string();
+      cstatus[c] = (j.status == 2 || j.status == 4) ? 2 : (j.status == 3 ? 3 : (j.status == 5 ? 0 : 1));
+      crun[c] = j.status == 5 ? std::string()
+                              : fs::path(j.run_path).lexically_relative(fs::path(path).parent_path()).string();
       if (cstatus[c] == 2) {
         const NormalisedResults n = normalise(j.results, derive(j.config), j.config);
         for (int k = 0; k < NormalisedResults::count; ++k) {
@@ -472,6 +494,8 @@ void write_sweep_file(const std::string& path, const SweepSpec& spec, const Swee
       }
     }
     h5::Group mg = f.create_group("members");
+    for (const auto& [index, deviation] : similarity)
+      mg.write_attribute(fmt::format("similarity_deviation_{:04d}", index), deviation);
     mg.write_dataset("index", index, {nm});
     mg.write_dataset("spacing", s, {nm});
     mg.write_dataset("shear_rate", rate, {nm});
@@ -489,7 +513,8 @@ void write_sweep_file(const std::string& path, const SweepSpec& spec, const Swee
       mg.write_dataset(std::string(NormalisedResults::names[q]) + "_stderr", merr[q], {nm});
     }
     for (const Job& j : jobs)
-      mg.write_attribute(fmt::format("run_file_{:04d}", plan.members[j.member].index),
+      if (j.status != 5)
+        mg.write_attribute(fmt::format("run_file_{:04d}", plan.members[j.member].index),
                          fs::path(j.run_path).lexically_relative(fs::path(path).parent_path()).string());
     f.flush();
   }
@@ -516,13 +541,14 @@ SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
   std::ostream& log = options.log ? *options.log : std::cerr;
   const auto t_start = std::chrono::steady_clock::now();
   const SweepPlan plan = plan_sweep(spec, options.tier);
-  int jobs_at_once = options.jobs > 0 ? options.jobs : std::max(1u, std::thread::hardware_concurrency());
+  const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int jobs_at_once = options.jobs > 0 ? options.jobs : std::max(1, cores / std::max(1, options.threads_per_run));
   const double sps = calibrate_seconds_per_step(spec.base);
   log << format_plan(plan, sps, jobs_at_once);
   SweepOutcome outcome;
-  fs::create_directories(fs::path(spec.output_dir) / "runs");
   outcome.sweep_file = (fs::path(spec.output_dir) / "sweep.h5").string();
   if (options.dry_run) return outcome;
+  fs::create_directories(fs::path(spec.output_dir) / "runs");
   if (options.executable.empty() || !fs::exists(options.executable))
     throw std::runtime_error(fmt::format("sweep: the sphshear executable '{}' does not exist", options.executable));
 
@@ -542,10 +568,24 @@ SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
   for (int id : plan.selected) add_job(plan.classes[id].representative, false);
   for (int k : plan.checks) add_job(k, true);
   outcome.runs_total = static_cast<int>(jobs.size());
+  // Classes outside the tier whose runs are complete from an earlier sweep keep their results in the
+  // sweep file (status 5 marks the others: outside the tier, never run).
+  for (const SweepClass& c : plan.classes) {
+    if (std::find(plan.selected.begin(), plan.selected.end(), c.id) != plan.selected.end()) continue;
+    add_job(c.representative, false);
+    Job& j = jobs.back();
+    if (complete_and_matching(j)) {
+      j.results = read_results(j.run_path);
+      j.status = 4;
+    } else {
+      j.status = 5;
+    }
+  }
 
   // Resume: a complete run file made from the same input is kept.
   std::int64_t steps_total = 0, steps_reused = 0;
   for (Job& j : jobs) {
+    if (j.status == 4 || j.status == 5) continue;  // outside the tier
     const std::int64_t n = plan.members[j.member].n_steps;
     steps_total += n;
     if (complete_and_matching(j)) {
@@ -650,6 +690,10 @@ SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
     double worst = 0;
     for (int k = 0; k < NormalisedResults::count; ++k) {
       if (std::isnan(a.value[k]) && std::isnan(b.value[k])) continue;  // e.g. I of a negative P_tot in both
+      if (std::isnan(a.value[k]) || std::isnan(b.value[k])) {          // defined in one run only: disagree
+        worst = INFINITY;
+        continue;
+      }
       const double diff = std::fabs(a.value[k] - b.value[k]);
       if (diff == 0) continue;
       // Standard errors of (near-)constant series can be 0: round-off of the value is the floor.
@@ -662,6 +706,8 @@ SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
                        "combined standard errors{}\n",
                        m.index, rep.index, m.class_id, worst, worst <= 3.0 ? "" : "  << outside the error bars");
   }
+  if (!outcome.similarity_deviation.empty())
+    write_sweep_file(outcome.sweep_file, spec, plan, jobs, outcome.similarity_deviation);
   outcome.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   log << fmt::format("[sweep] {} runs: {} done, {} kept from before, {} failed, in {}; sweep file {}\n",
                      outcome.runs_total, outcome.runs_done, outcome.runs_reused, outcome.runs_failed,
