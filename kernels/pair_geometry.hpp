@@ -49,8 +49,8 @@ struct LeesEdwardsBox {
     d[2] = wrap_difference(d[2], L);
   }
   KOKKOS_INLINE_FUNCTION void minimum_image(double d[3]) const { minimum_image(d, nullptr); }
-  // The z shift of the cell list's window for a neighbour cell across +x (sign = +1) or -x (sign = -1):
-  // an image of a particle at z across +x sits at z + delta.
+  // The z offset of the images across the x faces, for the cell list's shifted windows: an image across +x
+  // sits at z + delta, one across -x at z - delta.
   KOKKOS_INLINE_FUNCTION double seam_shift() const { return offset; }
 };
 
