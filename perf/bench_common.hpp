@@ -1,0 +1,315 @@
+// Shared by the benchmarks of perf/: the sheared benchmark state, the floating-point operation counts of the
+// pair and particle loops (docs/performance.md explains each count), and the machine's peak rate.
+#pragma once
+
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <ctime>
+#include <fstream>
+#include <set>
+#include <sstream>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <sys/resource.h>
+#include <unistd.h>
+
+#include <Kokkos_Core.hpp>
+
+#include "cell_list.hpp"
+#include "config.hpp"
+#include "pair_geometry.hpp"
+#include "simulation.hpp"
+#include "sph_params.hpp"
+#include "types.hpp"
+
+namespace sphbench {
+
+using Exec = Kokkos::DefaultExecutionSpace;
+using Mem = Exec::memory_space;
+using Clock = std::chrono::steady_clock;
+
+inline double seconds_since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+// ---- The benchmark state ---------------------------------------------------------------------------
+// Every benchmark runs on the simple cubic lattice of the paper's density (spacing s, h = s, the default
+// physics of inputs/default.toml), perturbed by a seeded uniform displacement of +-0.2 s per component (no
+// packing), with the streaming velocity shear_rate x e_z and the Lees–Edwards offset at 0.37 L.
+constexpr double kPerturbation = 0.2;
+constexpr std::uint64_t kSeed = 12345;
+constexpr double kOffsetFraction = 0.37;
+
+inline sph::Config bench_config(int n_per_side) {
+  sph::Config c = sph::default_config();
+  c.particles.n_per_side = n_per_side;
+  return c;
+}
+
+// Step count whose Lees–Edwards offset is (as close as the step allows to) kOffsetFraction L.
+inline std::int64_t offset_step(const sph::Config& c, const sph::Derived& d) {
+  return std::llround(kOffsetFraction / (c.shear.shear_rate * d.dt));
+}
+
+// A Simulation in the sheared benchmark state, prepared (lists, density and accelerations computed).
+inline sph::Simulation<Exec> sheared_simulation(int n_per_side) {
+  const sph::Config c = bench_config(n_per_side);
+  sph::Simulation<Exec> sim(c, sph::Boundary::LeesEdwards);
+  sim.perturb(kPerturbation, kSeed);
+  sim.set_streaming_velocity();
+  sim.set_step(offset_step(c, sim.derived()));
+  sim.prepare();
+  return sim;
+}
+
+// Host data (n x 3 row-major or n) -> a View of the default memory space, whatever its layout.
+inline sph::VectorView<Mem> to_vector_view(const std::string& label, const std::vector<double>& data) {
+  const int n = static_cast<int>(data.size() / 3);
+  sph::VectorView<Mem> view(label, n);
+  auto host = Kokkos::create_mirror_view(view);
+  for (int i = 0; i < n; ++i)
+    for (int a = 0; a < 3; ++a) host(i, a) = data[3 * static_cast<std::size_t>(i) + a];
+  Kokkos::deep_copy(view, host);
+  return view;
+}
+inline sph::ScalarView<Mem> to_scalar_view(const std::string& label, const std::vector<double>& data) {
+  sph::ScalarView<Mem> view(label, data.size());
+  auto host = Kokkos::create_mirror_view(view);
+  for (std::size_t i = 0; i < data.size(); ++i) host(i) = data[i];
+  Kokkos::deep_copy(view, host);
+  return view;
+}
+
+// Number of directed pairs in the list (each pair i-j appears in row i and in row j): the pair count of
+// one pass of the density, force or stress loop.
+inline std::int64_t count_pairs(const sph::NeighborList<Mem>& list) {
+  const auto counts = list.counts;
+  std::int64_t total = 0;
+  Kokkos::parallel_reduce(
+      "sphbench::count_pairs", Kokkos::RangePolicy<Exec>(0, static_cast<int>(counts.extent(0))),
+      KOKKOS_LAMBDA(const int i, std::int64_t& sum) { sum += counts(i); }, total);
+  return total;
+}
+
+// Number of candidates the cell stencil hands to the neighbour-list distance test (one pass).
+template <class Box>
+std::int64_t count_candidates(const sph::CellList<Mem>& cells, const Box& box, int n) {
+  const sph::CellList<Mem> cl = cells;
+  const double shift = box.seam_shift();
+  std::int64_t total = 0;
+  if (cl.nc < 3) return static_cast<std::int64_t>(n) * (n - 1);
+  Kokkos::parallel_reduce(
+      "sphbench::count_candidates", Kokkos::RangePolicy<Exec>(0, n),
+      KOKKOS_LAMBDA(const int i, std::int64_t& sum) {
+        std::int64_t local = 0;
+        sph::for_each_candidate(cl, i, shift, [&](int, double, double, double) { ++local; });
+        sum += local;
+      },
+      total);
+  return total;
+}
+
+// ---- Floating-point operations (docs/performance.md, "FLOP counts") -----------------------------------
+// Counted from kernels/*.hpp as written: +, -, *, / and sqrt are one operation each (pow as one); compares,
+// min/max, floor and the conditional whole-box corrections of wrap_difference (taken only by the few pairs
+// that straddle a face) are not counted; loop invariants (1/h, m^2, eps h^2, the i-terms of the force pair)
+// are counted once per particle or not at all. The compiled code may do more (it does the
+// same work at every pair), never less.
+constexpr double kFlopDensityPair = 27;      // d (3), images (4), r^2 (5), sqrt (1), W (13), sum (1)
+constexpr double kFlopDensityParticle = 5;   // rho = m sum (1), P = B((rho/rho0)^gamma - 1) (4, pow as 1)
+constexpr double kFlopForcePair = 60;        // d, dv (6), images (6), r^2 (5), sqrt (1), grad W (14),
+                                             // pressure term (5), v.r (5), viscous term (6), f_pot, f_diss (6),
+                                             // accumulate (6)
+constexpr double kFlopForceParticle = 6;     // P_i/rho_i^2 (2), 2 rho_i (1), a = f/m (3)
+constexpr double kFlopIntegrateParticle = 34;  // three kicks (3 x 6) + drift and wraps (16)
+// reduce_state (a sample, not part of step()): the force pair without the accumulation (54), two half
+// outer products r (x) f (2 x 21) and the dissipation v.f_diss (7); per particle the peculiar velocity (2),
+// kinetic tensor (21), kinetic energy (7), momentum (6), sums of rho and P (2), internal energy (9) and the
+// hoisted i-terms of the pair (3).
+constexpr double kFlopStressPair = 103;
+constexpr double kFlopStressParticle = 50;
+
+// Useful floating-point work of one step: density and force loops over the pairs plus the per-particle
+// work (EOS, force prefactors, integration). Neighbour search is not counted as useful work.
+inline double flops_per_step(std::int64_t n_particles, std::int64_t pairs) {
+  return static_cast<double>(pairs) * (kFlopDensityPair + kFlopForcePair) +
+         static_cast<double>(n_particles) * (kFlopDensityParticle + kFlopForceParticle + kFlopIntegrateParticle);
+}
+
+// ---- Machine --------------------------------------------------------------------------------------
+struct Machine {
+  std::string cpu_model = "unknown";
+  int logical_cpus = 1;    // nproc
+  int physical_cores = 1;  // distinct (physical id, core id) pairs of /proc/cpuinfo, else logical_cpus
+  double mhz = 0.0;        // "cpu MHz" of the first processor (the clock the kernel reports; no turbo)
+  std::string isa = "unknown";
+  int dp_flop_per_cycle = 0;  // per core, double precision, from the ISA flags (see docs/performance.md)
+  bool on_host = true;        // the default execution space runs on the CPU
+  double peak_gflops(int cores) const { return cores * mhz * 1e-3 * dp_flop_per_cycle; }
+};
+
+inline Machine detect_machine() {
+  Machine m;
+  const long online = sysconf(_SC_NPROCESSORS_ONLN);
+  m.logical_cpus = online > 0 ? static_cast<int>(online) : 1;
+  std::ifstream in("/proc/cpuinfo");
+  std::string line, flags;
+  std::set<std::pair<std::string, std::string>> cores;
+  std::string physical_id;
+  while (std::getline(in, line)) {
+    const auto colon = line.find(':');
+    if (colon == std::string::npos) continue;
+    std::string key = line.substr(0, colon);
+    while (!key.empty() && (key.back() == ' ' || key.back() == '\t')) key.pop_back();
+    std::string value = line.substr(colon + 1);
+    if (!value.empty() && value.front() == ' ') value.erase(0, 1);
+    if (key == "model name" && m.cpu_model == "unknown") m.cpu_model = value;
+    if (key == "cpu MHz" && m.mhz == 0.0) m.mhz = std::atof(value.c_str());
+    if (key == "flags" && flags.empty()) flags = " " + value + " ";
+    if (key == "physical id") physical_id = value;
+    if (key == "core id") cores.insert({physical_id, value});
+  }
+  m.physical_cores = cores.empty() ? m.logical_cpus : static_cast<int>(cores.size());
+  auto has = [&](const char* f) { return flags.find(std::string(" ") + f + " ") != std::string::npos; };
+  if (has("avx512f")) {
+    m.isa = "AVX-512F";
+    m.dp_flop_per_cycle = 32;  // 2 x 512-bit FMA pipes x 8 doubles x 2
+  } else if (has("avx2") && has("fma")) {
+    m.isa = "AVX2+FMA";
+    m.dp_flop_per_cycle = 16;  // 2 x 256-bit FMA pipes x 4 doubles x 2
+  } else if (has("avx")) {
+    m.isa = "AVX";
+    m.dp_flop_per_cycle = 8;  // 256-bit add + 256-bit mul
+  } else if (has("sse2")) {
+    m.isa = "SSE2";
+    m.dp_flop_per_cycle = 4;  // 128-bit add + 128-bit mul
+  }
+  m.on_host = Kokkos::SpaceAccessibility<Exec, Kokkos::HostSpace>::accessible;
+  return m;
+}
+
+// The clock the cores actually run at, from a chain of dependent integer adds (one cycle each on every
+// x86-64 core); 0 where it cannot be measured. Only a cross-check of the nominal "cpu MHz".
+inline double measure_clock_mhz() {
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+  double best = 0.0;
+  for (int rep = 0; rep < 5; ++rep) {
+    std::uint64_t x = 0;
+    const std::uint64_t loops = 20'000'000;  // x 16 adds
+    const auto t0 = Clock::now();
+    for (std::uint64_t k = 0; k < loops; ++k) {
+      asm volatile(
+          "add $1, %0\n\tadd $1, %0\n\tadd $1, %0\n\tadd $1, %0\n\t"
+          "add $1, %0\n\tadd $1, %0\n\tadd $1, %0\n\tadd $1, %0\n\t"
+          "add $1, %0\n\tadd $1, %0\n\tadd $1, %0\n\tadd $1, %0\n\t"
+          "add $1, %0\n\tadd $1, %0\n\tadd $1, %0\n\tadd $1, %0"
+          : "+r"(x));
+    }
+    const double s = seconds_since(t0);
+    if (x != loops * 16) return 0.0;
+    const double mhz = 16.0 * static_cast<double>(loops) / s * 1e-6;
+    if (mhz > best) best = mhz;
+  }
+  return best;
+#else
+  return 0.0;
+#endif
+}
+
+// How much of the machine other processes used while a measurement ran: the busy CPU time of the whole
+// machine (/proc/stat) minus this process's own CPU time (getrusage), as a fraction of wall time x nproc.
+// A few per cent is noise; more means other work competed with the benchmark and its figures are low.
+class OtherLoad {
+ public:
+  OtherLoad() { restart(); }
+  void restart() {
+    wall0_ = Clock::now();
+    busy0_ = machine_busy_seconds();
+    self0_ = self_seconds();
+  }
+  double fraction() const {
+    const double wall = seconds_since(wall0_);
+    const double busy = machine_busy_seconds() - busy0_;
+    const double self = self_seconds() - self0_;
+    const long ncpu = sysconf(_SC_NPROCESSORS_ONLN);
+    if (busy0_ < 0 || wall <= 0 || ncpu <= 0) return NAN;
+    const double f = (busy - self) / (wall * static_cast<double>(ncpu));
+    return f < 0 ? 0.0 : f;
+  }
+
+ private:
+  static double machine_busy_seconds() {
+    std::ifstream in("/proc/stat");
+    std::string cpu;
+    double v[8] = {0, 0, 0, 0, 0, 0, 0, 0};  // user nice system idle iowait irq softirq steal
+    if (!(in >> cpu) || cpu != "cpu") return -1.0;
+    for (double& x : v) in >> x;
+    const long hz = sysconf(_SC_CLK_TCK);
+    return (v[0] + v[1] + v[2] + v[5] + v[6] + v[7]) / static_cast<double>(hz > 0 ? hz : 100);
+  }
+  static double self_seconds() {
+    rusage u{};
+    getrusage(RUSAGE_SELF, &u);
+    return static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
+           1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+  }
+  Clock::time_point wall0_;
+  double busy0_ = 0, self0_ = 0;
+};
+
+inline std::string load_average() {
+  std::ifstream in("/proc/loadavg");
+  std::string a, b, c;
+  if (!(in >> a >> b >> c)) return "unknown";
+  return a + " " + b + " " + c;
+}
+
+inline std::string kokkos_version() {
+  std::ostringstream s;
+  s << KOKKOS_VERSION / 10000 << '.' << KOKKOS_VERSION / 100 % 100 << '.' << KOKKOS_VERSION % 100;
+  return s.str();
+}
+
+inline std::string utc_now() {
+  const std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
+// JSON string literal.
+inline std::string json_string(const std::string& s) {
+  std::string out = "\"";
+  for (const char ch : s) {
+    switch (ch) {
+      case '"': out += "\\\""; break;
+      case '\\': out += "\\\\"; break;
+      case '\n': out += "\\n"; break;
+      case '\t': out += "\\t"; break;
+      default:
+        if (static_cast<unsigned char>(ch) < 0x20) {
+          char buf[8];
+          std::snprintf(buf, sizeof buf, "\\u%04x", static_cast<unsigned>(static_cast<unsigned char>(ch)));
+          out += buf;
+        } else {
+          out += ch;
+        }
+    }
+  }
+  return out + "\"";
+}
+inline std::string json_number(double v) {
+  if (!std::isfinite(v)) return "null";
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.6g", v);
+  return buf;
+}
+
+}  // namespace sphbench
