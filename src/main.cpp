@@ -18,13 +18,10 @@
 #include "run.hpp"
 #include "run_file.hpp"
 #include "sweep.hpp"
+#include "text_util.hpp"
 #include "sphshear_config.hpp"
 
 namespace {
-
-std::string kokkos_version() {
-  return fmt::format("{}.{}.{}", KOKKOS_VERSION / 10000, KOKKOS_VERSION / 100 % 100, KOKKOS_VERSION % 100);
-}
 
 std::string enabled_backends() {
   std::string s;
@@ -52,7 +49,7 @@ std::string enabled_backends() {
 
 int cmd_info() {
   std::cout << "sphshear " << SPHSHEAR_VERSION_STRING << "\n"
-            << "  Kokkos version:          " << kokkos_version() << "\n"
+            << "  Kokkos version:          " << sph::kokkos_version_string() << "\n"
             << "  enabled backends:        " << enabled_backends() << "\n"
             << "  build backend:           " << SPHSHEAR_BACKEND_NAME << "\n"
             << "  run execution space:     " << sph::default_execution_space_description() << "\n"

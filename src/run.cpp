@@ -16,6 +16,7 @@
 #include "averaging.hpp"
 #include "run_file.hpp"
 #include "simulation.hpp"
+#include "text_util.hpp"
 #include "sphshear_config.hpp"
 
 namespace sph {
@@ -45,24 +46,6 @@ class SignalGuard {
   void (*old_int_)(int);
   void (*old_term_)(int);
 };
-
-std::string utc_now() {
-  const std::time_t t = std::time(nullptr);
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
-}
-
-std::string format_duration(double seconds) {
-  if (!std::isfinite(seconds) || seconds < 0) return "?";
-  const long s = std::lround(seconds);
-  if (s < 60) return fmt::format("{}s", s);
-  if (s < 3600) return fmt::format("{}m{:02d}s", s / 60, s % 60);
-  if (s < 86400) return fmt::format("{}h{:02d}m", s / 3600, (s % 3600) / 60);
-  return fmt::format("{}d{:02d}h", s / 86400, (s % 86400) / 3600);
-}
 
 template <class E>
 std::string describe_space(const E& exec) {
@@ -190,7 +173,7 @@ RunSummary run_case(const Config& config, const RunOptions& options) {
     header.config = config;
     header.derived = d;
     header.code_version = SPHSHEAR_VERSION_STRING;
-    header.kokkos_version = fmt::format("{}.{}.{}", KOKKOS_VERSION / 10000, KOKKOS_VERSION / 100 % 100, KOKKOS_VERSION % 100);
+    header.kokkos_version = kokkos_version_string();
     header.execution_space = summary.execution_space;
     header.created_utc = utc_now();
     header.packing = summary.packing;

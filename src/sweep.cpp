@@ -24,6 +24,7 @@
 #include "h5io.hpp"
 #include "run_file.hpp"
 #include "simulation.hpp"
+#include "text_util.hpp"
 #include "sphshear_config.hpp"
 
 namespace fs = std::filesystem;
@@ -248,19 +249,6 @@ SweepPlan plan_sweep(const SweepSpec& spec, const std::string& tier_name) {
   return plan;
 }
 
-namespace {
-
-std::string format_duration(double seconds) {
-  if (!std::isfinite(seconds) || seconds < 0) return "?";
-  const long s = std::lround(seconds);
-  if (s < 60) return fmt::format("{}s", s);
-  if (s < 3600) return fmt::format("{}m{:02d}s", s / 60, s % 60);
-  if (s < 86400) return fmt::format("{}h{:02d}m", s / 3600, (s % 3600) / 60);
-  return fmt::format("{}d{:02d}h", s / 86400, (s % 86400) / 3600);
-}
-
-}  // namespace
-
 std::string format_plan(const SweepPlan& plan, double seconds_per_step, int jobs) {
   std::ostringstream out;
   std::int64_t steps = 0, longest = 0;
@@ -379,15 +367,6 @@ void drain(Job& job) {
         line.find("For ") == std::string::npos && line.find("In general") == std::string::npos)
       job.last_lines = line;
   }
-}
-
-std::string utc_now() {
-  const std::time_t t = std::time(nullptr);
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
 }
 
 // The sweep file, written whole to a temporary file and renamed over the old one, so it is never half
