@@ -9,6 +9,7 @@
 #include "cubic_spline.hpp"
 #include "math.hpp"
 #include "pair_geometry.hpp"
+#include "reducer.hpp"
 #include "types.hpp"
 
 namespace sph {
@@ -24,32 +25,12 @@ struct PackingSums {
   double max_grad = 0.0;   // max_i |grad Gamma_i|
   double max_speed = 0.0;  // max_i |u_i|
   double gamma_sum = 0.0;  // sum_i Gamma_i
-};
 
-template <class Space>
-struct PackingSumsReducer {
-  using reducer = PackingSumsReducer<Space>;
-  using value_type = PackingSums;
-  using result_view_type = Kokkos::View<value_type, Space, Kokkos::MemoryUnmanaged>;
-  KOKKOS_INLINE_FUNCTION explicit PackingSumsReducer(value_type& value) : m_value(&value) {}
-  KOKKOS_INLINE_FUNCTION void join(value_type& dest, const value_type& src) const {
-    dest.max_grad = math::max(dest.max_grad, src.max_grad);
-    dest.max_speed = math::max(dest.max_speed, src.max_speed);
-    dest.gamma_sum += src.gamma_sum;
+  KOKKOS_INLINE_FUNCTION void join(const PackingSums& o) {
+    max_grad = math::max(max_grad, o.max_grad);
+    max_speed = math::max(max_speed, o.max_speed);
+    gamma_sum += o.gamma_sum;
   }
-#if KOKKOS_VERSION < 40000
-  // Kokkos 3.x joins through volatile references on some paths (see StateSumsReducer).
-  KOKKOS_INLINE_FUNCTION void join(volatile value_type& dest, const volatile value_type& src) const {
-    join(const_cast<value_type&>(dest), const_cast<const value_type&>(src));
-  }
-#endif
-  KOKKOS_INLINE_FUNCTION void init(value_type& v) const { v = value_type(); }
-  KOKKOS_INLINE_FUNCTION value_type& reference() const { return *m_value.data(); }
-  KOKKOS_INLINE_FUNCTION result_view_type view() const { return m_value; }
-  KOKKOS_INLINE_FUNCTION bool references_scalar() const { return true; }
-
- private:
-  result_view_type m_value;
 };
 
 // grad Gamma_i = sum_j grad W_ij and Gamma_i = sum_j W_ij including the self term, in units of s (positions
@@ -92,7 +73,7 @@ PackingSums reduce_packing(const ExecutionSpace& exec, const VectorView<MemorySp
         s.max_speed = math::max(s.max_speed, w);
         s.gamma_sum += gamma(i);
       },
-      PackingSumsReducer<Kokkos::HostSpace>(result));
+      JoinReducer<PackingSums, Kokkos::HostSpace>(result));
   exec.fence();
   return result;
 }

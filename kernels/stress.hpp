@@ -11,6 +11,7 @@
 
 #include "cell_list.hpp"
 #include "forces.hpp"
+#include "reducer.hpp"
 #include "types.hpp"
 
 namespace sph {
@@ -25,7 +26,7 @@ struct StateSums {
   double momentum_peculiar[3] = {0.0, 0.0, 0.0};  // sum_i m c_i
 
   KOKKOS_INLINE_FUNCTION StateSums() {}
-  KOKKOS_INLINE_FUNCTION void operator+=(const StateSums& o) {
+  KOKKOS_INLINE_FUNCTION void join(const StateSums& o) {
     kinetic += o.kinetic;
     potential += o.potential;
     dissipative += o.dissipative;
@@ -36,31 +37,6 @@ struct StateSums {
     dissipation += o.dissipation;
     for (int a = 0; a < 3; ++a) momentum_peculiar[a] += o.momentum_peculiar[a];
   }
-};
-
-// A reducer with a non-volatile join only (builds with Kokkos 3.4 and 4.x).
-template <class Space>
-struct StateSumsReducer {
-  using reducer = StateSumsReducer<Space>;
-  using value_type = StateSums;
-  using result_view_type = Kokkos::View<value_type, Space, Kokkos::MemoryUnmanaged>;
-
-  KOKKOS_INLINE_FUNCTION explicit StateSumsReducer(value_type& value) : m_value(&value) {}
-  KOKKOS_INLINE_FUNCTION void join(value_type& dest, const value_type& src) const { dest += src; }
-#if KOKKOS_VERSION < 40000
-  // Kokkos 3.x joins through volatile references on some paths; the values live in thread-private scratch,
-  // so dropping the qualifier is safe. Kokkos 4.x uses only the join above.
-  KOKKOS_INLINE_FUNCTION void join(volatile value_type& dest, const volatile value_type& src) const {
-    join(const_cast<value_type&>(dest), const_cast<const value_type&>(src));
-  }
-#endif
-  KOKKOS_INLINE_FUNCTION void init(value_type& v) const { v = value_type(); }
-  KOKKOS_INLINE_FUNCTION value_type& reference() const { return *m_value.data(); }
-  KOKKOS_INLINE_FUNCTION result_view_type view() const { return m_value; }
-  KOKKOS_INLINE_FUNCTION bool references_scalar() const { return true; }
-
- private:
-  result_view_type m_value;
 };
 
 // Sums of a state (x, v, rho, P on the same time); the pair forces are recomputed from this v, so the
@@ -96,7 +72,7 @@ StateSums reduce_state(const ExecutionSpace& exec, const Box& box, const SPHPara
           s.dissipation -= 0.5 * (dv[0] * t.f_diss[0] + dv[1] * t.f_diss[1] + dv[2] * t.f_diss[2]);
         }
       },
-      StateSumsReducer<Kokkos::HostSpace>(result));
+      JoinReducer<StateSums, Kokkos::HostSpace>(result));
   exec.fence();
   return result;
 }

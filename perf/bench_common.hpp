@@ -25,6 +25,7 @@
 #include "pair_geometry.hpp"
 #include "simulation.hpp"
 #include "sph_params.hpp"
+#include "text_util.hpp"
 #include "types.hpp"
 
 namespace sphbench {
@@ -267,21 +268,6 @@ inline std::string load_average() {
   std::string a, b, c;
   if (!(in >> a >> b >> c)) return "unknown";
   return a + " " + b + " " + c;
-}
-
-inline std::string kokkos_version() {
-  std::ostringstream s;
-  s << KOKKOS_VERSION / 10000 << '.' << KOKKOS_VERSION / 100 % 100 << '.' << KOKKOS_VERSION % 100;
-  return s.str();
-}
-
-inline std::string utc_now() {
-  const std::time_t t = std::time(nullptr);
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
 }
 
 // JSON string literal.

@@ -258,7 +258,7 @@ int main(int argc, char** argv) {
   const sphbench::Machine m = sphbench::detect_machine();
   benchmark::AddCustomContext("sphshear_execution_space", sphbench::Exec::name());
   benchmark::AddCustomContext("sphshear_concurrency", std::to_string(sphbench::Exec().concurrency()));
-  benchmark::AddCustomContext("sphshear_kokkos_version", sphbench::kokkos_version());
+  benchmark::AddCustomContext("sphshear_kokkos_version", sph::kokkos_version_string());
   benchmark::AddCustomContext("sphshear_cpu_model", m.cpu_model);
   benchmark::AddCustomContext("sphshear_load_average_at_start", sphbench::load_average());
   benchmark::AddCustomContext("sphshear_state",

@@ -314,7 +314,7 @@ int main(int argc, char** argv) {
 
   // ---- Table ----
   std::printf("bench_step: Simulation<%s>::step(), %d thread%s, Kokkos %s, %s\n", Exec::name(), threads,
-              threads == 1 ? "" : "s", kokkos_version().c_str(), utc_now().c_str());
+              threads == 1 ? "" : "s", sph::kokkos_version_string().c_str(), sph::utc_now().c_str());
   std::printf("machine: %s, nproc %d, %d cores, %.0f MHz (/proc/cpuinfo)%s, load average %s\n", m.cpu_model.c_str(),
               m.logical_cpus, m.physical_cores, m.mhz,
               measured_mhz > 0 ? (", " + std::to_string(static_cast<int>(std::lround(measured_mhz))) + " MHz measured").c_str()
@@ -382,11 +382,11 @@ int main(int argc, char** argv) {
       return 1;
     }
     out << "{\n  \"context\": {\n"
-        << "    \"date\": " << json_string(utc_now()) << ",\n"
+        << "    \"date\": " << json_string(sph::utc_now()) << ",\n"
         << "    \"benchmark\": \"bench_step\",\n"
         << "    \"execution_space\": " << json_string(Exec::name()) << ",\n"
         << "    \"threads\": " << threads << ",\n"
-        << "    \"kokkos_version\": " << json_string(kokkos_version()) << ",\n"
+        << "    \"kokkos_version\": " << json_string(sph::kokkos_version_string()) << ",\n"
         << "    \"cpu_model\": " << json_string(m.cpu_model) << ",\n"
         << "    \"nproc\": " << m.logical_cpus << ",\n"
         << "    \"physical_cores\": " << m.physical_cores << ",\n"
