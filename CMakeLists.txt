@@ -71,10 +71,15 @@ if(SPHSHEAR_SANITIZE)
   target_link_options(sphshear_options INTERFACE -fsanitize=address,undefined)
 endif()
 
-# ---- Generated headers: build configuration and the embedded default input ------------------------
+# ---- Generated headers: build configuration, the embedded default input and the reference laws -----
 file(READ ${CMAKE_CURRENT_SOURCE_DIR}/inputs/default.toml SPHSHEAR_DEFAULT_TOML)
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/inputs/default.toml)
 configure_file(cmake/sphshear_config.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/sphshear_config.hpp @ONLY)
+# A header of its own (only src/predict.cpp includes it), so new reference laws rebuild one file.
+file(READ ${CMAKE_CURRENT_SOURCE_DIR}/inputs/reference-laws.toml SPHSHEAR_REFERENCE_LAWS_TOML)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/inputs/reference-laws.toml)
+configure_file(cmake/sphshear_reference_laws.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/sphshear_reference_laws.hpp
+               @ONLY)
 
 # ---- Kernels (header-only) ------------------------------------------------------------------------
 add_library(sphshear_kernels INTERFACE)

@@ -1,18 +1,27 @@
-// Cell list of a cubic periodic box with Lees–Edwards awareness, rebuilt every step, and the full neighbour
-// list gathered from it (each particle lists all its neighbours; no atomics in the pair loops).
+// Cell list of a cubic periodic box with Lees–Edwards awareness, the stored (Verlet) neighbour list gathered
+// from it, and the exact neighbour list filtered from the stored one every step. Every kernel works on a
+// batch of members (kernels/batch.hpp); each member has its own cells, lists and box.
 //
-// Cells have width w = L / nc >= cutoff, nc = floor(L / cutoff). A particle in cell (cx, cy, cz) searches the
-// 3 x 3 x 3 block around it, except that a neighbour cell across an x face holds images shifted in z by the
-// Lees–Edwards offset: there the z window is shifted by -(+-)delta and widened to 4 cells (delta is not a
-// whole number of cells). The stencil hands each candidate over with the shift of the image it sees, so the
-// candidate test needs no minimum-image search. With nc < 3 every particle is a candidate of every other
-// (one cell, brute force).
+// Cells have width w = L / nc >= the list range, nc = floor(L / range), the same for every member of a batch.
+// A particle in cell (cx, cy, cz) searches the 3 x 3 x 3 block around it, except that a neighbour cell across
+// an x face holds images shifted in z by the Lees–Edwards offset: there the z window is shifted by -(+-)delta
+// and widened to 4 cells (delta is not a whole number of cells). The stencil hands each candidate over with the
+// shift of the image it sees, so the candidate test needs no minimum-image search. With nc < 3 every particle
+// is a candidate of every other (one cell, brute force).
 // Inside a cell particles are sorted by index, so neighbour lists and every sum over them come out in the
 // same order on every backend and thread count.
+//
+// Stored list and exact list (docs/physics.md, "Neighbour lists"): the stored list holds the pairs within
+// range = 2h + skin when it is built; every step the exact list keeps the entries within 2h of the current
+// positions, with the current Lees–Edwards offset. The stored list is rebuilt before any pair within 2h can
+// be missing from it (see needs_rebuild); with skin = 0 it is rebuilt every step.
 #pragma once
+
+#include <cmath>
 
 #include <Kokkos_Core.hpp>
 
+#include "batch.hpp"
 #include "math.hpp"
 #include "types.hpp"
 
@@ -20,18 +29,17 @@ namespace sph {
 
 template <class MemorySpace>
 struct CellList {
-  int nc = 1;          // cells per side
-  double width = 0.0;  // L / nc
-  double L = 0.0;
-  IndexView<MemorySpace> cell_of;         // cell index of each particle
-  CountView<MemorySpace> cell_start;      // nc^3 + 1 offsets into particles
-  IndexView<MemorySpace> particles;       // particle indices sorted by (cell, index)
-  CountView<MemorySpace> fill;            // scratch
+  int nc = 1;      // cells per side
+  int ncells = 1;  // nc^3 cells per member
+  IndexView<MemorySpace> cell_of;     // cell of each particle, within its member (0 .. ncells-1)
+  CountView<MemorySpace> cell_start;  // K ncells + 1 offsets into particles (cell c of member k: k ncells + c)
+  IndexView<MemorySpace> particles;   // particle indices (global) sorted by (member, cell, index)
+  CountView<MemorySpace> fill;        // scratch
 };
 
-// Number of cells per side for a box of edge L and interaction range cutoff.
-inline int cells_per_side(double L, double cutoff) {
-  const int nc = static_cast<int>(L / cutoff);
+// Number of cells per side for a box of edge L and list range `range`.
+inline int cells_per_side(double L, double range) {
+  const int nc = static_cast<int>(L / range);
   return nc >= 3 ? nc : 1;
 }
 
@@ -43,64 +51,67 @@ KOKKOS_INLINE_FUNCTION int cell_coordinate(double x, double half_L, double inv_w
 }
 }  // namespace detail
 
+// Bins the particles of the batch's members (nc cells per side); members outside the batch get empty cells.
 template <class ExecutionSpace, class MemorySpace>
-void build_cell_list(const ExecutionSpace& exec, double L, double cutoff, const VectorView<MemorySpace>& x,
-                     CellList<MemorySpace>& cells) {
+void build_cell_list(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, int n_members, int nc,
+                     const VectorView<MemorySpace>& x, CellList<MemorySpace>& cells) {
   static_assert(Kokkos::SpaceAccessibility<ExecutionSpace, MemorySpace>::accessible,
                 "build_cell_list: the execution space cannot access the particle memory");
-  const int n = static_cast<int>(x.extent(0));
-  const int nc = cells_per_side(L, cutoff);
+  const int total = static_cast<int>(x.extent(0));
   const int ncells = nc * nc * nc;
-  if (cells.nc != nc || static_cast<int>(cells.cell_start.extent(0)) != ncells + 1) {
-    cells.cell_start = CountView<MemorySpace>("sph::cell_start", ncells + 1);
-    cells.fill = CountView<MemorySpace>("sph::cell_fill", ncells);
+  const int all_cells = n_members * ncells;
+  if (static_cast<int>(cells.cell_start.extent(0)) != all_cells + 1) {
+    cells.cell_start = CountView<MemorySpace>("sph::cell_start", all_cells + 1);
+    cells.fill = CountView<MemorySpace>("sph::cell_fill", all_cells);
   }
-  if (static_cast<int>(cells.cell_of.extent(0)) != n) {
-    cells.cell_of = IndexView<MemorySpace>("sph::cell_of", n);
-    cells.particles = IndexView<MemorySpace>("sph::cell_particles", n);
+  if (static_cast<int>(cells.cell_of.extent(0)) != total) {
+    cells.cell_of = IndexView<MemorySpace>("sph::cell_of", total);
+    cells.particles = IndexView<MemorySpace>("sph::cell_particles", total);
   }
   cells.nc = nc;
-  cells.L = L;
-  cells.width = L / nc;
+  cells.ncells = ncells;
 
   // Local copies for lambda capture.
+  const Batch<MemorySpace> b = batch;
   auto cell_of = cells.cell_of;
   auto start = cells.cell_start;
   auto fill = cells.fill;
   auto particles = cells.particles;
-  const double half_L = 0.5 * L, inv_w = nc / L;
 
   Kokkos::deep_copy(exec, fill, 0);
   Kokkos::parallel_for(
-      "sph::bin_count", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, n), KOKKOS_LAMBDA(const int i) {
-        const int cx = detail::cell_coordinate(x(i, 0), half_L, inv_w, nc);
-        const int cy = detail::cell_coordinate(x(i, 1), half_L, inv_w, nc);
-        const int cz = detail::cell_coordinate(x(i, 2), half_L, inv_w, nc);
+      "sph::bin_count", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
+        const int k = b.member(t), g = b.particle(t);
+        const double L = b.members(k).L, half_L = 0.5 * L, inv_w = nc / L;
+        const int cx = detail::cell_coordinate(x(g, 0), half_L, inv_w, nc);
+        const int cy = detail::cell_coordinate(x(g, 1), half_L, inv_w, nc);
+        const int cz = detail::cell_coordinate(x(g, 2), half_L, inv_w, nc);
         const int c = (cx * nc + cy) * nc + cz;
-        cell_of(i) = c;
-        Kokkos::atomic_increment(&fill(c));
+        cell_of(g) = c;
+        Kokkos::atomic_increment(&fill(k * ncells + c));
       });
   Kokkos::parallel_scan(
-      "sph::bin_offsets", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, ncells + 1),
+      "sph::bin_offsets", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, all_cells + 1),
       KOKKOS_LAMBDA(const int c, int& running, const bool final) {
-        const int count = c < ncells ? fill(c) : 0;
+        const int count = c < all_cells ? fill(c) : 0;
         if (final) start(c) = running;
         running += count;
       });
   Kokkos::deep_copy(exec, fill, 0);
   Kokkos::parallel_for(
-      "sph::bin_fill", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, n), KOKKOS_LAMBDA(const int i) {
-        const int c = cell_of(i);
-        particles(start(c) + Kokkos::atomic_fetch_add(&fill(c), 1)) = i;
+      "sph::bin_fill", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
+        const int k = b.member(t), g = b.particle(t);
+        const int c = k * ncells + cell_of(g);
+        particles(start(c) + Kokkos::atomic_fetch_add(&fill(c), 1)) = g;
       });
   // The atomic fill leaves each cell in scheduling order: sort each (short) cell by particle index.
   Kokkos::parallel_for(
-      "sph::bin_sort", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, ncells), KOKKOS_LAMBDA(const int c) {
-        const int b = start(c), e = start(c + 1);
-        for (int k = b + 1; k < e; ++k) {
-          const int v = particles(k);
-          int m = k - 1;
-          while (m >= b && particles(m) > v) {
+      "sph::bin_sort", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, all_cells), KOKKOS_LAMBDA(const int c) {
+        const int first = start(c), last = start(c + 1);
+        for (int p = first + 1; p < last; ++p) {
+          const int v = particles(p);
+          int m = p - 1;
+          while (m >= first && particles(m) > v) {
             particles(m + 1) = particles(m);
             --m;
           }
@@ -109,26 +120,26 @@ void build_cell_list(const ExecutionSpace& exec, double L, double cutoff, const 
       });
 }
 
-// Calls visit(j, sx, sy, sz) for every candidate neighbour j != i of particle i, with the shift s of the
-// image of j that the cell stencil looks at (the image sits at x_j + s): every j within the cutoff of i comes
-// with the shift of its nearest image, exactly once, in a fixed order. `seam_shift` is the Lees–Edwards
-// offset delta (0 for plain periodic boxes). Needs nc >= 3. Across an x face the z window spans 4 cells; with
-// nc = 3 its first and last cell are the same cell seen through two images a box length apart, and at most
-// one of them can be within the cutoff (2 cutoff < L).
+// Calls visit(j, sx, sy, sz) for every candidate neighbour j != g (global indices) of particle g of member k,
+// with the shift s of the image of j that the cell stencil looks at (the image sits at x_j + s): every j within
+// the list range of g comes with the shift of its nearest image, exactly once, in a fixed order. `seam_shift`
+// is the Lees–Edwards offset delta (0 for plain periodic boxes). Needs nc >= 3. Across an x face the z window
+// spans 4 cells; with nc = 3 its first and last cell are the same cell seen through two images a box length
+// apart, and at most one of them can be within range (2 range < L).
 template <class MemorySpace, class Visitor>
-KOKKOS_INLINE_FUNCTION void for_each_candidate(const CellList<MemorySpace>& cells, const int i,
-                                               const double seam_shift, Visitor&& visit) {
+KOKKOS_INLINE_FUNCTION void for_each_candidate(const CellList<MemorySpace>& cells, const int k, const int g,
+                                               const double L, const double seam_shift, Visitor&& visit) {
   const int nc = cells.nc;
-  const double L = cells.L;
-  const int c = cells.cell_of(i);
+  const int base = k * cells.ncells;
+  const int c = cells.cell_of(g);
   const int cx = c / (nc * nc), cy = (c / nc) % nc, cz = c % nc;
-  const double shift_cells = seam_shift / cells.width;
+  const double shift_cells = seam_shift * nc / L;
   for (int ox = -1; ox <= 1; ++ox) {
     int X = cx + ox, cross = 0;
     if (X < 0) { X += nc; cross = -1; }
     if (X >= nc) { X -= nc; cross = 1; }
     const double sx = cross * L;
-    // An image across +x sits at z + delta: i needs j with z_j in [z_lo - w - delta, z_lo + 2w - delta).
+    // An image across +x sits at z + delta: g needs j with z_j in [z_lo - w - delta, z_lo + 2w - delta).
     int zfirst = cz - 1, zcount = 3;
     if (cross != 0) {
       zfirst = static_cast<int>(math::floor(cz - cross * shift_cells)) - 1;
@@ -139,88 +150,218 @@ KOKKOS_INLINE_FUNCTION void for_each_candidate(const CellList<MemorySpace>& cell
       double sy = 0.0;
       if (Y < 0) { Y += nc; sy = -L; }
       if (Y >= nc) { Y -= nc; sy = L; }
-      for (int k = 0; k < zcount; ++k) {
-        const int Zu = zfirst + k;  // unwrapped cell index
+      for (int q = 0; q < zcount; ++q) {
+        const int Zu = zfirst + q;  // unwrapped cell index
         const int wraps = Zu >= 0 ? Zu / nc : -((-Zu + nc - 1) / nc);
         const int Z = Zu - wraps * nc;
         const double sz = cross * seam_shift + wraps * L;
-        const int cell = (X * nc + Y) * nc + Z;
+        const int cell = base + (X * nc + Y) * nc + Z;
         const int end = cells.cell_start(cell + 1);
         for (int p = cells.cell_start(cell); p < end; ++p) {
           const int j = cells.particles(p);
-          if (j != i) visit(j, sx, sy, sz);
+          if (j != g) visit(j, sx, sy, sz);
         }
       }
     }
   }
 }
 
-// Full neighbour list: the neighbours of i are neighbor(i, 0 .. count(i)-1), all j != i whose
-// minimum-image distance is below the cutoff, in the fixed candidate order of for_each_candidate. Stored
-// as an n x capacity array (row i contiguous on host; with the GPU's LayoutLeft, entry k of consecutive
-// particles is contiguous, so a warp's loads coalesce), filled in one pass; a row that overflows makes the
-// build grow the capacity and fill again.
+// Neighbour list of every particle of every member: the neighbours of g are neighbor(g, 0 .. count(g)-1)
+// (global indices). Stored as a (K n) x capacity array (row g contiguous on host; with the GPU's LayoutLeft,
+// entry q of consecutive particles is contiguous, so a warp's loads coalesce), filled in one pass; a row that
+// overflows makes the build grow the capacity (keeping the rows of members outside the launch) and fill again.
 template <class MemorySpace>
 struct NeighborList {
-  CountView<MemorySpace> counts;                    // n
-  Kokkos::View<int**, MemorySpace> neighbors;       // n x capacity
+  CountView<MemorySpace> counts;               // K n
+  Kokkos::View<int**, MemorySpace> neighbors;  // K n x capacity
   int capacity = 0;
-  int max_neighbors = 0;
+  int max_neighbors = 0;  // largest count of the last build
 
-  KOKKOS_INLINE_FUNCTION int count(const int i) const { return counts(i); }
-  KOKKOS_INLINE_FUNCTION int neighbor(const int i, const int k) const { return neighbors(i, k); }
+  KOKKOS_INLINE_FUNCTION int count(const int g) const { return counts(g); }
+  KOKKOS_INLINE_FUNCTION int neighbor(const int g, const int q) const { return neighbors(g, q); }
 };
 
-template <class ExecutionSpace, class MemorySpace, class Box>
-void build_neighbor_list(const ExecutionSpace& exec, const Box& box, double cutoff, const VectorView<MemorySpace>& x,
-                         const CellList<MemorySpace>& cells, NeighborList<MemorySpace>& list) {
+namespace detail {
+// Makes room for `total` rows of `capacity` entries, keeping the entries already there.
+template <class ExecutionSpace, class MemorySpace>
+void reserve_rows(const ExecutionSpace& exec, NeighborList<MemorySpace>& list, int total, int capacity) {
+  if (static_cast<int>(list.counts.extent(0)) != total) {
+    list.counts = CountView<MemorySpace>("sph::neighbor_counts", total);
+    list.neighbors = Kokkos::View<int**, MemorySpace>();
+  }
+  if (static_cast<int>(list.neighbors.extent(0)) == total && static_cast<int>(list.neighbors.extent(1)) == capacity) return;
+  Kokkos::View<int**, MemorySpace> grown(Kokkos::view_alloc(Kokkos::WithoutInitializing, "sph::neighbors"), total, capacity);
+  const auto old = list.neighbors;
+  if (old.extent(0) == static_cast<std::size_t>(total)) {
+    const int keep = static_cast<int>(old.extent(1)) < capacity ? static_cast<int>(old.extent(1)) : capacity;
+    Kokkos::parallel_for(
+        "sph::neighbors_regrow", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, total), KOKKOS_LAMBDA(const int g) {
+          for (int q = 0; q < keep; ++q) grown(g, q) = old(g, q);
+        });
+  }
+  list.neighbors = grown;
+  list.capacity = capacity;
+}
+}  // namespace detail
+
+// The stored list of the batch's members: all j within members(k).list_cutoff of g when built, through the
+// cell list. Also records the positions it was built from (x_ref) for the rebuild test.
+template <class Box, class ExecutionSpace, class MemorySpace>
+void build_neighbor_list(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, const VectorView<MemorySpace>& x,
+                         const CellList<MemorySpace>& cells, NeighborList<MemorySpace>& list,
+                         const VectorView<MemorySpace>& x_ref) {
   static_assert(Kokkos::SpaceAccessibility<ExecutionSpace, MemorySpace>::accessible,
                 "build_neighbor_list: the execution space cannot access the particle memory");
-  const int n = static_cast<int>(x.extent(0));
-  if (static_cast<int>(list.counts.extent(0)) != n) list.counts = CountView<MemorySpace>("sph::neighbor_counts", n);
-  if (list.capacity == 0) list.capacity = 48;
-  const double cut2 = cutoff * cutoff;
-  const double shift = box.seam_shift();
+  const int total = static_cast<int>(x.extent(0));
+  detail::reserve_rows(exec, list, total, list.capacity > 0 ? list.capacity : 64);
+  const Batch<MemorySpace> b = batch;
+  const CellList<MemorySpace> cl = cells;
+  const int n = b.n;
   for (;;) {
-    if (static_cast<int>(list.neighbors.extent(0)) != n || static_cast<int>(list.neighbors.extent(1)) != list.capacity)
-      list.neighbors = Kokkos::View<int**, MemorySpace>(
-          Kokkos::view_alloc(Kokkos::WithoutInitializing, "sph::neighbors"), n, list.capacity);
     const auto counts = list.counts;
     const auto neighbors = list.neighbors;
     const int capacity = list.capacity;
     int max_count = 0;
     Kokkos::parallel_reduce(
-        "sph::neighbor_list", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, n),
-        KOKKOS_LAMBDA(const int i, int& m) {
-          const double xi = x(i, 0), yi = x(i, 1), zi = x(i, 2);
+        "sph::neighbor_list", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()),
+        KOKKOS_LAMBDA(const int t, int& m) {
+          const int k = b.member(t), g = b.particle(t);
+          const MemberData md = b.members(k);
+          const double cut2 = md.list_cutoff * md.list_cutoff;
+          const double xi = x(g, 0), yi = x(g, 1), zi = x(g, 2);
+          for (int a = 0; a < 3; ++a) x_ref(g, a) = x(g, a);
           int count = 0;
           // Branch-free accept: j is written to the next free slot either way and the slot is kept only
-          // when j is within the cutoff (the test is unpredictable: about 1 candidate in 7 passes).
+          // when j is within range (the test is unpredictable: about 1 candidate in 5 passes).
           auto accept = [&](const int j, const double r2) {
-            if (count < capacity) neighbors(i, count) = j;
+            if (count < capacity) neighbors(g, count) = j;
             count += r2 < cut2 ? 1 : 0;
           };
-          if (cells.nc >= 3) {
-            for_each_candidate(cells, i, shift, [&](const int j, double sx, double sy, double sz) {
+          if (cl.nc >= 3) {
+            for_each_candidate(cl, k, g, md.L, md.offset, [&](const int j, double sx, double sy, double sz) {
               const double dx = xi - x(j, 0) - sx, dy = yi - x(j, 1) - sy, dz = zi - x(j, 2) - sz;
               accept(j, dx * dx + dy * dy + dz * dz);
             });
-          } else {  // box too small for a 3 x 3 x 3 stencil: every particle is a candidate
-            for (int j = 0; j < n; ++j) {
-              if (j == i) continue;
+          } else {  // box too small for a 3 x 3 x 3 stencil: every particle of the member is a candidate
+            const Box box = BoxOf<Box>::make(md);
+            for (int j = k * n; j < (k + 1) * n; ++j) {
+              if (j == g) continue;
               double d[3] = {xi - x(j, 0), yi - x(j, 1), zi - x(j, 2)};
               box.minimum_image(d);
               accept(j, d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
             }
           }
-          counts(i) = count;
+          counts(g) = count;
           if (count > m) m = count;
         },
         Kokkos::Max<int>(max_count));
     list.max_neighbors = max_count;
     if (max_count <= list.capacity) return;
-    list.capacity = max_count + max_count / 4 + 8;  // rare: grow with room and fill again
+    detail::reserve_rows(exec, list, total, max_count + max_count / 4 + 8);  // rare: grow with room, fill again
   }
+}
+
+// The exact list of the batch's members: the entries of `stored` within 2h of the current positions, with the
+// member's current box (minimum image), in the stored order.
+template <class Box, class ExecutionSpace, class MemorySpace>
+void filter_neighbor_list(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, const VectorView<MemorySpace>& x,
+                          const NeighborList<MemorySpace>& stored, NeighborList<MemorySpace>& exact) {
+  const int total = static_cast<int>(x.extent(0));
+  detail::reserve_rows(exec, exact, total, exact.capacity > 0 ? exact.capacity : 48);
+  const Batch<MemorySpace> b = batch;
+  const NeighborList<MemorySpace> in = stored;
+  for (;;) {
+    const auto counts = exact.counts;
+    const auto neighbors = exact.neighbors;
+    const int capacity = exact.capacity;
+    int max_count = 0;
+    Kokkos::parallel_reduce(
+        "sph::neighbor_filter", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()),
+        KOKKOS_LAMBDA(const int t, int& m) {
+          const int k = b.member(t), g = b.particle(t);
+          const MemberData md = b.members(k);
+          const Box box = BoxOf<Box>::make(md);
+          const double cut = md.params.cutoff(), cut2 = cut * cut;
+          const double xi = x(g, 0), yi = x(g, 1), zi = x(g, 2);
+          int count = 0;
+          const int stored_count = in.count(g);
+          for (int q = 0; q < stored_count; ++q) {
+            const int j = in.neighbor(g, q);
+            double d[3] = {xi - x(j, 0), yi - x(j, 1), zi - x(j, 2)};
+            box.minimum_image(d);
+            if (count < capacity) neighbors(g, count) = j;
+            count += d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < cut2 ? 1 : 0;
+          }
+          counts(g) = count;
+          if (count > m) m = count;
+        },
+        Kokkos::Max<int>(max_count));
+    exact.max_neighbors = max_count;
+    if (max_count <= exact.capacity) return;
+    detail::reserve_rows(exec, exact, total, max_count + max_count / 4 + 8);
+  }
+}
+
+// Largest displacement of each member's particles since its list was built, relative to the affine shear
+// of the build positions: D_k = max_i |x_i - A x_ref_i| (nearest image), A = I + e e_z e_x^T, e the strain since
+// the build. Written to out(k) for the batch's members.
+template <class Box, class ExecutionSpace, class MemorySpace>
+void max_displacement(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, const VectorView<MemorySpace>& x,
+                      const VectorView<MemorySpace>& x_ref, const ScalarView<MemorySpace>& out) {
+  const Batch<MemorySpace> b = batch;
+  const int n = b.n;
+  using Member = typename Kokkos::TeamPolicy<ExecutionSpace>::member_type;
+  Kokkos::parallel_for(
+      "sph::displacement", member_team_policy(exec, b.n_tasks), KOKKOS_LAMBDA(const Member& team) {
+        const int k = b.tasks(team.league_rank());
+        const MemberData md = b.members(k);
+        const Box box = BoxOf<Box>::make(md);
+        const double e = md.strain_since_build;
+        double max2 = 0.0;
+        Kokkos::parallel_reduce(
+            Kokkos::TeamThreadRange(team, n),
+            [&](const int i, double& m) {
+              const int g = k * n + i;
+              double d[3] = {x(g, 0) - x_ref(g, 0), x(g, 1) - x_ref(g, 1), x(g, 2) - x_ref(g, 2) - e * x_ref(g, 0)};
+              box.minimum_image(d);
+              const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+              if (r2 > m) m = r2;
+            },
+            Kokkos::Max<double>(max2));
+        Kokkos::single(Kokkos::PerTeam(team), [&]() { out(k) = math::sqrt(max2); });
+      });
+}
+
+// Whether a stored list of range `list_cutoff`, built at strain e ago, can miss a pair within `cutoff` now,
+// given the largest displacement D since the build (max_displacement). With d the pair vector now and d0 the
+// same image at the build, d = A d0 + (u_i - u_j), |u| <= D, so |d0| <= ||A^-1|| (|d| + 2D), and
+// ||A^-1|| = (|e| + sqrt(e^2 + 4)) / 2 for a simple shear. The list is complete while
+// ||A^-1|| (cutoff + 2D) < list_cutoff.
+inline bool needs_rebuild(double cutoff, double list_cutoff, double e, double D) {
+  const double ae = e < 0 ? -e : e;
+  const double norm = 0.5 * (ae + std::sqrt(ae * ae + 4.0));
+  return !(norm * (cutoff + 2.0 * D) < list_cutoff);
+}
+
+// ---- One cell, no batch: tests, benchmarks and the packing stage ----
+
+template <class ExecutionSpace, class MemorySpace>
+void build_cell_list(const ExecutionSpace& exec, double L, double range, const VectorView<MemorySpace>& x,
+                     CellList<MemorySpace>& cells) {
+  MemberData m;
+  m.L = L;
+  m.list_cutoff = range;
+  build_cell_list(exec, single_member_batch<MemorySpace>(m, static_cast<int>(x.extent(0))), 1, cells_per_side(L, range),
+                  x, cells);
+}
+
+// The exact list of one cell within `cutoff`, through the cell list (no stored list).
+template <class ExecutionSpace, class MemorySpace, class Box>
+void build_neighbor_list(const ExecutionSpace& exec, const Box& box, double cutoff, const VectorView<MemorySpace>& x,
+                         const CellList<MemorySpace>& cells, NeighborList<MemorySpace>& list) {
+  const Batch<MemorySpace> b = single_member_batch<MemorySpace>(member_geometry(box, cutoff), static_cast<int>(x.extent(0)));
+  VectorView<MemorySpace> x_ref("sph::x_ref", x.extent(0));
+  build_neighbor_list<Box>(exec, b, x, cells, list, x_ref);
 }
 
 }  // namespace sph

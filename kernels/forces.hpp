@@ -1,9 +1,11 @@
 // Pair forces of the SPH momentum equation: the pressure force of Eq. 4 and the Cleary viscous force of
-// Eq. 6, as a pointwise pair function, and the gather loop that sums them into accelerations.
+// Eq. 6, as a pointwise pair function, and the gather loop that sums them into accelerations for the batch's
+// members (with the integrator's final kick in the same launch when asked).
 #pragma once
 
 #include <Kokkos_Core.hpp>
 
+#include "batch.hpp"
 #include "cell_list.hpp"
 #include "cubic_spline.hpp"
 #include "sph_params.hpp"
@@ -11,52 +13,76 @@
 
 namespace sph {
 
-// Everything about one pair (i, j): d = r_ij and dv = v_ij of the nearest image (Lees–Edwards applied).
+// The pair forces of (i, j) as multiples of d = r_ij (nearest image, Lees–Edwards applied), with
+// dv = v_ij of the same image:
+//   f_ij^pot  = pot  d,  pot  = -m^2 (P_i/rho_i^2 + P_j/rho_j^2) g,
+//   f_ij^diss = diss d,  diss = m^2 eta0 xi / (2 rho_i rho_j) (v_ij . r_ij)/(r_ij^2 + eps h^2) g,
+// with grad W_ij = g d. The per-particle factors P/rho^2 and 1/rho come precomputed (kernels/density.hpp).
 struct PairTerms {
-  double f_pot[3];   // f_ij^pot  = -m^2 (P_i/rho_i^2 + P_j/rho_j^2) grad W_ij
-  double f_diss[3];  // f_ij^diss = m^2 eta0 xi / (2 rho_i rho_j) (v_ij . r_ij)/(r_ij^2 + eps h^2) grad W_ij
+  double pot, diss;
 };
 
-KOKKOS_INLINE_FUNCTION PairTerms pair_terms(const SPHParams& p, const double d[3], const double dv[3],
-                                            double rho_i, double rho_j, double P_i, double P_j) {
+// One division per pair: with c = 1 / (r (r^2 + eps h^2)), 1/r = c (r^2 + eps h^2) and 1/(r^2 + eps h^2) = c r.
+KOKKOS_INLINE_FUNCTION PairTerms pair_terms(const SPHParams& p, const double d[3], const double dv[3], double p_rho2_i,
+                                            double p_rho2_j, double inv_rho_i, double inv_rho_j) {
   const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-  const double g = CubicSpline::grad_factor(math::sqrt(r2), p.h);  // grad W_ij = g d
+  const double r = math::sqrt(r2);
+  const double ih = 1.0 / p.h;
+  const double reg = r2 + p.epsilon * p.h * p.h;
+  const double c = 1.0 / (r * reg);
+  const double g = CubicSpline::df(r * ih) * (c * reg) * (ih * ih) * (ih * ih);  // grad W_ij = g d
   const double m2 = p.mass * p.mass;
-  const double a_pot = -m2 * (P_i / (rho_i * rho_i) + P_j / (rho_j * rho_j)) * g;
   const double vr = dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2];
-  const double a_diss = m2 * p.eta0 * p.xi / (2.0 * rho_i * rho_j) * vr / (r2 + p.epsilon * p.h * p.h) * g;
   PairTerms t;
-  for (int a = 0; a < 3; ++a) {
-    t.f_pot[a] = a_pot * d[a];
-    t.f_diss[a] = a_diss * d[a];
-  }
+  t.pot = -m2 * (p_rho2_i + p_rho2_j) * g;
+  t.diss = 0.5 * m2 * p.eta0 * p.xi * inv_rho_i * inv_rho_j * vr * (c * r) * g;
   return t;
 }
 
-// a_i = (1/m) sum_j (f_ij^pot + f_ij^diss), with velocities v (the predicted velocity in the integrator).
+// a_i = (1/m) sum_j (f_ij^pot + f_ij^diss) with velocities `vel` (the predicted velocity in the integrator);
+// with `kick`, also v_i += a_i dt/2 (v holds the half-step velocity then; no other particle reads it here).
+template <class Box, class ExecutionSpace, class MemorySpace>
+void compute_accelerations(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, const Fields<MemorySpace>& f,
+                           const VectorView<MemorySpace>& vel, const NeighborList<MemorySpace>& list, bool kick) {
+  const Batch<MemorySpace> b = batch;
+  const NeighborList<MemorySpace> nl = list;
+  const auto x = f.x, v = f.v, acc = f.a;
+  const auto p_over_rho2 = f.p_over_rho2, inv_rho = f.inv_rho;
+  Kokkos::parallel_for(
+      "sph::forces", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
+        const int k = b.member(t), g = b.particle(t);
+        const MemberData md = b.members(k);
+        const Box box = BoxOf<Box>::make(md);
+        double sum[3] = {0.0, 0.0, 0.0};
+        const double pr_i = p_over_rho2(g), ir_i = inv_rho(g);
+        const int count = nl.count(g);
+        for (int q = 0; q < count; ++q) {
+          const int j = nl.neighbor(g, q);
+          double d[3] = {x(g, 0) - x(j, 0), x(g, 1) - x(j, 1), x(g, 2) - x(j, 2)};
+          double dv[3] = {vel(g, 0) - vel(j, 0), vel(g, 1) - vel(j, 1), vel(g, 2) - vel(j, 2)};
+          box.minimum_image(d, dv);
+          const PairTerms pt = pair_terms(md.params, d, dv, pr_i, p_over_rho2(j), ir_i, inv_rho(j));
+          const double c = pt.pot + pt.diss;
+          for (int a = 0; a < 3; ++a) sum[a] += c * d[a];
+        }
+        const double inv_m = 1.0 / md.params.mass, half = 0.5 * md.dt;
+        for (int a = 0; a < 3; ++a) {
+          const double ai = sum[a] * inv_m;
+          acc(g, a) = ai;
+          if (kick) v(g, a) += ai * half;
+        }
+      });
+}
+
+// One cell, no batch (tests, benchmarks): accelerations from `vel`, no kick.
 template <class ExecutionSpace, class MemorySpace, class Box>
 void compute_accelerations(const ExecutionSpace& exec, const Box& box, const SPHParams& params,
-                           const VectorView<MemorySpace>& x, const VectorView<MemorySpace>& v,
-                           const ScalarView<MemorySpace>& rho, const ScalarView<MemorySpace>& pressure,
-                           const NeighborList<MemorySpace>& list, const VectorView<MemorySpace>& acc) {
-  const int n = static_cast<int>(x.extent(0));
-  const NeighborList<MemorySpace> nl = list;
-  const SPHParams p = params;
-  const double inv_m = 1.0 / params.mass;
-  Kokkos::parallel_for(
-      "sph::forces", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, n), KOKKOS_LAMBDA(const int i) {
-        double f[3] = {0.0, 0.0, 0.0};
-        const double rho_i = rho(i), P_i = pressure(i);
-        for (int k = 0; k < nl.count(i); ++k) {
-          const int j = nl.neighbor(i, k);
-          double d[3] = {x(i, 0) - x(j, 0), x(i, 1) - x(j, 1), x(i, 2) - x(j, 2)};
-          double dv[3] = {v(i, 0) - v(j, 0), v(i, 1) - v(j, 1), v(i, 2) - v(j, 2)};
-          box.minimum_image(d, dv);
-          const PairTerms t = pair_terms(p, d, dv, rho_i, rho(j), P_i, pressure(j));
-          for (int a = 0; a < 3; ++a) f[a] += t.f_pot[a] + t.f_diss[a];
-        }
-        for (int a = 0; a < 3; ++a) acc(i, a) = f[a] * inv_m;
-      });
+                           const Fields<MemorySpace>& f, const VectorView<MemorySpace>& vel,
+                           const NeighborList<MemorySpace>& list) {
+  MemberData m = member_geometry(box, params.cutoff());
+  m.params = params;
+  compute_accelerations<Box>(exec, single_member_batch<MemorySpace>(m, static_cast<int>(f.x.extent(0))), f, vel, list,
+                             false);
 }
 
 }  // namespace sph

@@ -1,52 +1,50 @@
-// Velocity Verlet for velocity-dependent forces (docs/physics.md), as three small kernels:
-//   kick:  out = in + a dt/2 (the half kick, the predictor v~ and the final kick are all this one);
-//   drift: r += v_half dt, then Lees–Edwards remap of the particles that crossed an x face (their z shifts by
-//          -+delta and every velocity-like field they carry by -+shear_rate L in z), and periodic wrap of y, z.
+// Velocity Verlet for velocity-dependent forces (docs/physics.md). The step is four launches over the batch:
+//   kick_drift:   v_half = v + a dt/2; r += v_half dt; Lees–Edwards remap of the particles that crossed an x
+//                 face (their z shifts by -+delta and the half-step velocity, the only velocity-like field
+//                 alive here, by -+shear_rate L in z), and periodic wrap of y, z;
+//   (neighbour list update, kernels/cell_list.hpp)
+//   density:      rho, P and the predictor v~ = v_half + a dt/2 (kernels/density.hpp);
+//   forces:       a(r, v~), then v = v_half + a dt/2 (kernels/forces.hpp).
+// Each member uses its own dt, offset delta (at the new time) and jump.
 #pragma once
 
 #include <Kokkos_Core.hpp>
 
+#include "batch.hpp"
 #include "math.hpp"
 #include "types.hpp"
 
 namespace sph {
 
-template <class ExecutionSpace, class MemorySpace>
-void kick(const ExecutionSpace& exec, const VectorView<MemorySpace>& out, const VectorView<MemorySpace>& in,
-          const VectorView<MemorySpace>& acc, double half_dt) {
-  const int n = static_cast<int>(in.extent(0));
-  Kokkos::parallel_for(
-      "sph::kick", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, n), KOKKOS_LAMBDA(const int i) {
-        for (int a = 0; a < 3; ++a) out(i, a) = in(i, a) + acc(i, a) * half_dt;
-      });
-}
-
-// The Lees–Edwards wrap of a drifted position into [-L/2, L/2)^3: offset delta at the new time and the
-// velocity jump shear_rate L. The half-step velocity is the only velocity-like field alive at the drift
-// (the predictor is formed from it afterwards), so it is the one remapped.
-struct LeesEdwardsRemap {
-  double L, offset, jump;
-  KOKKOS_INLINE_FUNCTION double wrap_count(double coordinate) const {
-    return math::floor((coordinate + 0.5 * L) / L);
-  }
-};
+// Number of box lengths to subtract from a coordinate to bring it into [-L/2, L/2).
+KOKKOS_INLINE_FUNCTION double wrap_count(double coordinate, double L) { return math::floor((coordinate + 0.5 * L) / L); }
 
 template <class ExecutionSpace, class MemorySpace>
-void drift_and_remap(const ExecutionSpace& exec, const VectorView<MemorySpace>& x, const VectorView<MemorySpace>& v,
-                     double dt, const LeesEdwardsRemap remap) {
-  const int n = static_cast<int>(x.extent(0));
+void kick_drift(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, const Fields<MemorySpace>& f) {
+  const Batch<MemorySpace> b = batch;
+  const auto x = f.x, v = f.v, a = f.a;
   Kokkos::parallel_for(
-      "sph::drift", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, n), KOKKOS_LAMBDA(const int i) {
-        double r[3] = {x(i, 0) + v(i, 0) * dt, x(i, 1) + v(i, 1) * dt, x(i, 2) + v(i, 2) * dt};
-        const double k = remap.wrap_count(r[0]);  // +1: left through +x, -1: through -x
-        if (k != 0.0) {
-          r[0] -= k * remap.L;
-          r[2] -= k * remap.offset;
-          v(i, 2) -= k * remap.jump;
+      "sph::kick_drift", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
+        const int k = b.member(t), g = b.particle(t);
+        const MemberData md = b.members(k);
+        const double dt = md.dt, half = 0.5 * dt, L = md.L;
+        double u[3], r[3];
+        for (int c = 0; c < 3; ++c) {
+          u[c] = v(g, c) + a(g, c) * half;
+          r[c] = x(g, c) + u[c] * dt;
         }
-        r[1] -= remap.L * remap.wrap_count(r[1]);
-        r[2] -= remap.L * remap.wrap_count(r[2]);
-        for (int a = 0; a < 3; ++a) x(i, a) = r[a];
+        const double w = wrap_count(r[0], L);  // +1: left through +x, -1: through -x
+        if (w != 0.0) {
+          r[0] -= w * L;
+          r[2] -= w * md.offset;
+          u[2] -= w * md.jump;
+        }
+        r[1] -= L * wrap_count(r[1], L);
+        r[2] -= L * wrap_count(r[2], L);
+        for (int c = 0; c < 3; ++c) {
+          x(g, c) = r[c];
+          v(g, c) = u[c];
+        }
       });
 }
 

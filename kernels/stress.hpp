@@ -1,5 +1,5 @@
 // Irving–Kirkwood stress of the whole cell (Eq. 7) as pressure tensors, and the other whole-cell sums of a
-// sampled state, in one parallel_reduce over particles:
+// sampled state, in one reduction per member:
 //   sigma^kin  = (1/V) m sum_i c_i (x) c_i,     c_i = v_i - shear_rate x_i e_z (peculiar velocity),
 //   sigma^pot  = (1/V) sum_{i<j} r_ij (x) f_ij^pot  = (1/2V) sum_i sum_{j != i} r_ij (x) f_ij^pot,
 //   sigma^diss = (1/V) sum_{i<j} r_ij (x) f_ij^diss (likewise).
@@ -9,6 +9,7 @@
 
 #include <Kokkos_Core.hpp>
 
+#include "batch.hpp"
 #include "cell_list.hpp"
 #include "forces.hpp"
 #include "reducer.hpp"
@@ -39,42 +40,89 @@ struct StateSums {
   }
 };
 
-// Sums of a state (x, v, rho, P on the same time); the pair forces are recomputed from this v, so the
-// dissipative stress belongs to the synchronised state, not to the integrator's predicted velocity.
+// Sums of each task member's state (x, v, rho, P of the same time) into out(k); the pair forces are
+// recomputed from this v, so the dissipative stress belongs to the synchronised state, not to the
+// integrator's predicted velocity. One team per member.
+// The sums of particle g (global index) of member md into s.
+template <class Box, class MemorySpace>
+KOKKOS_INLINE_FUNCTION void add_particle_sums(const MemberData& md, const Box& box, const Fields<MemorySpace>& f,
+                                              const NeighborList<MemorySpace>& nl, const int g, StateSums& s) {
+  const SPHParams& p = md.params;
+  const double c[3] = {f.v(g, 0), f.v(g, 1), f.v(g, 2) - md.shear_rate * f.x(g, 0)};
+  s.kinetic.add_outer(c, c, p.mass);
+  s.kinetic_energy_peculiar += 0.5 * p.mass * (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]);
+  for (int a = 0; a < 3; ++a) s.momentum_peculiar[a] += p.mass * c[a];
+  const double rho_i = f.rho(g);
+  s.density += rho_i;
+  s.pressure += f.p(g);
+  s.internal_energy += p.mass * p.eos.energy_per_mass(rho_i);
+  const double pr_i = f.p_over_rho2(g), ir_i = f.inv_rho(g);
+  const int count = nl.count(g);
+  for (int q = 0; q < count; ++q) {
+    const int j = nl.neighbor(g, q);
+    double d[3] = {f.x(g, 0) - f.x(j, 0), f.x(g, 1) - f.x(j, 1), f.x(g, 2) - f.x(j, 2)};
+    double dv[3] = {f.v(g, 0) - f.v(j, 0), f.v(g, 1) - f.v(j, 1), f.v(g, 2) - f.v(j, 2)};
+    box.minimum_image(d, dv);
+    const PairTerms t = pair_terms(p, d, dv, pr_i, f.p_over_rho2(j), ir_i, f.inv_rho(j));
+    const double f_pot[3] = {t.pot * d[0], t.pot * d[1], t.pot * d[2]};
+    const double f_diss[3] = {t.diss * d[0], t.diss * d[1], t.diss * d[2]};
+    s.potential.add_outer(d, f_pot, 0.5);
+    s.dissipative.add_outer(d, f_diss, 0.5);
+    s.dissipation -= 0.5 * t.diss * (dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2]);
+  }
+}
+
+// Sums of each task member's state (x, v, rho, P of the same time) into out(k); the pair forces are
+// recomputed from this v, so the dissipative stress belongs to the synchronised state, not to the
+// integrator's predicted velocity. A lone member is one flat reduction over its particles; several members
+// get one team each.
+template <class Box, class ExecutionSpace, class MemorySpace>
+void reduce_states(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, const Fields<MemorySpace>& f,
+                   const NeighborList<MemorySpace>& list, const Kokkos::View<StateSums*, MemorySpace>& out) {
+  const Batch<MemorySpace> b = batch;
+  const NeighborList<MemorySpace> nl = list;
+  const Fields<MemorySpace> fields = f;
+  const int n = b.n;
+  if (b.n_tasks == 1) {
+    const int k = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), b.tasks)(0);
+    StateSums total;
+    Kokkos::parallel_reduce(
+        "sph::stress", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, n),
+        KOKKOS_LAMBDA(const int i, StateSums& s) {
+          const MemberData md = b.members(k);
+          add_particle_sums(md, BoxOf<Box>::make(md), fields, nl, k * n + i, s);
+        },
+        JoinReducer<StateSums, Kokkos::HostSpace>(total));
+    exec.fence();
+    Kokkos::deep_copy(Kokkos::subview(out, k), total);
+    return;
+  }
+  using Member = typename Kokkos::TeamPolicy<ExecutionSpace>::member_type;
+  Kokkos::parallel_for(
+      "sph::stress", member_team_policy(exec, b.n_tasks), KOKKOS_LAMBDA(const Member& team) {
+        const int k = b.tasks(team.league_rank());
+        const MemberData md = b.members(k);
+        const Box box = BoxOf<Box>::make(md);
+        StateSums total;
+        Kokkos::parallel_reduce(
+            Kokkos::TeamThreadRange(team, n),
+            [&](const int i, StateSums& s) { add_particle_sums(md, box, fields, nl, k * n + i, s); },
+            JoinReducer<StateSums, MemorySpace>(total));
+        Kokkos::single(Kokkos::PerTeam(team), [&]() { out(k) = total; });
+      });
+}
+
+// One cell, no batch (tests, benchmarks).
 template <class ExecutionSpace, class MemorySpace, class Box>
 StateSums reduce_state(const ExecutionSpace& exec, const Box& box, const SPHParams& params, double shear_rate,
-                       const VectorView<MemorySpace>& x, const VectorView<MemorySpace>& v,
-                       const ScalarView<MemorySpace>& rho, const ScalarView<MemorySpace>& pressure,
-                       const NeighborList<MemorySpace>& list) {
-  const int n = static_cast<int>(x.extent(0));
-  const NeighborList<MemorySpace> nl = list;
-  const SPHParams p = params;
-  StateSums result;
-  Kokkos::parallel_reduce(
-      "sph::stress", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, n),
-      KOKKOS_LAMBDA(const int i, StateSums& s) {
-        const double c[3] = {v(i, 0), v(i, 1), v(i, 2) - shear_rate * x(i, 0)};
-        s.kinetic.add_outer(c, c, p.mass);
-        s.kinetic_energy_peculiar += 0.5 * p.mass * (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]);
-        for (int a = 0; a < 3; ++a) s.momentum_peculiar[a] += p.mass * c[a];
-        const double rho_i = rho(i), P_i = pressure(i);
-        s.density += rho_i;
-        s.pressure += P_i;
-        s.internal_energy += p.mass * p.eos.energy_per_mass(rho_i);
-        for (int k = 0; k < nl.count(i); ++k) {
-          const int j = nl.neighbor(i, k);
-          double d[3] = {x(i, 0) - x(j, 0), x(i, 1) - x(j, 1), x(i, 2) - x(j, 2)};
-          double dv[3] = {v(i, 0) - v(j, 0), v(i, 1) - v(j, 1), v(i, 2) - v(j, 2)};
-          box.minimum_image(d, dv);
-          const PairTerms t = pair_terms(p, d, dv, rho_i, rho(j), P_i, pressure(j));
-          s.potential.add_outer(d, t.f_pot, 0.5);
-          s.dissipative.add_outer(d, t.f_diss, 0.5);
-          s.dissipation -= 0.5 * (dv[0] * t.f_diss[0] + dv[1] * t.f_diss[1] + dv[2] * t.f_diss[2]);
-        }
-      },
-      JoinReducer<StateSums, Kokkos::HostSpace>(result));
-  exec.fence();
-  return result;
+                       const Fields<MemorySpace>& f, const NeighborList<MemorySpace>& list) {
+  MemberData m = member_geometry(box, params.cutoff());
+  m.params = params;
+  m.shear_rate = shear_rate;
+  Kokkos::View<StateSums*, MemorySpace> out("sph::state_sums", 1);
+  reduce_states<Box>(exec, single_member_batch<MemorySpace>(m, static_cast<int>(f.x.extent(0))), f, list, out);
+  auto host = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), out);
+  return host(0);
 }
 
 }  // namespace sph

@@ -1,5 +1,6 @@
 # Benchmarks (docs/performance.md): bench_kernels (Google Benchmark, one benchmark per kernel and size) and
-# bench_step (end-to-end Simulation::step() with per-kernel shares and FLOP rate). perf/run.sh runs both on
+# bench_step (end-to-end Simulation::step() with per-phase shares and FLOP rate, with and without the
+# neighbour-list skin, and Ensemble::step() with several members). perf/run.sh runs both on
 # 1 and 2 threads. The smoke tests below (label "benchmark", excluded from the unit test presets) only check
 # that the benchmarks still build and run; run them with `ctest --test-dir build/openmp -L benchmark`.
 find_package(benchmark REQUIRED)
@@ -12,7 +13,7 @@ target_link_libraries(bench_step PRIVATE sphshear_core sphshear_options)
 
 if(SPHSHEAR_ENABLE_TESTS)
   add_test(NAME benchmark.kernels.smoke
-    COMMAND bench_kernels --kokkos-threads=2 --benchmark_filter=/1000$ --benchmark_min_time=0.01)
+    COMMAND bench_kernels --kokkos-threads=2 --benchmark_filter=/1000/ --benchmark_min_time=0.01)
   add_test(NAME benchmark.step.smoke
     COMMAND bench_step --kokkos-threads=2 --quick --n-per-side 10,20
             --json ${CMAKE_CURRENT_BINARY_DIR}/bench_step.smoke.json)

@@ -51,21 +51,31 @@ inline sph::Config bench_config(int n_per_side) {
   c.particles.n_per_side = n_per_side;
   return c;
 }
+// The same with run.neighbor_skin = skin (in units of h; 0: the neighbour list is rebuilt every step).
+inline sph::Config bench_config(int n_per_side, double skin) {
+  sph::Config c = bench_config(n_per_side);
+  c.run.neighbor_skin = skin;
+  return c;
+}
 
 // Step count whose Lees–Edwards offset is (as close as the step allows to) kOffsetFraction L.
 inline std::int64_t offset_step(const sph::Config& c, const sph::Derived& d) {
   return std::llround(kOffsetFraction / (c.shear.shear_rate * d.dt));
 }
 
-// A Simulation in the sheared benchmark state, prepared (lists, density and accelerations computed).
-inline sph::Simulation<Exec> sheared_simulation(int n_per_side) {
-  const sph::Config c = bench_config(n_per_side);
+// A Simulation of config c in the sheared benchmark state (perturbed with `seed`), prepared (lists, density
+// and accelerations computed).
+inline sph::Simulation<Exec> sheared_simulation(const sph::Config& c, std::uint64_t seed = kSeed) {
   sph::Simulation<Exec> sim(c, sph::Boundary::LeesEdwards);
-  sim.perturb(kPerturbation, kSeed);
+  sim.perturb(kPerturbation, seed);
   sim.set_streaming_velocity();
   sim.set_step(offset_step(c, sim.derived()));
   sim.prepare();
   return sim;
+}
+inline sph::Simulation<Exec> sheared_simulation(int n_per_side) { return sheared_simulation(bench_config(n_per_side)); }
+inline sph::Simulation<Exec> sheared_simulation(int n_per_side, double skin, std::uint64_t seed = kSeed) {
+  return sheared_simulation(bench_config(n_per_side, skin), seed);
 }
 
 // Host data (n x 3 row-major or n) -> a View of the default memory space, whatever its layout.
@@ -97,18 +107,32 @@ inline std::int64_t count_pairs(const sph::NeighborList<Mem>& list) {
   return total;
 }
 
+// Directed pairs within `cutoff` of host positions (n x 3) in `box`: the exact list that step() filters from
+// its stored list holds exactly these (built here directly through a cell list of range `cutoff`).
+template <class Box>
+std::int64_t exact_pairs(const std::vector<double>& x, const Box& box, double cutoff) {
+  const Exec exec;
+  const sph::VectorView<Mem> xv = to_vector_view("sphbench::pairs_x", x);
+  sph::CellList<Mem> cells;
+  sph::NeighborList<Mem> list;
+  sph::build_cell_list(exec, box.L, cutoff, xv, cells);
+  sph::build_neighbor_list(exec, box, cutoff, xv, cells, list);
+  exec.fence();
+  return count_pairs(list);
+}
+
 // Number of candidates the cell stencil hands to the neighbour-list distance test (one pass).
 template <class Box>
 std::int64_t count_candidates(const sph::CellList<Mem>& cells, const Box& box, int n) {
   const sph::CellList<Mem> cl = cells;
-  const double shift = box.seam_shift();
+  const double shift = box.seam_shift(), L = box.L;
   std::int64_t total = 0;
   if (cl.nc < 3) return static_cast<std::int64_t>(n) * (n - 1);
   Kokkos::parallel_reduce(
       "sphbench::count_candidates", Kokkos::RangePolicy<Exec>(0, n),
       KOKKOS_LAMBDA(const int i, std::int64_t& sum) {
-        std::int64_t local = 0;
-        sph::for_each_candidate(cl, i, shift, [&](int, double, double, double) { ++local; });
+        std::int64_t local = 0;  // one member: global index = local index
+        sph::for_each_candidate(cl, 0, i, L, shift, [&](int, double, double, double) { ++local; });
         sum += local;
       },
       total);
@@ -118,25 +142,33 @@ std::int64_t count_candidates(const sph::CellList<Mem>& cells, const Box& box, i
 // ---- Floating-point operations (docs/performance.md, "FLOP counts") -----------------------------------
 // Counted from kernels/*.hpp as written: +, -, *, / and sqrt are one operation each (pow as one); compares,
 // min/max, floor and the conditional whole-box corrections of wrap_difference (taken only by the few pairs
-// that straddle a face) are not counted; loop invariants (1/h, m^2, eps h^2, the i-terms of the force pair)
-// are counted once per particle or not at all. The compiled code may do more (it does the
-// same work at every pair), never less.
-constexpr double kFlopDensityPair = 27;      // d (3), images (4), r^2 (5), sqrt (1), W (13), sum (1)
-constexpr double kFlopDensityParticle = 5;   // rho = m sum (1), P = B((rho/rho0)^gamma - 1) (4, pow as 1)
-constexpr double kFlopForcePair = 60;        // d, dv (6), images (6), r^2 (5), sqrt (1), grad W (14),
-                                             // pressure term (5), v.r (5), viscous term (6), f_pot, f_diss (6),
-                                             // accumulate (6)
-constexpr double kFlopForceParticle = 6;     // P_i/rho_i^2 (2), 2 rho_i (1), a = f/m (3)
-constexpr double kFlopIntegrateParticle = 34;  // three kicks (3 x 6) + drift and wraps (16)
-// reduce_state (a sample, not part of step()): the force pair without the accumulation (54), two half
-// outer products r (x) f (2 x 21) and the dissipation v.f_diss (7); per particle the peculiar velocity (2),
-// kinetic tensor (21), kinetic energy (7), momentum (6), sums of rho and P (2), internal energy (9) and the
-// hoisted i-terms of the pair (3).
-constexpr double kFlopStressPair = 103;
-constexpr double kFlopStressParticle = 50;
+// that straddle a face) are not counted; loop invariants (1/h, m^2, eps h^2, dt/2, 1/m) count 0 and the
+// i-only terms of a pair loop are counted once per particle. The compiled code may do more (it does the same
+// work at every pair), never less.
+constexpr double kFlopDensityPair = 27;       // d (3), images (4), r^2 (5), sqrt (1), W (13), sum (1)
+constexpr double kFlopDensityParticle = 8;    // rho = m sum (1), P = B((rho/rho0)^gamma - 1) (4, pow as 1),
+                                              // P/rho^2 (2), 1/rho (1)
+constexpr double kFlopPredictorParticle = 6;  // v~ = v + a dt/2 (3 x 2), in the density launch of step()
+constexpr double kFlopForcePair = 52;         // d, dv (6), images (6), r^2 (5), sqrt (1), grad W (14),
+                                              // pressure term (3), v.r (5), viscous term (5), pot + diss (1),
+                                              // accumulate c d (6)
+constexpr double kFlopForceParticle = 4;      // C (1/rho_i), C = m^2 eta0 xi / 2 (1, the i-only factor of the
+                                              // viscous term), a = sum / m (3)
+constexpr double kFlopKickParticle = 6;       // v = v_half + a dt/2 (3 x 2), in the force launch of step()
+constexpr double kFlopKickDriftParticle = 22; // v_half = v + a dt/2 (6), x + v_half dt (6), x wrap count (2),
+                                              // y and z wraps (4 + 4)
+// The integrator's share of one step: kick_drift, the predictor in density and the kick in forces.
+constexpr double kFlopIntegrateParticle = kFlopKickDriftParticle + kFlopPredictorParticle + kFlopKickParticle;
+// reduce_state (a sample, not part of step()): the force pair up to pot and diss (45), f_pot and f_diss
+// (6), two half outer products r (x) f (2 x 21) and the dissipation 0.5 diss (v.r) (3, v.r being the one of
+// the pair terms); per particle the peculiar velocity (2), kinetic tensor (21), kinetic energy (7),
+// momentum (6), sums of rho and P (2), internal energy (9) and the i-only viscous factor (1).
+constexpr double kFlopStressPair = 96;
+constexpr double kFlopStressParticle = 48;
 
-// Useful floating-point work of one step: density and force loops over the pairs plus the per-particle
-// work (EOS, force prefactors, integration). Neighbour search is not counted as useful work.
+// Useful floating-point work of one step: density and force loops over the exact list's pairs plus the
+// per-particle work (EOS and pair factors, force prefactor, integration). Neighbour search (rebuild, filter,
+// displacement) is not counted as useful work.
 inline double flops_per_step(std::int64_t n_particles, std::int64_t pairs) {
   return static_cast<double>(pairs) * (kFlopDensityPair + kFlopForcePair) +
          static_cast<double>(n_particles) * (kFlopDensityParticle + kFlopForceParticle + kFlopIntegrateParticle);

@@ -1,23 +1,27 @@
 // Per-kernel benchmarks (Google Benchmark) of the operators of one step, plus the stress reduction of a
-// sample, on the sheared benchmark state of bench_common.hpp at N = 1e3, 1.25e5 and 1e6 particles:
+// sample, on the sheared benchmark state of bench_common.hpp at N = 1e3, 1.25e5 and 1e6 particles. Each
+// kernel runs as step() launches it (src/ensemble.hpp): on a batch of one member (kernels/batch.hpp), made
+// once outside the timing.
 //
-//   cell_list      build_cell_list (binning, offsets, fill, per-cell sort)
-//   neighbor_list  build_neighbor_list from that cell list (the stencil's candidates, distance test)
-//   density        compute_density (summation density and Tait pressure)
-//   forces         compute_accelerations (pressure + Cleary viscous pair forces)
-//   stress         reduce_state (the per-sample stress and energy sums; not part of step())
-//   integrate      the integrator's share of one step: kick, drift_and_remap, kick (predictor), kick
+//   cell_list        build_cell_list of range (2 + skin) h, skin = run.neighbor_skin of the default input (0.3)
+//   neighbor_list    build_neighbor_list: the stored (Verlet) list within (2 + skin) h, from that cell list
+//   neighbor_filter  filter_neighbor_list: the exact list within 2h, filtered from that stored list
+//   density          compute_density (summation density, Tait pressure, P/rho^2 and 1/rho; no predictor)
+//   forces           compute_accelerations (pressure + Cleary viscous pair forces; no kick)
+//   stress           reduce_states (the per-sample stress and energy sums; not part of step())
+//   kick_drift       kick_drift: half kick, drift and Lees–Edwards remap
 //
 // Each iteration is timed by hand around the kernel and a fence of the execution space (manual time).
-// Counters: items_per_second = particles per second, pairs_per_second = neighbour-list entries per second
-// (directed pairs: the full list holds each pair twice, and each kernel pass visits both), flop_per_second =
+// Counters: items_per_second = particles per second, pairs_per_second = entries of the list the kernel
+// walks per second (directed pairs: the full list holds each pair twice, and each kernel pass visits both;
+// the stored list for neighbor_list and neighbor_filter, the exact list otherwise), flop_per_second =
 // the operation counts of bench_common.hpp per second. reference_triad is a STREAM-like triad
 // a = b + s c over 1e7 doubles (bytes_per_second counts 24 bytes per element), the memory bandwidth that
 // docs/performance.md compares the kernels with; reference_divsd and reference_sqrtsd the issue rate of one
 // core's scalar divide and square root (ops_per_second). others_cpu is the share of the machine that other processes
 // used during the benchmark (bench_common.hpp, OtherLoad): above a few per cent the figures are low.
 //
-//   bench_kernels [--kokkos-threads=N] [Google Benchmark flags, e.g. --benchmark_filter=/1000$]
+//   bench_kernels [--kokkos-threads=N] [Google Benchmark flags, e.g. --benchmark_filter=/1000/]
 #include <cmath>
 #include <cstdint>
 #include <map>
@@ -31,6 +35,7 @@
 #include "density.hpp"
 #include "forces.hpp"
 #include "integrate.hpp"
+#include "simulation.hpp"
 #include "stress.hpp"
 
 namespace sphbench {
@@ -42,16 +47,21 @@ struct KernelState {
   sph::Derived derived{};
   sph::SPHParams params{};
   double shear_rate = 0.0;
-  double cutoff = 0.0;
+  double cutoff = 0.0;        // 2h: the exact list
+  double stored_range = 0.0;  // (2 + skin) h: the stored list
+  int nc = 1;                 // cells per side for the stored range
   sph::LeesEdwardsBox box{};
-  sph::VectorView<Mem> x, v, a;
-  sph::ScalarView<Mem> rho, p;
+  sph::Batch<Mem> batch;      // one member: the box, params, dt, list range
+  sph::Batch<Mem> batch_back; // the same with -dt (kick_drift runs forward and backward)
+  sph::Fields<Mem> f;
   sph::CellList<Mem> cells;
-  sph::NeighborList<Mem> list;
-  // The integration benchmark moves particles: it works on copies of x and v.
-  sph::VectorView<Mem> x_int, v_int, v_pred;
-  std::int64_t pairs = 0;       // directed pairs in the list
-  std::int64_t candidates = 0;  // candidates the stencil hands to the distance test
+  sph::NeighborList<Mem> stored, list;  // stored (Verlet) list and the exact list filtered from it
+  // kick_drift moves particles: it works on copies of x and v (and the same a).
+  sph::Fields<Mem> f_int;
+  std::int64_t pairs = 0;         // directed pairs in the exact list
+  std::int64_t stored_pairs = 0;  // directed pairs in the stored list
+  std::int64_t candidates = 0;    // candidates the stencil hands to the distance test
+  Kokkos::View<sph::StateSums*, Mem> sums;
 };
 
 std::map<int, std::unique_ptr<KernelState>>& state_cache() {
@@ -66,30 +76,45 @@ KernelState& state_for(int n_particles) {
   auto s = std::make_unique<KernelState>();
   s->n_per_side = static_cast<int>(std::lround(std::cbrt(static_cast<double>(n_particles))));
   {
-    sph::Simulation<Exec> sim = sheared_simulation(s->n_per_side);
+    const sph::Config config = bench_config(s->n_per_side);
+    sph::Simulation<Exec> sim = sheared_simulation(config);
     s->n = sim.n_particles();
     s->derived = sim.derived();
     s->params = sim.params();
     s->shear_rate = sim.config().shear.shear_rate;
     s->cutoff = s->params.cutoff();
+    s->stored_range = (2.0 + sph::effective_neighbor_skin(config)) * s->derived.h;
     s->box = sph::LeesEdwardsBox{s->derived.L, sim.offset(), s->shear_rate * s->derived.L};
-    s->x = to_vector_view("sphbench::x", sim.positions());
-    s->v = to_vector_view("sphbench::v", sim.velocities());
-    s->a = to_vector_view("sphbench::a", sim.accelerations());
-    s->rho = to_scalar_view("sphbench::rho", sim.densities());
-    s->p = to_scalar_view("sphbench::p", sim.pressures());
+    s->f = sph::make_fields<Mem>(s->n);
+    Kokkos::deep_copy(s->f.x, to_vector_view("sphbench::x", sim.positions()));
+    Kokkos::deep_copy(s->f.v, to_vector_view("sphbench::v", sim.velocities()));
+    Kokkos::deep_copy(s->f.a, to_vector_view("sphbench::a", sim.accelerations()));
   }
+  sph::MemberData md = sph::member_geometry(s->box, s->stored_range);
+  md.params = s->params;
+  md.shear_rate = s->shear_rate;
+  md.dt = s->derived.dt;
+  s->batch = sph::single_member_batch<Mem>(md, s->n);
+  md.dt = -md.dt;
+  s->batch_back = sph::single_member_batch<Mem>(md, s->n);
+  s->nc = sph::cells_per_side(s->derived.L, s->stored_range);
+  s->sums = Kokkos::View<sph::StateSums*, Mem>("sphbench::sums", 1);
+
+  using Box = sph::LeesEdwardsBox;
   Exec exec;
-  sph::build_cell_list(exec, s->derived.L, s->cutoff, s->x, s->cells);
-  sph::build_neighbor_list(exec, s->box, s->cutoff, s->x, s->cells, s->list);
+  sph::build_cell_list(exec, s->batch, 1, s->nc, s->f.x, s->cells);
+  sph::build_neighbor_list<Box>(exec, s->batch, s->f.x, s->cells, s->stored, s->f.x_ref);
+  sph::filter_neighbor_list<Box>(exec, s->batch, s->f.x, s->stored, s->list);
+  sph::compute_density<Box>(exec, s->batch, s->f, s->list, false);  // rho, P, P/rho^2, 1/rho of this state
   exec.fence();
   s->pairs = count_pairs(s->list);
+  s->stored_pairs = count_pairs(s->stored);
   s->candidates = count_candidates(s->cells, s->box, s->n);
-  s->x_int = sph::VectorView<Mem>("sphbench::x_int", s->n);
-  s->v_int = sph::VectorView<Mem>("sphbench::v_int", s->n);
-  s->v_pred = sph::VectorView<Mem>("sphbench::v_pred", s->n);
-  Kokkos::deep_copy(s->x_int, s->x);
-  Kokkos::deep_copy(s->v_int, s->v);
+  s->f_int = s->f;
+  s->f_int.x = sph::VectorView<Mem>("sphbench::x_int", s->n);
+  s->f_int.v = sph::VectorView<Mem>("sphbench::v_int", s->n);
+  Kokkos::deep_copy(s->f_int.x, s->f.x);
+  Kokkos::deep_copy(s->f_int.v, s->f.v);
   return *cache.emplace(n_particles, std::move(s)).first->second;
 }
 
@@ -119,120 +144,117 @@ void set_counters(benchmark::State& st, const KernelState& s, std::int64_t pairs
     st.counters["flop_per_second"] = benchmark::Counter(it * flop_per_call, benchmark::Counter::kIsRate);
 }
 
+using Box = sph::LeesEdwardsBox;
+
 void bm_cell_list(benchmark::State& st, int n) {
   KernelState& s = state_for(n);
   const Exec exec;
-  timed_loop(st, [&] { sph::build_cell_list(exec, s.derived.L, s.cutoff, s.x, s.cells); });
+  timed_loop(st, [&] { sph::build_cell_list(exec, s.batch, 1, s.nc, s.f.x, s.cells); });
   set_counters(st, s, 0, 0.0);
+  st.counters["range_over_h"] = s.stored_range / s.derived.h;
 }
 
 void bm_neighbor_list(benchmark::State& st, int n) {
   KernelState& s = state_for(n);
   const Exec exec;
-  timed_loop(st, [&] { sph::build_neighbor_list(exec, s.box, s.cutoff, s.x, s.cells, s.list); });
-  set_counters(st, s, s.pairs, 0.0);
+  timed_loop(st, [&] { sph::build_neighbor_list<Box>(exec, s.batch, s.f.x, s.cells, s.stored, s.f.x_ref); });
+  set_counters(st, s, s.stored_pairs, 0.0);
+  st.counters["range_over_h"] = s.stored_range / s.derived.h;
   st.counters["candidates_per_second"] =
       benchmark::Counter(static_cast<double>(st.iterations()) * static_cast<double>(s.candidates), benchmark::Counter::kIsRate);
+}
+
+void bm_neighbor_filter(benchmark::State& st, int n) {
+  KernelState& s = state_for(n);
+  const Exec exec;
+  timed_loop(st, [&] { sph::filter_neighbor_list<Box>(exec, s.batch, s.f.x, s.stored, s.list); });
+  set_counters(st, s, s.stored_pairs, 0.0);  // pairs: the stored entries tested
+  st.counters["exact_pairs_per_particle"] = static_cast<double>(s.pairs) / s.n;
 }
 
 void bm_density(benchmark::State& st, int n) {
   KernelState& s = state_for(n);
   const Exec exec;
-  timed_loop(st, [&] { sph::compute_density(exec, s.box, s.params, s.x, s.list, s.rho, s.p); });
+  timed_loop(st, [&] { sph::compute_density<Box>(exec, s.batch, s.f, s.list, false); });
   set_counters(st, s, s.pairs, static_cast<double>(s.pairs) * kFlopDensityPair + s.n * kFlopDensityParticle);
 }
 
 void bm_forces(benchmark::State& st, int n) {
   KernelState& s = state_for(n);
   const Exec exec;
-  timed_loop(st, [&] { sph::compute_accelerations(exec, s.box, s.params, s.x, s.v, s.rho, s.p, s.list, s.a); });
+  timed_loop(st, [&] { sph::compute_accelerations<Box>(exec, s.batch, s.f, s.f.v, s.list, false); });
   set_counters(st, s, s.pairs, static_cast<double>(s.pairs) * kFlopForcePair + s.n * kFlopForceParticle);
 }
 
 void bm_stress(benchmark::State& st, int n) {
   KernelState& s = state_for(n);
   const Exec exec;
-  timed_loop(st, [&] {
-    sph::StateSums sums = sph::reduce_state(exec, s.box, s.params, s.shear_rate, s.x, s.v, s.rho, s.p, s.list);
-    benchmark::DoNotOptimize(sums);
-  });
+  timed_loop(st, [&] { sph::reduce_states<Box>(exec, s.batch, s.f, s.list, s.sums); });
   set_counters(st, s, s.pairs, static_cast<double>(s.pairs) * kFlopStressPair + s.n * kFlopStressParticle);
 }
 
-void bm_integrate(benchmark::State& st, int n) {
+// kick_drift forward and then backward (-dt) per iteration, so the particles stay where they are; the time
+// and the counters are those of one call.
+void bm_kick_drift(benchmark::State& st, int n) {
   KernelState& s = state_for(n);
   const Exec exec;
-  const double dt = s.derived.dt, half = 0.5 * dt;
-  const sph::LeesEdwardsRemap remap{s.derived.L, s.box.offset, s.box.jump};
-  // Forward and backward steps alternate (dt -> -dt), so the particles stay where the state put them
-  // instead of being accelerated by the same a for the whole benchmark; the work is identical.
-  double sign = 1.0;
-  timed_loop(st, [&] {
-    sph::kick(exec, s.v_int, s.v_int, s.a, sign * half);
-    sph::drift_and_remap(exec, s.x_int, s.v_int, sign * dt, remap);
-    sph::kick(exec, s.v_pred, s.v_int, s.a, sign * half);
-    sph::kick(exec, s.v_int, s.v_int, s.a, sign * half);
-    sign = -sign;
-  });
-  set_counters(st, s, 0, s.n * kFlopIntegrateParticle);
+  const OtherLoad others;
+  for (auto _ : st) {
+    const auto t0 = Clock::now();
+    sph::kick_drift(exec, s.batch, s.f_int);
+    exec.fence();
+    st.SetIterationTime(seconds_since(t0));
+    sph::kick_drift(exec, s.batch_back, s.f_int);
+    exec.fence();
+  }
+  st.counters["others_cpu"] = others.fraction();
+  set_counters(st, s, 0, s.n * kFlopKickDriftParticle);
 }
 
-void triad(const sph::ScalarView<Mem>& a, const sph::ScalarView<Mem>& b, const sph::ScalarView<Mem>& c, double q) {
-  Kokkos::parallel_for(
-      "sphbench::triad", Kokkos::RangePolicy<Exec>(0, static_cast<int>(a.extent(0))),
-      KOKKOS_LAMBDA(const int i) { a(i) = b(i) + q * c(i); });
-}
-
+// Memory bandwidth reference: a[i] = b[i] + 3 c[i] over n doubles (24 bytes per element).
 void bm_triad(benchmark::State& st, int n) {
-  sph::ScalarView<Mem> a("sphbench::triad_a", n), b("sphbench::triad_b", n), c("sphbench::triad_c", n);
+  Kokkos::View<double*, Mem> a("sphbench::a", n), b("sphbench::b", n), c("sphbench::c", n);
   Kokkos::deep_copy(b, 1.0);
   Kokkos::deep_copy(c, 2.0);
-  triad(a, b, c, 0.5);  // first touch outside the timing
-  Kokkos::fence();
-  timed_loop(st, [&] { triad(a, b, c, 0.5); });
+  timed_loop(st, [&] {
+    Kokkos::parallel_for(
+        "sphbench::triad", Kokkos::RangePolicy<Exec>(0, n), KOKKOS_LAMBDA(const int i) { a(i) = b(i) + 3.0 * c(i); });
+  });
   st.counters["bytes_per_second"] =
       benchmark::Counter(static_cast<double>(st.iterations()) * 24.0 * n, benchmark::Counter::kIsRate);
 }
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-// Throughput of the scalar divide and square root of one core (the calling thread only): 8 independent
-// chains, so the unit's issue rate and not its latency sets the time. The force pair needs 6 divsd and 1
-// sqrtsd as compiled (docs/performance.md).
+// Issue rate of one core's scalar double divide (or square root): 8 independent chains, so the unit's
+// throughput, not its latency, is measured.
 template <bool Sqrt>
 void bm_scalar_unit(benchmark::State& st) {
-  double a0 = 1.1, a1 = 1.2, a2 = 1.3, a3 = 1.4, a4 = 1.5, a5 = 1.6, a6 = 1.7, a7 = 1.8;
-  const double b = Sqrt ? 2.0 : 1.0000001;
-  constexpr long kLoops = 250000;
+  const long iterations = 1 << 20;
   for (auto _ : st) {
+    double x[8] = {1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.7, 1.8};
+    const double y = 1.0000001;
     const auto t0 = Clock::now();
-    for (long k = 0; k < kLoops; ++k) {
-      if constexpr (Sqrt) {
-        asm volatile("sqrtsd %8, %0\n\tsqrtsd %8, %1\n\tsqrtsd %8, %2\n\tsqrtsd %8, %3\n\t"
-                     "sqrtsd %8, %4\n\tsqrtsd %8, %5\n\tsqrtsd %8, %6\n\tsqrtsd %8, %7"
-                     : "+x"(a0), "+x"(a1), "+x"(a2), "+x"(a3), "+x"(a4), "+x"(a5), "+x"(a6), "+x"(a7)
-                     : "x"(b));
-      } else {
-        asm volatile("divsd %8, %0\n\tdivsd %8, %1\n\tdivsd %8, %2\n\tdivsd %8, %3\n\t"
-                     "divsd %8, %4\n\tdivsd %8, %5\n\tdivsd %8, %6\n\tdivsd %8, %7"
-                     : "+x"(a0), "+x"(a1), "+x"(a2), "+x"(a3), "+x"(a4), "+x"(a5), "+x"(a6), "+x"(a7)
-                     : "x"(b));
+    for (long k = 0; k < iterations; ++k)
+      for (double& v : x) {
+        if constexpr (Sqrt)
+          __asm__ volatile("sqrtsd %1, %0" : "=x"(v) : "x"(v));
+        else
+          __asm__ volatile("divsd %1, %0" : "+x"(v) : "x"(y));
       }
-    }
     st.SetIterationTime(seconds_since(t0));
-    if (!Sqrt) a0 = a1 = a2 = a3 = a4 = a5 = a6 = a7 = 1.5;  // keep the quotients normal
+    benchmark::DoNotOptimize(x);
   }
-  double sum = a0 + a1 + a2 + a3 + a4 + a5 + a6 + a7;
-  benchmark::DoNotOptimize(sum);
   st.counters["ops_per_second"] =
-      benchmark::Counter(static_cast<double>(st.iterations()) * 8.0 * kLoops, benchmark::Counter::kIsRate);
+      benchmark::Counter(static_cast<double>(st.iterations()) * 8.0 * iterations, benchmark::Counter::kIsRate);
 }
 #endif
 
 void register_all() {
   using Fn = void (*)(benchmark::State&, int);
   const std::pair<const char*, Fn> kernels[] = {
-      {"cell_list", bm_cell_list}, {"neighbor_list", bm_neighbor_list}, {"density", bm_density},
-      {"forces", bm_forces},       {"stress", bm_stress},               {"integrate", bm_integrate}};
+      {"cell_list", bm_cell_list}, {"neighbor_list", bm_neighbor_list}, {"neighbor_filter", bm_neighbor_filter},
+      {"density", bm_density},     {"forces", bm_forces},
+      {"stress", bm_stress},       {"kick_drift", bm_kick_drift}};
   const int sizes[] = {1000, 125000, 1000000};
   for (const auto& [name, fn] : kernels)
     for (const int n : sizes)

@@ -1,16 +1,22 @@
 // End-to-end benchmark of Simulation<DefaultExecutionSpace>::step() on the sheared benchmark state of
 // bench_common.hpp: the default 1000-particle cell (n_per_side 10) and a 1.25e5-particle cell
-// (n_per_side 50), same physics. For each case it reports microseconds per step, steps/s, particle-steps/s,
-// the useful floating-point rate (operation counts of bench_common.hpp x pairs / time) next to the machine's
-// peak, and the share of each kernel of the step.
+// (n_per_side 50), same physics, each with every run.neighbor_skin of --skin (default 0.3, the stored Verlet
+// list, and 0, a rebuild every step). For each case it reports microseconds per step, steps/s,
+// particle-steps/s, the useful floating-point rate (operation counts of bench_common.hpp x pairs / time) next
+// to the machine's peak, the rebuilds of the stored list per 100 steps, and the share of each phase of the
+// step.
 //
-// The shares come from a replica of the kernel sequence of Simulation::step() (same kernels, same order,
-// same arguments, on a copy of the state) with a fence and a timer after each kernel; the fences are added
-// by this benchmark (step() has only the one at its end). The replica is checked against step() itself:
-// both advance the same state for a few steps and must give the same positions, or the program fails
-// (then step() changed and StepReplica::step() below must follow it).
+// The shares come from a second timed loop of the very same step() with a StepTimer set
+// (Simulation::set_step_timer, src/ensemble.hpp): step() then fences and times each of its phases
+// (kick_drift, displacement, rebuild, density with the exact-list filter, forces with the final kick). No
+// copy of the kernel sequence is needed.
+//
+// The ensemble mode times Ensemble<DefaultExecutionSpace>::step() with K members (--ensemble, default
+// 1,2,4,8) of the 1000-particle case, each perturbed with its own seed: the throughput of K cells advanced
+// by the same launches.
 //
 //   bench_step [--kokkos-threads=N] [--quick] [--json FILE] [--min-time SECONDS] [--n-per-side LIST]
+//              [--skin LIST] [--ensemble LIST]
 //   bench_step --help | --print-space
 #include <algorithm>
 #include <cmath>
@@ -23,139 +29,146 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
+#include <utility>
 #include <vector>
 
 #include <Kokkos_Core.hpp>
 
 #include "bench_common.hpp"
 #include "cell_list.hpp"
-#include "density.hpp"
-#include "forces.hpp"
-#include "integrate.hpp"
+#include "ensemble.hpp"
 #include "pair_geometry.hpp"
+#include "simulation.hpp"
 
 namespace sphbench {
 
-// Seconds spent in each kernel group, summed over the timed steps.
+// Seconds spent in each phase of Simulation::step() (src/ensemble.hpp, StepTimer), per step. The phases are
+// those StepTimer has: kick_drift, displacement (the rebuild test), rebuild (cell list + stored list),
+// density (with the exact-list filter fused into it; a separate "filter" phase when StepTimer has one) and
+// forces (with the final kick).
+template <class T, class = void>
+struct HasFilterPhase : std::false_type {};
+template <class T>
+struct HasFilterPhase<T, std::void_t<decltype(std::declval<const T&>().filter)>> : std::true_type {};
+
 struct KernelTimes {
-  static constexpr int kCount = 5;
-  static constexpr const char* kNames[kCount] = {"integrate", "cell_list", "neighbor_list", "density", "forces"};
-  double t[kCount] = {0, 0, 0, 0, 0};
+  std::vector<std::string> names;
+  std::vector<double> t;
   double total() const {
     double s = 0;
     for (const double x : t) s += x;
     return s;
   }
-};
-
-// The kernel sequence of Simulation<E>::step() (src/simulation.cpp) on a copy of a Simulation's state,
-// with a fence and a timer after every kernel. Lees–Edwards boundaries, as in the benchmark state.
-class StepReplica {
- public:
-  explicit StepReplica(const sph::Simulation<Exec>& sim)
-      : L_(sim.derived().L),
-        dt_(sim.time_step()),
-        rate_(sim.config().shear.shear_rate),
-        params_(sim.params()),
-        step_(sim.step_count()),
-        x_(to_vector_view("replica::x", sim.positions())),
-        v_(to_vector_view("replica::v", sim.velocities())),
-        v_pred_("replica::v_pred", sim.n_particles()),
-        a_(to_vector_view("replica::a", sim.accelerations())),
-        rho_(to_scalar_view("replica::rho", sim.densities())),
-        p_(to_scalar_view("replica::p", sim.pressures())) {}
-
-  // Same formula as Simulation::offset(): delta = L (gamma - floor(gamma)), gamma = rate dt step.
-  double offset() const {
-    const double gamma = rate_ * dt_ * static_cast<double>(step_);
-    return L_ * (gamma - std::floor(gamma));
+  // Seconds per step of the named phase (0 if StepTimer has no such phase).
+  double of(const std::string& name) const {
+    for (std::size_t g = 0; g < names.size(); ++g)
+      if (names[g] == name) return t[g];
+    return 0.0;
   }
-
-  void step(KernelTimes& times) {
-    const Exec exec;
-    const double half = 0.5 * dt_;
-    const double cutoff = params_.cutoff();
-    auto t0 = Clock::now();
-    auto lap = [&](int group) {
-      exec.fence();
-      const auto now = Clock::now();
-      times.t[group] += std::chrono::duration<double>(now - t0).count();
-      t0 = now;
+  template <class Timer>
+  static KernelTimes from(const Timer& st) {
+    KernelTimes k;
+    const double n = st.steps > 0 ? static_cast<double>(st.steps) : 1.0;
+    auto add = [&](const char* name, double seconds) {
+      k.names.push_back(name);
+      k.t.push_back(seconds / n);
     };
-    sph::kick(exec, v_, v_, a_, half);  // v_half
-    lap(0);
-    ++step_;
-    const sph::LeesEdwardsRemap remap{L_, offset(), rate_ * L_};
-    sph::drift_and_remap(exec, x_, v_, dt_, remap);
-    lap(0);
-    const sph::LeesEdwardsBox box{L_, offset(), rate_ * L_};
-    sph::build_cell_list(exec, L_, cutoff, x_, cells_);
-    lap(1);
-    sph::build_neighbor_list(exec, box, cutoff, x_, cells_, list_);
-    lap(2);
-    sph::compute_density(exec, box, params_, x_, list_, rho_, p_);
-    lap(3);
-    sph::kick(exec, v_pred_, v_, a_, half);  // predictor
-    lap(0);
-    sph::compute_accelerations(exec, box, params_, x_, v_pred_, rho_, p_, list_, a_);
-    lap(4);
-    sph::kick(exec, v_, v_, a_, half);  // final kick
-    lap(0);
+    add("kick_drift", st.kick_drift);
+    add("displacement", st.displacement);
+    add("rebuild", st.rebuild);
+    if constexpr (HasFilterPhase<Timer>::value) add("filter", st.filter);
+    add("density", st.density);
+    add("forces", st.forces);
+    return k;
   }
-
-  std::int64_t pairs() const { return count_pairs(list_); }
-  std::vector<double> positions() const {
-    auto h = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), x_);
-    std::vector<double> out(3 * h.extent(0));
-    for (std::size_t i = 0; i < h.extent(0); ++i)
-      for (int a = 0; a < 3; ++a) out[3 * i + a] = h(i, a);
-    return out;
-  }
-
- private:
-  double L_, dt_, rate_;
-  sph::SPHParams params_;
-  std::int64_t step_;
-  sph::VectorView<Mem> x_, v_, v_pred_, a_;
-  sph::ScalarView<Mem> rho_, p_;
-  sph::CellList<Mem> cells_;
-  sph::NeighborList<Mem> list_;
 };
 
 struct Options {
   bool quick = false;
-  double min_time = -1.0;  // seconds of timed steps per case and method (< 0: per-case default)
+  double min_time = -1.0;  // seconds of timed steps per case and loop (< 0: per-case default)
   std::string json;
   std::vector<int> n_per_side = {10, 50};
+  std::vector<double> skins = {0.3, 0.0};
+  std::vector<int> ensemble = {1, 2, 4, 8};  // empty: no ensemble mode
 };
 
 struct CaseResult {
-  std::string name;
+  std::string name;  // default, cell50, ...
+  double skin = 0;   // run.neighbor_skin as configured
+  double effective_skin = 0;
   int n_per_side = 0;
   int n = 0;
-  std::int64_t steps = 0;
+  std::int64_t steps = 0;  // plain loop
   double us_per_step = 0, us_per_step_median = 0;
   double steps_per_second = 0, particle_steps_per_second = 0;
-  std::int64_t pairs = 0;
+  std::int64_t builds = 0;  // list builds during the plain loop
+  std::int64_t pairs = 0;   // exact list (within 2h) after the timed steps
   double flop_per_step = 0, gflops = 0;
-  double replica_us_per_step = 0;
-  KernelTimes kernels;  // seconds per step
-  std::int64_t replica_steps = 0;
-  double replica_max_dx = 0;  // after the check steps, in units of s
-  double others_cpu = 0;      // share of the machine used by other processes while this case was timed
+  std::int64_t timed_steps = 0;     // phase-timed loop
+  double timed_us_per_step = 0;     // wall time per step of the phase-timed loop (fences included)
+  KernelTimes kernels;              // seconds per step of each phase
+  std::int64_t rebuilds = 0;        // StepTimer::rebuilds over the phase-timed loop
+  double others_cpu = 0;            // share of the machine used by other processes while this case was timed
   bool finite = true;
+  std::string label() const;
+  double us_per_rebuild() const {  // rebuild phase time per rebuild (cell list + stored list)
+    return rebuilds > 0 ? 1e6 * kernels.of("rebuild") * static_cast<double>(timed_steps) / static_cast<double>(rebuilds)
+                        : NAN;
+  }
+  double rebuilds_per_100_steps() const {
+    return timed_steps > 0 ? 100.0 * static_cast<double>(rebuilds) / static_cast<double>(timed_steps) : 0.0;
+  }
 };
+
+struct EnsembleResult {
+  int members = 0;
+  int n = 0;  // particles per member
+  double skin = 0;
+  std::int64_t steps = 0;
+  double us_per_step = 0, us_per_step_median = 0;  // per ensemble step (all K members)
+  double member_steps_per_second = 0, particle_steps_per_second = 0;
+  std::int64_t builds = 0;  // list builds of all members during the timed steps
+  double others_cpu = 0;
+  bool finite = true;
+  double rebuilds_per_100_member_steps() const {
+    return steps > 0 ? 100.0 * static_cast<double>(builds) / (static_cast<double>(steps) * members) : 0.0;
+  }
+};
+
+std::string skin_string(double skin) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%g", skin);
+  return buf;
+}
+std::string CaseResult::label() const { return name + "/skin" + skin_string(skin); }
 
 const char* usage() {
   return "usage: bench_step [--kokkos-threads=N] [--quick] [--json FILE] [--min-time SECONDS] [--n-per-side LIST]\n"
+         "                  [--skin LIST] [--ensemble LIST]\n"
          "       bench_step --help | --print-space\n"
          "  Times Simulation<DefaultExecutionSpace>::step() on the sheared benchmark state (perturbed lattice,\n"
-         "  streaming velocity, Lees-Edwards offset 0.37 L) and a fenced replica of its kernel sequence.\n"
+         "  streaming velocity, Lees-Edwards offset 0.37 L), then again with its phases fenced and timed\n"
+         "  (StepTimer), and Ensemble::step() with K members of the 1000-particle case.\n"
          "  --quick            a few steps per case (smoke test)\n"
          "  --json FILE        also write the results as JSON\n"
-         "  --min-time S       seconds of timed steps per case and method (default 1 for N <= 1e4, else 2)\n"
+         "  --min-time S       seconds of timed steps per case and loop (default 1 for N <= 1e4, else 2)\n"
          "  --n-per-side LIST  comma-separated cases (default 10,50: N = 1000 and 125000)\n"
+         "  --skin LIST        run.neighbor_skin values, in units of h, each case runs with each (default 0.3,0;\n"
+         "                     0 rebuilds the neighbour list every step)\n"
+         "  --ensemble LIST    member counts K of the ensemble mode on N = 1000, with the first skin (default\n"
+         "                     1,2,4,8; 0 or an empty list: no ensemble mode)\n"
          "  --print-space      print the execution space and whether it is the host, then exit\n";
+}
+
+template <class T, class Parse>
+std::vector<T> parse_list(const std::string& text, Parse&& parse) {
+  std::vector<T> out;
+  std::stringstream list(text);
+  std::string item;
+  while (std::getline(list, item, ','))
+    if (!item.empty()) out.push_back(parse(item));
+  return out;
 }
 
 bool parse_args(int argc, char** argv, Options& o) {
@@ -167,23 +180,38 @@ bool parse_args(int argc, char** argv, Options& o) {
       if (a == f && k + 1 < argc) return argv[++k];
       throw std::invalid_argument(f + " needs a value");
     };
+    auto is = [&](const char* flag) {
+      const std::string f = flag;
+      return a == f || a.compare(0, f.size() + 1, f + "=") == 0;
+    };
     try {
       if (a == "--quick") {
         o.quick = true;
-      } else if (a.rfind("--json", 0) == 0) {
+      } else if (is("--json")) {
         o.json = value("--json");
-      } else if (a.rfind("--min-time", 0) == 0) {
+      } else if (is("--min-time")) {
         o.min_time = std::stod(value("--min-time"));
-      } else if (a.rfind("--n-per-side", 0) == 0) {
-        o.n_per_side.clear();
-        std::stringstream list(value("--n-per-side"));
-        std::string item;
-        while (std::getline(list, item, ',')) {
-          const int n = std::stoi(item);
+      } else if (is("--n-per-side")) {
+        o.n_per_side = parse_list<int>(value("--n-per-side"), [](const std::string& s) {
+          const int n = std::stoi(s);
           if (n < 5 || n > 200) throw std::invalid_argument("--n-per-side values must lie in 5..200 (2h < L/2)");
-          o.n_per_side.push_back(n);
-        }
+          return n;
+        });
         if (o.n_per_side.empty()) throw std::invalid_argument("--n-per-side needs at least one value");
+      } else if (is("--skin")) {
+        o.skins = parse_list<double>(value("--skin"), [](const std::string& s) {
+          const double v = std::stod(s);
+          if (!(v >= 0 && v <= 1)) throw std::invalid_argument("--skin values must lie in 0..1 (run.neighbor_skin)");
+          return v;
+        });
+        if (o.skins.empty()) throw std::invalid_argument("--skin needs at least one value");
+      } else if (is("--ensemble")) {
+        o.ensemble = parse_list<int>(value("--ensemble"), [](const std::string& s) {
+          const int v = std::stoi(s);
+          if (v < 0 || v > 1024) throw std::invalid_argument("--ensemble values must lie in 0..1024");
+          return v;
+        });
+        o.ensemble.erase(std::remove(o.ensemble.begin(), o.ensemble.end(), 0), o.ensemble.end());
       } else {
         std::cerr << "bench_step: unknown argument '" << a << "'\n" << usage();
         return false;
@@ -196,48 +224,52 @@ bool parse_args(int argc, char** argv, Options& o) {
   return true;
 }
 
-double max_abs_difference(const std::vector<double>& a, const std::vector<double>& b, double L) {
-  double m = 0;
-  for (std::size_t i = 0; i < a.size(); ++i) {
-    double d = std::fabs(a[i] - b[i]);
-    d = std::min(d, std::fabs(L - d));  // a particle on the seam may sit at -L/2 in one and +L/2 in the other
-    m = std::max(m, d);
-  }
-  return m;
+bool all_finite(const std::vector<double>& v) {
+  for (const double x : v)
+    if (!std::isfinite(x)) return false;
+  return true;
 }
 
-CaseResult run_case(int n_per_side, const Options& opt) {
+// Seconds of timed steps, minimum step count and warm-up steps for N particles. With a skin the stored list
+// is rebuilt only every few tens of steps (about 3 rebuilds per 100 steps here), so each loop runs at least
+// 100 steps: the mean then includes the rebuilds in about their true proportion (a few fall into the loop).
+struct Budget {
+  double min_time;
+  std::int64_t min_steps;
+  int warmup;
+};
+Budget budget_for(int n, double skin, const Options& opt) {
+  Budget b;
+  b.min_time = opt.min_time >= 0 ? opt.min_time : (opt.quick ? 0.02 : (n <= 10000 ? 1.0 : 2.0));
+  b.min_steps = opt.quick ? 2 : (skin > 0 ? 100 : 10);
+  b.warmup = opt.quick ? 1 : 5;
+  return b;
+}
+
+CaseResult run_case(int n_per_side, double skin, const Options& opt) {
   CaseResult r;
   r.n_per_side = n_per_side;
+  r.skin = skin;
   r.name = n_per_side == 10 ? "default" : "cell" + std::to_string(n_per_side);
-  sph::Simulation<Exec> sim = sheared_simulation(n_per_side);
+  const sph::Config config = bench_config(n_per_side, skin);
+  r.effective_skin = sph::effective_neighbor_skin(config);
+  sph::Simulation<Exec> sim = sheared_simulation(config);
   r.n = sim.n_particles();
-  const double min_time = opt.min_time >= 0 ? opt.min_time : (opt.quick ? 0.02 : (r.n <= 10000 ? 1.0 : 2.0));
-  const std::int64_t min_steps = opt.quick ? 2 : 10;
-  const int warmup = opt.quick ? 1 : 5;
+  const Budget bud = budget_for(r.n, r.effective_skin, opt);
 
-  // Replica check: the same state advanced by step() and by the replica must agree.
-  {
-    StepReplica replica(sim);
-    KernelTimes scratch;
-    const int check_steps = 3;
-    for (int k = 0; k < check_steps; ++k) {
-      sim.step();
-      replica.step(scratch);
-    }
-    r.replica_max_dx = max_abs_difference(sim.positions(), replica.positions(), sim.derived().L) / sim.derived().s;
-  }
-
-  for (int k = 0; k < warmup; ++k) sim.step();
+  // 1. step() as a run calls it: no timer, one fence at its end.
+  for (int k = 0; k < bud.warmup; ++k) sim.step();
   std::vector<double> per_step;
   const OtherLoad others;
+  const std::int64_t builds0 = sim.list_builds();
   const auto t_start = Clock::now();
-  while (static_cast<std::int64_t>(per_step.size()) < min_steps || seconds_since(t_start) < min_time) {
+  while (static_cast<std::int64_t>(per_step.size()) < bud.min_steps || seconds_since(t_start) < bud.min_time) {
     const auto t0 = Clock::now();
     sim.step();  // ends with a fence of the execution space
     per_step.push_back(seconds_since(t0));
   }
   const double total = seconds_since(t_start);
+  r.builds = sim.list_builds() - builds0;
   r.steps = static_cast<std::int64_t>(per_step.size());
   r.us_per_step = 1e6 * total / static_cast<double>(r.steps);
   std::vector<double> sorted = per_step;
@@ -246,25 +278,69 @@ CaseResult run_case(int n_per_side, const Options& opt) {
   r.steps_per_second = 1e6 / r.us_per_step;
   r.particle_steps_per_second = r.steps_per_second * r.n;
 
-  // Fenced replica from the current state.
-  StepReplica replica(sim);
-  KernelTimes times;
-  for (int k = 0; k < warmup; ++k) replica.step(times);
-  times = KernelTimes();
-  const auto t_rep = Clock::now();
-  while (r.replica_steps < min_steps || seconds_since(t_rep) < min_time) {
-    replica.step(times);
-    ++r.replica_steps;
-  }
+  // 2. The same step() with its phases fenced and timed (StepTimer), continuing from the current state.
+  sph::StepTimer timer;
+  sim.set_step_timer(&timer);
+  const auto t_timed = Clock::now();
+  while (timer.steps < bud.min_steps || seconds_since(t_timed) < bud.min_time) sim.step();
+  const double timed_total = seconds_since(t_timed);
+  sim.set_step_timer(nullptr);
   r.others_cpu = others.fraction();
-  for (double& t : times.t) t /= static_cast<double>(r.replica_steps);
-  r.kernels = times;
-  r.replica_us_per_step = 1e6 * times.total();
-  r.pairs = replica.pairs();
+  r.timed_steps = timer.steps;
+  r.timed_us_per_step = 1e6 * timed_total / static_cast<double>(timer.steps);
+  r.kernels = KernelTimes::from(timer);
+  r.rebuilds = timer.rebuilds;
+
+  const sph::LeesEdwardsBox box{sim.derived().L, sim.offset(), sim.config().shear.shear_rate * sim.derived().L};
+  r.pairs = exact_pairs(sim.positions(), box, sim.params().cutoff());
   r.flop_per_step = flops_per_step(r.n, r.pairs);
   r.gflops = r.flop_per_step / (r.us_per_step * 1e-6) * 1e-9;
-  for (const double rho : sim.densities())
-    if (!std::isfinite(rho)) r.finite = false;
+  r.finite = all_finite(sim.densities()) && all_finite(sim.positions());
+  return r;
+}
+
+// K members of the 1000-particle benchmark state (member k perturbed with seed kSeed + k; member 0 is the
+// state of the single-member case), advanced together by Ensemble::step().
+EnsembleResult run_ensemble(int members, double skin, const Options& opt) {
+  EnsembleResult r;
+  r.members = members;
+  r.skin = skin;
+  const int n_per_side = 10;
+  const sph::Config config = bench_config(n_per_side, skin);
+  sph::Ensemble<Exec> ens(std::vector<sph::Config>(members, config), sph::Boundary::LeesEdwards);
+  for (int k = 0; k < members; ++k) {
+    sph::Simulation<Exec> sim = sheared_simulation(config, kSeed + static_cast<std::uint64_t>(k));
+    ens.set_state(k, sim.positions(), sim.velocities());
+    ens.set_step(k, sim.step_count());
+  }
+  ens.prepare();
+  r.n = ens.particles_per_member();
+  const Budget bud = budget_for(r.n, sph::effective_neighbor_skin(config), opt);
+  for (int k = 0; k < bud.warmup; ++k) ens.step();
+  auto builds = [&] {
+    std::int64_t b = 0;
+    for (int k = 0; k < members; ++k) b += ens.list_builds(k);
+    return b;
+  };
+  const std::int64_t builds0 = builds();
+  std::vector<double> per_step;
+  const OtherLoad others;
+  const auto t_start = Clock::now();
+  while (static_cast<std::int64_t>(per_step.size()) < bud.min_steps || seconds_since(t_start) < bud.min_time) {
+    const auto t0 = Clock::now();
+    ens.step();  // ends with a fence
+    per_step.push_back(seconds_since(t0));
+  }
+  const double total = seconds_since(t_start);
+  r.others_cpu = others.fraction();
+  r.builds = builds() - builds0;
+  r.steps = static_cast<std::int64_t>(per_step.size());
+  r.us_per_step = 1e6 * total / static_cast<double>(r.steps);
+  std::sort(per_step.begin(), per_step.end());
+  r.us_per_step_median = 1e6 * per_step[per_step.size() / 2];
+  r.member_steps_per_second = members * 1e6 / r.us_per_step;
+  r.particle_steps_per_second = r.member_steps_per_second * r.n;
+  for (int k = 0; k < members; ++k) r.finite = r.finite && all_finite(ens.densities(k)) && all_finite(ens.positions(k));
   return r;
 }
 
@@ -310,69 +386,103 @@ int main(int argc, char** argv) {
   const double peak_machine = m.peak_gflops(m.physical_cores);
 
   std::vector<CaseResult> results;
-  for (const int n : opt.n_per_side) results.push_back(run_case(n, opt));
+  for (const int n : opt.n_per_side)
+    for (const double skin : opt.skins) results.push_back(run_case(n, skin, opt));
+  std::vector<EnsembleResult> ensembles;
+  for (const int k : opt.ensemble) ensembles.push_back(run_ensemble(k, opt.skins.front(), opt));
+  const std::string load_end = load_average();
 
-  // ---- Table ----
+  // ---- Tables ----
   std::printf("bench_step: Simulation<%s>::step(), %d thread%s, Kokkos %s, %s\n", Exec::name(), threads,
               threads == 1 ? "" : "s", sph::kokkos_version_string().c_str(), sph::utc_now().c_str());
-  std::printf("machine: %s, nproc %d, %d cores, %.0f MHz (/proc/cpuinfo)%s, load average %s\n", m.cpu_model.c_str(),
-              m.logical_cpus, m.physical_cores, m.mhz,
+  std::printf("machine: %s, nproc %d, %d cores, %.0f MHz (/proc/cpuinfo)%s, load average %s at the start, %s at the "
+              "end\n",
+              m.cpu_model.c_str(), m.logical_cpus, m.physical_cores, m.mhz,
               measured_mhz > 0 ? (", " + std::to_string(static_cast<int>(std::lround(measured_mhz))) + " MHz measured").c_str()
                                : "",
-              load.c_str());
+              load.c_str(), load_end.c_str());
   std::printf("peak (DP): %d cores x %.3f GHz x %d FLOP/cycle (%s) = %.1f GFLOP/s; for the %d core%s used: %.1f GFLOP/s"
               "%s\n",
               m.physical_cores, m.mhz * 1e-3, m.dp_flop_per_cycle, m.isa.c_str(), peak_machine, peak_cores,
               peak_cores == 1 ? "" : "s", peak_threads, m.on_host ? "" : " (not comparable: device execution space)");
   std::printf("compiled for: %s\n", compiled_isa().c_str());
   std::printf("state: sc lattice h = s, perturbed +-0.2 s (no packing), streaming velocity, Lees-Edwards offset 0.37 L\n\n");
-  std::printf("%-8s %8s %6s %10s %10s %9s %14s %10s %8s %7s %8s\n", "case", "N", "steps", "us/step", "median",
-              "steps/s", "particle-st/s", "pairs/step", "GFLOP/s", "%peak", "others%");
+  std::printf("%-17s %8s %6s %10s %10s %9s %14s %10s %9s %8s %7s %8s\n", "case", "N", "steps", "us/step", "median",
+              "steps/s", "particle-st/s", "pairs/step", "rebuild%", "GFLOP/s", "%peak", "others%");
   for (const auto& r : results)
-    std::printf("%-8s %8d %6lld %10.1f %10.1f %9.1f %14.4g %10lld %8.2f %7.2f %8.1f\n", r.name.c_str(), r.n,
+    std::printf("%-17s %8d %6lld %10.1f %10.1f %9.1f %14.4g %10lld %9.1f %8.2f %7.2f %8.1f\n", r.label().c_str(), r.n,
                 static_cast<long long>(r.steps), r.us_per_step, r.us_per_step_median, r.steps_per_second,
-                r.particle_steps_per_second, static_cast<long long>(r.pairs), r.gflops,
+                r.particle_steps_per_second, static_cast<long long>(r.pairs), r.rebuilds_per_100_steps(), r.gflops,
                 peak_threads > 0 ? 100.0 * r.gflops / peak_threads : 0.0, 100.0 * r.others_cpu);
-  std::printf("(others%%: share of the machine used by other processes while the case ran; above a few %% the "
-              "figures are low)\n");
-  std::printf("\nper-kernel share of the step (fenced replica of Simulation::step(), us/step and %% of the replica)\n");
-  std::printf("%-8s", "case");
-  for (const char* k : KernelTimes::kNames) std::printf(" %20s", k);
-  std::printf(" %10s %10s\n", "replica", "step()");
+  std::printf("(skin: run.neighbor_skin in h, 0 = list rebuilt every step; rebuild%%: rebuilds of the stored list per 100 "
+              "steps; pairs/step: exact list within 2h;\n others%%: share of the machine used by other processes while "
+              "the case ran; above a few %% the figures are low)\n");
+
+  std::printf("\nshare of each phase of step() (StepTimer: the same step() with each phase fenced; us/step and %% of the "
+              "phase sum)\n");
+  std::printf("%-17s", "case");
+  for (const auto& k : results.front().kernels.names) std::printf(" %18s", k.c_str());
+  std::printf(" %9s %9s %9s %11s\n", "phases", "fenced", "step()", "us/rebuild");
   for (const auto& r : results) {
-    std::printf("%-8s", r.name.c_str());
-    for (int g = 0; g < KernelTimes::kCount; ++g) {
+    std::printf("%-17s", r.label().c_str());
+    for (std::size_t g = 0; g < r.kernels.t.size(); ++g) {
       char cell[40];
-      std::snprintf(cell, sizeof cell, "%.1f (%.1f%%)", 1e6 * r.kernels.t[g], 100.0 * r.kernels.t[g] / r.kernels.total());
-      std::printf(" %20s", cell);
+      std::snprintf(cell, sizeof cell, "%.1f (%.1f%%)", 1e6 * r.kernels.t[g],
+                    r.kernels.total() > 0 ? 100.0 * r.kernels.t[g] / r.kernels.total() : 0.0);
+      std::printf(" %18s", cell);
     }
-    std::printf(" %10.1f %10.1f\n", r.replica_us_per_step, r.us_per_step);
+    std::printf(" %9.1f %9.1f %9.1f %11.1f\n", 1e6 * r.kernels.total(), r.timed_us_per_step, r.us_per_step,
+                r.us_per_rebuild());
   }
-  std::printf("\nuseful FLOP per pair: density %.0f, forces %.0f; per particle: %.0f (EOS %.0f, force prefactors %.0f, "
-              "integration %.0f)\n",
+  std::printf("(phases: sum of the phases; fenced: wall time per step of the timed loop, the rest being host work between\n"
+              " the phases; step(): the plain loop above. rebuild is the cell list and stored-list build, averaged over\n"
+              " all steps, and us/rebuild the same per rebuild; displacement is the rebuild test, skipped with skin 0;\n"
+              " density includes the exact-list filter and the predictor, forces the final kick)\n");
+
+  std::printf("\nuseful FLOP per pair: density %.0f, forces %.0f; per particle: %.0f (density and EOS %.0f, force "
+              "prefactor %.0f, integration %.0f = kick_drift %.0f + predictor %.0f + kick %.0f)\n",
               kFlopDensityPair, kFlopForcePair, kFlopDensityParticle + kFlopForceParticle + kFlopIntegrateParticle,
-              kFlopDensityParticle, kFlopForceParticle, kFlopIntegrateParticle);
-  std::printf("kernel rates (replica):");
+              kFlopDensityParticle, kFlopForceParticle, kFlopIntegrateParticle, kFlopKickDriftParticle,
+              kFlopPredictorParticle, kFlopKickParticle);
+  std::printf("phase rates (fenced):");
   for (const auto& r : results)
-    std::printf("  %s: density %.2f GFLOP/s, forces %.2f GFLOP/s;", r.name.c_str(),
-                (r.pairs * kFlopDensityPair + r.n * kFlopDensityParticle) / r.kernels.t[3] * 1e-9,
-                (r.pairs * kFlopForcePair + r.n * kFlopForceParticle) / r.kernels.t[4] * 1e-9);
+    std::printf("  %s: density %.2f GFLOP/s, forces %.2f GFLOP/s;", r.label().c_str(),
+                (r.pairs * kFlopDensityPair + r.n * (kFlopDensityParticle + kFlopPredictorParticle)) / r.kernels.of("density") * 1e-9,
+                (r.pairs * kFlopForcePair + r.n * (kFlopForceParticle + kFlopKickParticle)) / r.kernels.of("forces") * 1e-9);
   std::printf("\n");
 
-  int status = 0;
-  for (const auto& r : results) {
-    if (r.replica_max_dx > 1e-9) {
-      std::fprintf(stderr,
-                   "bench_step: the replica of step() differs from Simulation::step() for %s (max |dx| = %.3g s after 3 "
-                   "steps): step() changed, update StepReplica::step() in perf/bench_step.cpp\n",
-                   r.name.c_str(), r.replica_max_dx);
-      status = 1;
+  if (!ensembles.empty()) {
+    std::printf("\nEnsemble<%s>::step(): K members of the default case (N = %d each, skin %s, member k perturbed with "
+                "seed %llu + k)\n",
+                Exec::name(), ensembles.front().n, skin_string(ensembles.front().skin).c_str(),
+                static_cast<unsigned long long>(kSeed));
+    std::printf("%4s %6s %12s %10s %15s %16s %10s %9s %8s\n", "K", "steps", "us/ens.step", "median", "member-steps/s",
+                "particle-steps/s", "vs K=1", "rebuild%", "others%");
+    double base = 0.0;
+    for (const auto& e : ensembles)
+      if (e.members == 1) base = e.particle_steps_per_second;
+    for (const auto& e : ensembles) {
+      char rel[16] = "-";
+      if (base > 0) std::snprintf(rel, sizeof rel, "%.2fx", e.particle_steps_per_second / base);
+      std::printf("%4d %6lld %12.1f %10.1f %15.4g %16.4g %10s %9.1f %8.1f\n", e.members, static_cast<long long>(e.steps),
+                  e.us_per_step, e.us_per_step_median, e.member_steps_per_second, e.particle_steps_per_second, rel,
+                  e.rebuilds_per_100_member_steps(), 100.0 * e.others_cpu);
     }
-    if (!r.finite) {
-      std::fprintf(stderr, "bench_step: non-finite density after the timed steps for %s\n", r.name.c_str());
-      status = 1;
-    }
+    std::printf("(us/ens.step: one Ensemble::step() advancing all K members; rebuild%%: member list builds per 100 "
+                "member-steps)\n");
   }
+
+  int status = 0;
+  for (const auto& r : results)
+    if (!r.finite) {
+      std::fprintf(stderr, "bench_step: non-finite state after the timed steps for %s\n", r.label().c_str());
+      status = 1;
+    }
+  for (const auto& e : ensembles)
+    if (!e.finite) {
+      std::fprintf(stderr, "bench_step: non-finite state after the timed ensemble steps for K = %d\n", e.members);
+      status = 1;
+    }
 
   // ---- JSON ----
   if (!opt.json.empty()) {
@@ -398,27 +508,49 @@ int main(int argc, char** argv) {
         << "    \"peak_gflops_machine\": " << json_number(peak_machine) << ",\n"
         << "    \"peak_gflops_threads\": " << json_number(m.on_host ? peak_threads : NAN) << ",\n"
         << "    \"load_average_at_start\": " << json_string(load) << ",\n"
+        << "    \"load_average_at_end\": " << json_string(load_end) << ",\n"
         << "    \"quick\": " << (opt.quick ? "true" : "false") << ",\n"
+        << "    \"default_skin\": " << json_number(sph::default_config().run.neighbor_skin) << ",\n"
         << "    \"flop_per_pair\": {\"density\": " << kFlopDensityPair << ", \"forces\": " << kFlopForcePair << "},\n"
         << "    \"flop_per_particle\": {\"density\": " << kFlopDensityParticle << ", \"forces\": " << kFlopForceParticle
-        << ", \"integrate\": " << kFlopIntegrateParticle << "}\n  },\n  \"cases\": [\n";
+        << ", \"integrate\": " << kFlopIntegrateParticle << ", \"kick_drift\": " << kFlopKickDriftParticle
+        << ", \"predictor\": " << kFlopPredictorParticle << ", \"kick\": " << kFlopKickParticle << "}\n  },\n  \"cases\": [\n";
     for (std::size_t c = 0; c < results.size(); ++c) {
       const auto& r = results[c];
-      out << "    {\"name\": " << json_string(r.name) << ", \"n_per_side\": " << r.n_per_side << ", \"n_particles\": " << r.n
+      out << "    {\"name\": " << json_string(r.name) << ", \"label\": " << json_string(r.label())
+          << ", \"skin\": " << json_number(r.skin) << ", \"effective_skin\": " << json_number(r.effective_skin)
+          << ", \"n_per_side\": " << r.n_per_side << ", \"n_particles\": " << r.n
           << ", \"steps\": " << r.steps << ", \"us_per_step\": " << json_number(r.us_per_step)
           << ", \"us_per_step_median\": " << json_number(r.us_per_step_median)
           << ", \"steps_per_second\": " << json_number(r.steps_per_second)
           << ", \"particle_steps_per_second\": " << json_number(r.particle_steps_per_second)
-          << ", \"pairs_per_step\": " << r.pairs << ", \"flop_per_step\": " << json_number(r.flop_per_step)
+          << ", \"list_builds\": " << r.builds
+          << ",\n     \"pairs_per_step\": " << r.pairs << ", \"flop_per_step\": " << json_number(r.flop_per_step)
           << ", \"gflops\": " << json_number(r.gflops)
           << ", \"fraction_of_peak\": " << json_number(peak_threads > 0 ? r.gflops / peak_threads : NAN)
-          << ", \"replica_steps\": " << r.replica_steps
-          << ", \"replica_us_per_step\": " << json_number(r.replica_us_per_step)
-          << ", \"replica_max_dx_over_s\": " << json_number(r.replica_max_dx)
+          << ", \"timed_steps\": " << r.timed_steps
+          << ", \"timed_us_per_step\": " << json_number(r.timed_us_per_step)
+          << ", \"phases_us_per_step\": " << json_number(1e6 * r.kernels.total())
+          << ", \"rebuilds\": " << r.rebuilds
+          << ", \"rebuilds_per_100_steps\": " << json_number(r.rebuilds_per_100_steps())
+          << ", \"us_per_rebuild\": " << json_number(r.us_per_rebuild())
           << ", \"others_cpu\": " << json_number(r.others_cpu) << ",\n     \"kernels_us_per_step\": {";
-      for (int g = 0; g < KernelTimes::kCount; ++g)
-        out << (g ? ", " : "") << json_string(KernelTimes::kNames[g]) << ": " << json_number(1e6 * r.kernels.t[g]);
+      for (std::size_t g = 0; g < r.kernels.t.size(); ++g)
+        out << (g ? ", " : "") << json_string(r.kernels.names[g]) << ": " << json_number(1e6 * r.kernels.t[g]);
       out << "}}" << (c + 1 < results.size() ? "," : "") << "\n";
+    }
+    out << "  ],\n  \"ensemble\": [\n";
+    for (std::size_t c = 0; c < ensembles.size(); ++c) {
+      const auto& e = ensembles[c];
+      out << "    {\"members\": " << e.members << ", \"n_particles_per_member\": " << e.n
+          << ", \"skin\": " << json_number(e.skin) << ", \"steps\": " << e.steps
+          << ", \"us_per_step\": " << json_number(e.us_per_step)
+          << ", \"us_per_step_median\": " << json_number(e.us_per_step_median)
+          << ", \"member_steps_per_second\": " << json_number(e.member_steps_per_second)
+          << ", \"particle_steps_per_second\": " << json_number(e.particle_steps_per_second)
+          << ", \"list_builds\": " << e.builds
+          << ", \"rebuilds_per_100_member_steps\": " << json_number(e.rebuilds_per_100_member_steps())
+          << ", \"others_cpu\": " << json_number(e.others_cpu) << "}" << (c + 1 < ensembles.size() ? "," : "") << "\n";
     }
     out << "  ]\n}\n";
   }

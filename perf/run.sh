@@ -117,30 +117,56 @@ def fmt(x, spec):
     return "-" if x is None else format(x, spec)
 
 # ---- Step ----
-print("Simulation::step()")
-hdr = f"{'case':<8} {'N':>7} {'thr':>3} {'us/step':>9} {'steps/s':>9} {'particle-steps/s':>16} {'GFLOP/s':>8} {'%peak':>6} {'others%':>7}"
+print("Simulation::step()  (skin: run.neighbor_skin in h, 0 = neighbour list rebuilt every step; rebuild/100: "
+      "rebuilds per 100 steps)")
+hdr = (f"{'case':<17} {'N':>7} {'thr':>3} {'us/step':>10} {'steps/s':>9} {'particle-steps/s':>16} {'rebuild/100':>11} "
+       f"{'GFLOP/s':>8} {'%peak':>6} {'others%':>7}")
 print(hdr)
-cases = [c["name"] for c in step[threads[0]]["cases"]]
+cases = [c["label"] for c in step[threads[0]]["cases"]]
 worst_others = 0.0
-by = {(t, c["name"]): c for t in threads for c in step[t]["cases"]}
+by = {(t, c["label"]): c for t in threads for c in step[t]["cases"]}
 for name in cases:
     for t in threads:
-        c = by[(t, name)]
+        c = by.get((t, name))
+        if c is None:
+            continue
         frac = c.get("fraction_of_peak")
-        print(f"{name:<8} {c['n_particles']:>7} {step[t]['context']['threads']:>3} {c['us_per_step']:>9.1f} "
-              f"{c['steps_per_second']:>9.1f} {c['particle_steps_per_second']:>16.4g} {c['gflops']:>8.2f} "
-              f"{fmt(None if frac is None else 100 * frac, '6.2f'):>6} {fmt(100 * c['others_cpu'] if c.get('others_cpu') is not None else None, '7.1f'):>7}")
+        print(f"{name:<17} {c['n_particles']:>7} {step[t]['context']['threads']:>3} {c['us_per_step']:>10.1f} "
+              f"{c['steps_per_second']:>9.1f} {c['particle_steps_per_second']:>16.4g} {c['rebuilds_per_100_steps']:>11.1f} "
+              f"{c['gflops']:>8.2f} {fmt(None if frac is None else 100 * frac, '6.2f'):>6} "
+              f"{fmt(100 * c['others_cpu'] if c.get('others_cpu') is not None else None, '7.1f'):>7}")
         worst_others = max(worst_others, c.get("others_cpu") or 0.0)
 print()
-print("share of each kernel in the step (fenced replica; us/step, %)")
+print("share of each phase of step() (StepTimer: the same step() with its phases fenced; us/step, % of the phase sum)")
 groups = list(step[threads[0]]["cases"][0]["kernels_us_per_step"].keys())
-print(f"{'case':<8} {'thr':>3} " + " ".join(f"{g:>19}" for g in groups))
+print(f"{'case':<17} {'thr':>3} " + " ".join(f"{g:>18}" for g in groups) + f" {'fenced':>9} {'step()':>9}")
 for name in cases:
     for t in threads:
-        k = by[(t, name)]["kernels_us_per_step"]
-        tot = sum(k.values())
-        print(f"{name:<8} {step[t]['context']['threads']:>3} " + " ".join(f"{k[g]:>10.1f} ({100 * k[g] / tot:4.1f}%)" for g in groups))
+        c = by.get((t, name))
+        if c is None:
+            continue
+        k = c["kernels_us_per_step"]
+        tot = sum(k.values()) or 1.0
+        print(f"{name:<17} {step[t]['context']['threads']:>3} "
+              + " ".join(f"{k[g]:>9.1f} ({100 * k[g] / tot:4.1f}%)" for g in groups)
+              + f" {c['timed_us_per_step']:>9.1f} {c['us_per_step']:>9.1f}")
 print()
+ens = {t: step[t].get("ensemble", []) for t in threads}
+if any(ens.values()):
+    first = next(e for t in threads for e in ens[t])
+    print(f"Ensemble::step(): K members of N = {first['n_particles_per_member']} (skin {first['skin']:g}); "
+          "throughput in particle-steps/s, and relative to K = 1")
+    print(f"{'K':>4} {'thr':>3} {'us/ens.step':>12} {'member-steps/s':>15} {'particle-steps/s':>16} {'vs K=1':>7} "
+          f"{'rebuild/100':>11} {'others%':>7}")
+    for t in threads:
+        base = next((e["particle_steps_per_second"] for e in ens[t] if e["members"] == 1), None)
+        for e in ens[t]:
+            rel = "-" if not base else f"{e['particle_steps_per_second'] / base:.2f}x"
+            print(f"{e['members']:>4} {step[t]['context']['threads']:>3} {e['us_per_step']:>12.1f} "
+                  f"{e['member_steps_per_second']:>15.4g} {e['particle_steps_per_second']:>16.4g} {rel:>7} "
+                  f"{e['rebuilds_per_100_member_steps']:>11.1f} {fmt(100 * e['others_cpu'] if e.get('others_cpu') is not None else None, '7.1f'):>7}")
+            worst_others = max(worst_others, e.get("others_cpu") or 0.0)
+    print()
 
 # ---- Kernels ----
 print("kernels (bench_kernels): us per call, M particles/s, M pairs/s, GFLOP/s")
@@ -197,19 +223,26 @@ if "2" in threads and ctx["execution_space"] != "Cuda" and ctx["execution_space"
     def target(name, what, measured, goal, larger_is_better=True):
         ok = measured >= goal if larger_is_better else measured <= goal
         factor = goal / measured if larger_is_better else measured / goal
-        print(f"  {what:<58} measured {measured:>10.4g}  target {goal:>8.4g}  "
+        print(f"  {what:<62} measured {measured:>10.4g}  target {goal:>8.4g}  "
               + ("met" if ok else f"missing: {factor:.1f}x to go"))
         summary["targets"].append({"case": name, "what": what, "measured": measured, "target": goal, "met": ok,
                                    "factor_to_go": 1.0 if ok else factor})
-    if ("2", "default") in by:
-        c = by[("2", "default")]
-        target("default", "N=1000: particle-steps/s on 2 threads", c["particle_steps_per_second"], 1e7)
-        target("default", "N=1000: us/step on 2 threads", c["us_per_step"], 100.0, larger_is_better=False)
-    if ("2", "cell50") in by:
-        c = by[("2", "cell50")]
-        target("cell50", "N=125000: particle-steps/s on 2 threads", c["particle_steps_per_second"], 1e7)
-        if ("1", "cell50") in by:
-            target("cell50", "N=125000: speedup 1 -> 2 threads", by[("1", "cell50")]["us_per_step"] / c["us_per_step"], 1.8)
+    # The targets are for step() as a run uses it: the default input's run.neighbor_skin (else the first skin).
+    def case_for(t, name):
+        mine = [c for c in step[t]["cases"] if c["name"] == name]
+        default_skin = step[t]["context"].get("default_skin")
+        pick = [c for c in mine if c["skin"] == default_skin] or mine
+        return pick[0] if pick else None
+    c = case_for("2", "default")
+    if c is not None:
+        target(c["label"], f"N=1000 ({c['label']}): particle-steps/s on 2 threads", c["particle_steps_per_second"], 1e7)
+        target(c["label"], f"N=1000 ({c['label']}): us/step on 2 threads", c["us_per_step"], 100.0, larger_is_better=False)
+    c = case_for("2", "cell50")
+    if c is not None:
+        target(c["label"], f"N=125000 ({c['label']}): particle-steps/s on 2 threads", c["particle_steps_per_second"], 1e7)
+        c1 = case_for("1", "cell50") if "1" in threads else None
+        if c1 is not None:
+            target(c["label"], f"N=125000 ({c['label']}): speedup 1 -> 2 threads", c1["us_per_step"] / c["us_per_step"], 1.8)
 summary["step"] = {t: step[t] for t in threads}
 with open(os.path.join(out, "summary.json"), "w") as f:
     json.dump(summary, f, indent=1)

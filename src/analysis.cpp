@@ -1,13 +1,17 @@
 #include "analysis.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
+#include <tuple>
 
 #include <fmt/format.h>
 
+#include "config.hpp"
 #include "h5io.hpp"
+#include "predict.hpp"
 
 namespace sph {
 
@@ -170,12 +174,41 @@ std::string format_analysis_report(const Analysis& a, const std::string& source)
   return out.str();
 }
 
-void write_analysis(const Analysis& a, const std::string& prefix, const std::string& source) {
+std::string describe_sweep(const std::string& sweep_file) {
+  const h5::File f = h5::File::open(sweep_file);
+  auto text = [&](const char* name) {
+    return f.has_attribute(name) ? f.read_attribute_string(name) : std::string("?");
+  };
+  std::string classes;
+  if (f.is_dataset("classes/status")) {
+    const auto status = f.open_dataset("classes/status").read_int64s();
+    classes = fmt::format(", {} of {} classes complete",
+                          std::count(status.begin(), status.end(), std::int64_t{2}), status.size());
+  }
+  std::string base;
+  if (f.has_attribute("base_input_toml")) {
+    try {
+      const Config c = parse_config(f.read_attribute_string("base_input_toml"), "base input of " + sweep_file);
+      base = fmt::format(", h/s = {:g}, xi = {:g}, n_per_side = {}, perturbation = {:g}", c.particles.h_over_s,
+                         c.fluid.xi, c.particles.n_per_side, c.packing.perturbation);
+    } catch (const std::exception&) {
+      base = ", base input unreadable";
+    }
+  }
+  return fmt::format("sweep '{}', tier '{}'{}{}; sweep file updated {} by sphshear {}", text("name"), text("tier"),
+                     classes, base, text("updated_utc"), text("code_version"));
+}
+
+void write_analysis(const Analysis& a, const std::string& prefix, const std::string& source,
+                    const std::string& laws_source_in) {
   const std::size_t n = a.points.size();
+  const std::string laws_source = laws_source_in.empty() ? "analysis of " + source : laws_source_in;
+  const ScalingLaws laws = scaling_laws_from_analysis(a, laws_source);
   {
     h5::File f = h5::File::create(prefix + ".h5");
     f.write_attribute("schema", std::string("sphshear-analysis/1"));
     f.write_attribute("source", source);
+    f.write_attribute("laws_source", laws_source);
     h5::Group g = f.create_group("points");
     auto column = [&](const char* name, double AnalysisPoint::*member) {
       std::vector<double> v;
@@ -203,6 +236,12 @@ void write_analysis(const Analysis& a, const std::string& prefix, const std::str
     column("J_stderr", &AnalysisPoint::J_stderr);
     column("x19", &AnalysisPoint::x19);
     h5::Group fits = f.create_group("fits");
+    // Why a law is absent (the analysis note), for `sphshear predict`.
+    for (const auto& [law, info, present] : {std::make_tuple("eq16", &laws.eq16_fit, laws.has_eq16),
+                                             std::make_tuple("eq17", &laws.eq17_fit, laws.has_eq17),
+                                             std::make_tuple("eq18", &laws.eq18_fit, laws.has_eq18),
+                                             std::make_tuple("eq19", &laws.eq19_fit, laws.has_eq19)})
+      if (!present) fits.write_attribute(std::string("note_") + law, info->note);
     if (a.eq16) {
       h5::Group e = fits.create_group("eq16");
       write_param(e, "k", a.eq16->k);
@@ -248,6 +287,11 @@ void write_analysis(const Analysis& a, const std::string& prefix, const std::str
                          q.pot_ratio_stderr, q.J, q.J_stderr, q.x19);
   }
   std::ofstream(prefix + ".md") << format_analysis_report(a, source);
+  {
+    std::ofstream toml(prefix + ".laws.toml");
+    toml << scaling_laws_to_toml(laws);
+    if (!toml) throw std::runtime_error(fmt::format("cannot write {}.laws.toml", prefix));
+  }
 }
 
 }  // namespace sph

@@ -41,9 +41,17 @@ struct Analysis {
 
 Analysis analyze_points(const std::vector<AnalysisPoint>& points);
 
-// Writes PREFIX.h5 (the layout of docs/analysis.md, read by scripts/plot_figures.py), PREFIX.csv and
-// PREFIX.md.
-void write_analysis(const Analysis& analysis, const std::string& prefix, const std::string& source);
+// Writes PREFIX.h5 (the layout of docs/analysis.md, read by scripts/plot_figures.py), PREFIX.csv, PREFIX.md and
+// PREFIX.laws.toml (the fitted laws in the TOML form of predict.hpp, read by `sphshear predict --fits`).
+// `source` names the sweep file; `laws_source` describes where the laws come from (sweep, tier, dates,
+// code version: see describe_sweep) and goes into the laws file and the HDF5 attribute laws_source (default:
+// "analysis of SOURCE").
+void write_analysis(const Analysis& analysis, const std::string& prefix, const std::string& source,
+                    const std::string& laws_source = "");
+
+// One line on a sweep file for the laws' `source`: "sweep 'paper-table1', tier 'smoke', 3 of 27 classes
+// complete, h/s = 1, xi = 23.9, sweep file updated 2026-...Z by sphshear 0.1.0".
+std::string describe_sweep(const std::string& sweep_file);
 
 std::string format_analysis_report(const Analysis& analysis, const std::string& source);
 

@@ -55,6 +55,7 @@ const KeySpec kKeys[] = {
     SPH_CONFIG_KEY(output, snapshot_every),
     SPH_CONFIG_KEY(run, step_limit),
     SPH_CONFIG_KEY(run, allow_long),
+    SPH_CONFIG_KEY(run, neighbor_skin),
 };
 #undef SPH_CONFIG_KEY
 
@@ -393,6 +394,8 @@ void validate(const Config& c) {
   require(o.snapshot_every >= 0, "output.snapshot_every", o.snapshot_every, ">= 0 (0: first and last state only)");
 
   require(c.run.step_limit >= 1, "run.step_limit", c.run.step_limit, ">= 1");
+  require(c.run.neighbor_skin >= 0 && c.run.neighbor_skin <= 1, "run.neighbor_skin", c.run.neighbor_skin,
+          "[0, 1] (in units of h; 0: rebuild the neighbour list every step)");
 
   // Cross-key: the Lees-Edwards minimum image convention needs the kernel support 2h below half the box,
   // 2h < L/2, i.e. 2 h_over_s < n_per_side / 2 in units of s.
@@ -402,6 +405,12 @@ void validate(const Config& c) {
         "the Lees-Edwards minimum image needs 2h < L/2, i.e. 2*particles.h_over_s < particles.n_per_side/2, "
         "but 2*{} = {} is not below {}/2 = {} (increase particles.n_per_side or decrease particles.h_over_s)",
         toml_float(p.h_over_s), toml_float(support), p.n_per_side, toml_float(half_box)));
+}
+
+double effective_neighbor_skin(const Config& c) {
+  // One image per pair within the list range needs (2 + skin) h < L/2: skin < (L/2)/h - 2, kept 1 % clear.
+  const double room = 0.5 * static_cast<double>(c.particles.n_per_side) / c.particles.h_over_s - 2.0;
+  return std::max(0.0, std::min(c.run.neighbor_skin, 0.99 * room));
 }
 
 std::string to_toml(const Config& config) {

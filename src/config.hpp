@@ -44,6 +44,7 @@ struct OutputConfig {
 struct RunConfig {
   std::int64_t step_limit = 2000000;
   bool allow_long = false;
+  double neighbor_skin = 0.3;  // in units of h; 0: neighbour list rebuilt every step
 };
 
 struct Config {
@@ -69,6 +70,9 @@ Config default_config();
 void apply_overrides(Config& config, const std::vector<std::string>& overrides);
 // Checks every value and the cross-key conditions (2h < L/2, ...); throws ConfigError on the first failure.
 void validate(const Config& config);
+// run.neighbor_skin as used: reduced, if need be, so that the list range (2 + skin) h stays below L/2 (small
+// boxes with large h/s); a performance setting, so this never changes results beyond round-off.
+double effective_neighbor_skin(const Config& config);
 // The resolved configuration as TOML text; parse_config(to_toml(c)) reproduces c exactly.
 std::string to_toml(const Config& config);
 // Every input key as "section.key", in the order of docs/input.md and to_toml().

@@ -1,7 +1,9 @@
 // sphshear command line: parses, then calls the library. Exit status 0 on success; otherwise one clear
 // line on stderr and a non-zero status (2 bad input or command line, 3 refused long run, 4 packing failed, 5 output error,
-// 6 non-finite state, 130 interrupted; `sweep`: 1 when a run failed).
+// 6 non-finite state, 130 interrupted; `sweep`: 1 when a run failed; `calibrate`: 1 when a member failed or no xi*
+// was found).
 #include <cstdio>
+#include <fstream>
 
 #include <unistd.h>
 #include <iostream>
@@ -13,6 +15,7 @@
 #include <fmt/format.h>
 
 #include "analysis.hpp"
+#include "calibrate.hpp"
 #include "config.hpp"
 #include "predict.hpp"
 #include "run.hpp"
@@ -77,14 +80,53 @@ int cmd_run(const std::string& file, const std::vector<std::string>& overrides, 
   return 0;
 }
 
+int cmd_ensemble(const std::vector<std::string>& files, const std::vector<std::string>& overrides, bool allow_long,
+                 const std::string& progress) {
+  std::vector<sph::Config> configs;
+  for (const std::string& file : files) {
+    sph::Config config = sph::load_config_file(file);
+    sph::apply_overrides(config, overrides);
+    sph::validate(config);
+    const sph::Derived d = sph::derive(config);
+    if (d.n_steps > config.run.step_limit && !(allow_long || config.run.allow_long))
+      throw sph::RunError(fmt::format("{} needs {} steps, above run.step_limit = {}; allow it with --allow-long or "
+                                      "--set run.allow_long=true",
+                                      file, d.n_steps, config.run.step_limit),
+                          3);
+    configs.push_back(config);
+  }
+  sph::RunOptions options;
+  options.allow_long = true;
+  options.progress = progress == "none" ? sph::ProgressMode::None
+                     : progress == "lines" ? sph::ProgressMode::Lines
+                                           : sph::ProgressMode::Auto;
+  std::vector<sph::MemberOutcome> out;
+  try {
+    out = sph::run_ensemble_default(configs, options);
+  } catch (const std::invalid_argument& e) {
+    throw sph::ConfigError(e.what());
+  }
+  int failed = 0;
+  for (std::size_t k = 0; k < out.size(); ++k) {
+    if (out[k].ok) {
+      std::cout << "member " << k << " (" << files[k] << ")\n" << sph::format_results_table(out[k].summary);
+    } else {
+      std::cerr << "sphshear: member " << k << " (" << files[k] << "): " << out[k].error << "\n";
+      ++failed;
+    }
+  }
+  return failed > 0 ? 1 : 0;
+}
+
 int cmd_sweep(const std::string& file, const std::string& tier, int jobs, int threads, bool dry_run,
-              const std::string& progress) {
+              const std::string& progress, const std::string& engine) {
   const sph::SweepSpec spec = sph::load_sweep_spec(file);
   sph::SweepOptions options;
   options.tier = tier;
   options.jobs = jobs;
   options.threads_per_run = threads;
   options.dry_run = dry_run;
+  options.engine = engine;
   options.executable = "/proc/self/exe";
   {
     char buf[4096];
@@ -104,9 +146,12 @@ int cmd_analyze(const std::string& sweep_file, std::string prefix) {
     prefix = (slash == std::string::npos ? std::string() : sweep_file.substr(0, slash + 1)) + "analysis";
   }
   const sph::Analysis a = sph::analyze_points(sph::load_analysis_points(sweep_file));
-  sph::write_analysis(a, prefix, sweep_file);
+  const std::string laws_source = fmt::format("sphshear analyze ({} by sphshear {}) of {}: {}", sph::utc_now(),
+                                              SPHSHEAR_VERSION_STRING, sweep_file, sph::describe_sweep(sweep_file));
+  sph::write_analysis(a, prefix, sweep_file, laws_source);
   std::cout << sph::format_analysis_report(a, sweep_file);
-  std::cerr << "[analyze] wrote " << prefix << ".h5, " << prefix << ".csv, " << prefix << ".md\n";
+  std::cerr << "[analyze] wrote " << prefix << ".h5, " << prefix << ".csv, " << prefix << ".md, " << prefix
+            << ".laws.toml\n";
   return 0;
 }
 
@@ -115,12 +160,26 @@ int cmd_predict(const sph::PredictInput& in, double h_over_s, const std::string&
     throw sph::ConfigError(fmt::format("--h-over-s = {} is not covered: the fitted laws are for h/s = 1 (the "
                                        "paper's resolution); sweep and analyze at your h/s to predict there",
                                        h_over_s));
-  if (fits.empty())
-    throw sph::ConfigError("no fitted laws given: pass --fits ANALYSIS.h5 (written by `sphshear analyze`); this "
-                           "version carries no reference fits of its own yet");
-  const sph::ScalingLaws laws = sph::load_scaling_laws(fits);
+  // Without --fits: the reference laws embedded at build time (inputs/reference-laws.toml).
+  const sph::ScalingLaws laws = fits.empty() ? sph::reference_scaling_laws() : sph::load_scaling_laws(fits);
   std::cout << sph::format_prediction(sph::predict(laws, in), in, laws);
   return 0;
+}
+
+int cmd_calibrate(sph::CalibrateOptions options, const std::string& out_file, const std::string& progress) {
+  options.run.progress = progress == "none" ? sph::ProgressMode::None
+                         : progress == "lines" ? sph::ProgressMode::Lines
+                                               : sph::ProgressMode::Auto;
+  const sph::Calibration c = sph::run_calibration(options);
+  std::cout << sph::format_calibration(c);
+  std::ofstream out(out_file);
+  out << sph::calibration_to_toml(c);
+  out.close();
+  if (!out) throw sph::RunError(fmt::format("cannot write the result file --out '{}'", out_file), 5);
+  std::cout << "  result file: " << out_file << "\n";
+  bool failed = false;
+  for (const sph::CalibrationMember& m : c.members) failed = failed || !m.ok;
+  return c.fitted && !failed ? 0 : 1;
 }
 
 int cmd_validate(const std::string& path) {
@@ -153,6 +212,17 @@ int main(int argc, char* argv[]) {
       ->check(CLI::IsMember({"auto", "lines", "none"}));
   run->add_flag("--print-config", print_config, "print the resolved input as TOML and exit");
 
+  auto* ens = app.add_subcommand("ensemble", "run several cases at once through the ensemble engine (same "
+                                             "n_per_side, h_over_s and run.neighbor_skin)");
+  std::vector<std::string> ens_files, ens_overrides;
+  bool ens_allow_long = false;
+  std::string ens_progress = "auto";
+  ens->add_option("FILES", ens_files, "TOML inputs (docs/input.md), one per member")->required()->check(CLI::ExistingFile);
+  ens->add_option("--set", ens_overrides, "override one key of every member: section.key=value (repeatable)")->take_all();
+  ens->add_flag("--allow-long", ens_allow_long, "allow runs above run.step_limit steps");
+  ens->add_option("--progress", ens_progress, "progress display: auto (live line on a terminal), lines, none")
+      ->check(CLI::IsMember({"auto", "lines", "none"}));
+
   auto* sweep = app.add_subcommand("sweep", "run a parameter sweep (inputs/paper-table1.toml: the paper's Table 1)");
   std::string sweep_file, tier;
   int jobs = 0, threads = 1;
@@ -162,6 +232,10 @@ int main(int argc, char* argv[]) {
   sweep->add_option("--tier", tier, "tier to run (default: the file's default_tier)");
   sweep->add_option("--jobs", jobs, "runs at once (default: one per core)")->check(CLI::Range(0, 1024));
   sweep->add_option("--threads-per-run", threads, "Kokkos threads of each run")->check(CLI::Range(1, 1024));
+  std::string engine = "ensemble";
+  sweep->add_option("--engine", engine, "ensemble (default: members stepped together in one process on all cores) or "
+                                        "processes (one process per run, --jobs at once)")
+      ->check(CLI::IsMember({"ensemble", "processes"}));
   sweep->add_flag("--dry-run", dry_run, "print the plan and the estimated time, run nothing");
   sweep->add_option("--progress", sweep_progress, "progress display: auto, lines, none")
       ->check(CLI::IsMember({"auto", "lines", "none"}));
@@ -183,7 +257,25 @@ int main(int argc, char* argv[]) {
   predict->add_option("--B", pin.B, "Tait stiffness [Pa]")->required()->check(CLI::PositiveNumber);
   predict->add_option("--rho0", pin.rho0, "reference density [kg/m^3] (default 1000)")->check(CLI::PositiveNumber);
   predict->add_option("--h-over-s", h_over_s, "smoothing length / spacing (the fits cover 1)");
-  predict->add_option("--fits", fits_file, "analysis file of `sphshear analyze`")->check(CLI::ExistingFile);
+  predict->add_option("--fits", fits_file, "fitted laws: PREFIX.h5 or PREFIX.laws.toml of `sphshear analyze` "
+                                           "(default: the embedded reference laws)")
+      ->check(CLI::ExistingFile);
+
+  auto* calibrate = app.add_subcommand("calibrate", "find the Cleary coefficient xi with S_diss/Sigma_shear = 1 at a "
+                                                     "given h/s (docs/calibrate.md)");
+  sph::CalibrateOptions cal;
+  std::string cal_out = "calibrate.toml", cal_progress = "auto";
+  calibrate->add_option("--h-over-s", cal.h_over_s, "smoothing length / spacing, in (0, 3] (default 1)");
+  calibrate->add_option("--seeds", cal.seeds, "packing seeds per xi, >= 1 (default 2; packing.seed, packing.seed + 1, ...)");
+  calibrate->add_option("--xi0", cal.xi0, "centre of the sampled xi: xi0 * {0.9, 1.0, 1.1} (default 23.9)");
+  calibrate->add_option("--total-strain", cal.total_strain, "run length of each member (default: the input's)");
+  calibrate->add_option("--set", cal.overrides, "override one key of every member: section.key=value (repeatable)")
+      ->take_all();
+  calibrate->add_option("--out-dir", cal.out_dir, "directory of the members' run files (default ./calibrate-runs)");
+  calibrate->add_option("--out", cal_out, "result file, TOML (default calibrate.toml)");
+  calibrate->add_flag("--allow-long", cal.allow_long, "allow members above run.step_limit steps");
+  calibrate->add_option("--progress", cal_progress, "progress display: auto (live line on a terminal), lines, none")
+      ->check(CLI::IsMember({"auto", "lines", "none"}));
 
   auto* info = app.add_subcommand("info", "code version, Kokkos version, backends, execution space");
   auto* validate = app.add_subcommand("validate", "check a run file against the HDF5 schema");
@@ -192,10 +284,10 @@ int main(int argc, char* argv[]) {
 
   // Kokkos' own options (--kokkos-threads=N, ...) pass through CLI11 as extras and go to Kokkos, which is
   // initialised only once a command runs (so --help and --version print without Kokkos' banner).
-  for (CLI::App* sub : {run, sweep, analyze, predict, info, validate}) sub->allow_extras();
+  for (CLI::App* sub : {run, ens, sweep, analyze, predict, calibrate, info, validate}) sub->allow_extras();
   try {
     app.parse(argc, argv);
-    for (CLI::App* sub : {run, sweep, analyze, predict, info, validate})
+    for (CLI::App* sub : {run, ens, sweep, analyze, predict, calibrate, info, validate})
       for (const std::string& extra : sub->remaining())
         if (extra.rfind("--kokkos-", 0) != 0) throw CLI::ExtrasError({extra});
   } catch (const CLI::ParseError& e) {
@@ -209,7 +301,9 @@ int main(int argc, char* argv[]) {
     if (*validate) return cmd_validate(validate_path);
     if (*predict) return cmd_predict(pin, h_over_s, fits_file);
     if (*analyze) return cmd_analyze(analyze_file, analyze_prefix);
-    if (*sweep) return cmd_sweep(sweep_file, tier, jobs, threads, dry_run, sweep_progress);
+    if (*calibrate) return cmd_calibrate(cal, cal_out, cal_progress);
+    if (*ens) return cmd_ensemble(ens_files, ens_overrides, ens_allow_long, ens_progress);
+    if (*sweep) return cmd_sweep(sweep_file, tier, jobs, threads, dry_run, sweep_progress, engine);
   } catch (const sph::ConfigError& e) {
     std::cerr << "sphshear: input error: " << e.what() << "\n";
     return 2;

@@ -1,36 +1,80 @@
-// `sphshear predict`: the accuracy of an SPH shear flow at a user's resolution, from the fitted scaling laws
-// of an analysis file (`sphshear analyze`): density error, dissipative viscosity error, kinetic and
-// potential implicit viscosities and total pressure.
+// `sphshear predict`: the accuracy of an SPH shear flow at a user's resolution, from fitted scaling laws:
+// density error, dissipative viscosity error, kinetic and potential implicit viscosities and total pressure.
+// The laws come from an analysis file of `sphshear analyze` (PREFIX.h5), from its TOML form
+// (PREFIX.laws.toml), or from the project's reference laws embedded in the binary
+// (inputs/reference-laws.toml).
 #pragma once
 
+#include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
 namespace sph {
 
-// The fitted laws as read from an analysis file (its /fits groups), and the range of the points they came
-// from.
+struct Analysis;
+
+// Goodness of fit of one law (as the analysis reported it), or why it is absent.
+struct LawFitInfo {
+  std::int64_t n_points = 0;   // points fitted
+  std::int64_t dof = 0;
+  double chi2 = std::numeric_limits<double>::quiet_NaN();
+  double p_value = std::numeric_limits<double>::quiet_NaN();
+  std::string note;            // absent law: why (e.g. "fit did not converge ..."); "" otherwise
+};
+
+// The fitted laws (the /fits groups of an analysis file), their standard errors (the headline, chi2/dof-scaled
+// ones of docs/analysis.md), and the range of the points they came from.
 struct ScalingLaws {
   bool has_eq16 = false, has_eq17 = false, has_eq18 = false, has_eq19 = false;
-  double k = 1.0;                                  // Eq. 16
-  double a = 0.0, b = 0.0;                         // Eq. 17
-  double mu_s = 0.0, I0 = 0.0;                     // Eq. 18
-  double beta_inert = 0.0, beta_int = 0.0, m_int = 0.0;  // Eq. 19
-  double threshold = 0.0;                          // S_diss within 0.5 % below this P_tot/Sigma_stiff (NaN: unknown)
+  double k = 1.0, k_stderr = 0.0;                           // Eq. 16
+  double a = 0.0, a_stderr = 0.0, b = 0.0, b_stderr = 0.0;  // Eq. 17
+  double mu_s = 0.0, mu_s_stderr = 0.0, I0 = 0.0, I0_stderr = 0.0;  // Eq. 18
+  double beta_inert = 0.0, beta_inert_stderr = 0.0;         // Eq. 19
+  double beta_int = 0.0, beta_int_stderr = 0.0;
+  double m_int = 0.0, m_int_stderr = 0.0;
+  double x_c = 0.0, x_c_stderr = 0.0;                       // Eq. 19 crossover (derived; not used by predict)
+  LawFitInfo eq16_fit, eq17_fit, eq18_fit, eq19_fit;
+  // S_diss within 0.5 % below this P_tot/Sigma_stiff (NaN: not bracketed); the bracket and its status
+  // (fit::to_string(ThresholdStatus): bracketed, all_within, none_within, no_data).
+  double threshold = std::numeric_limits<double>::quiet_NaN();
+  double threshold_lower = std::numeric_limits<double>::quiet_NaN();
+  double threshold_upper = std::numeric_limits<double>::quiet_NaN();
+  std::string threshold_status = "no_data";
   double x19_min = 0.0, x19_max = 0.0;             // range of Ma/Re^(1/2) of the fitted points
   // Measured (P_tot/Sigma_stiff, S_diss/Sigma_shear - 1) of the points, sorted by pressure, for the
   // dissipative deviation (no law: interpolated log-log between neighbouring measured points).
   std::vector<double> p_points, diss_points;
+  // Where the laws come from: sweep, tier, dates, code version (stored in the TOML form).
   std::string source;
+  // Where they were read from (a file path, or the embedded reference): set by the loaders, not stored.
+  std::string origin;
 };
 
-ScalingLaws load_scaling_laws(const std::string& analysis_file);
+// The laws of an analysis in memory (what write_analysis stores as PREFIX.laws.toml).
+ScalingLaws scaling_laws_from_analysis(const Analysis& analysis, const std::string& source);
+
+// The TOML form (PREFIX.laws.toml, inputs/reference-laws.toml): every field but `origin`, with doubles written so
+// that they read back to the same bits. parse_scaling_laws(scaling_laws_to_toml(L)) == L (origin aside).
+std::string scaling_laws_to_toml(const ScalingLaws& laws);
+// Parses the TOML form. Unknown tables or keys, missing keys, wrong types and inconsistent arrays throw
+// std::runtime_error naming the key and `origin` (which also becomes laws.origin).
+ScalingLaws parse_scaling_laws(const std::string& toml_text, const std::string& origin);
+
+// Reads an analysis file of `sphshear analyze` (HDF5, sphshear-analysis/1) or a laws TOML file (told apart by
+// the HDF5 signature).
+ScalingLaws load_scaling_laws(const std::string& path);
+
+// The project's reference laws: inputs/reference-laws.toml as embedded at build time.
+ScalingLaws reference_scaling_laws();
+extern const char* const reference_laws_origin;  // laws.origin of reference_scaling_laws()
 
 struct PredictInput {
   double spacing, shear_rate, eta0, B;
   double rho0 = 1000.0, eos_exponent = 7.0;
 };
 
+// A quantity is NaN when the laws it needs are absent; `unavailable` then says which and why.
 struct Prediction {
   double Re, Ma, x19;
   double P_norm;          // P_tot/Sigma_stiff (Eq. 19)
@@ -42,7 +86,8 @@ struct Prediction {
   double eta_kin_over_eta0;   // |S_kin|/Sigma_shear (Eq. 17): kinetic implicit viscosity / eta0
   double diss_deviation;      // S_diss/Sigma_shear - 1 (log-log between neighbouring measured points; NaN outside)
   bool below_threshold;       // P_norm below the 0.5 % threshold
-  std::vector<std::string> warnings;  // outside the fitted range, missing laws
+  std::vector<std::string> unavailable;  // "density error: no fit of Eq. 16 (...)" for each quantity not predicted
+  std::vector<std::string> warnings;     // outside the fitted range
 };
 
 Prediction predict(const ScalingLaws& laws, const PredictInput& in);

@@ -7,7 +7,9 @@
 #include <ctime>
 #include <iostream>
 #include <limits>
+#include <memory>
 #include <sstream>
+#include <vector>
 
 #include <unistd.h>
 
@@ -15,6 +17,7 @@
 
 #include "averaging.hpp"
 #include "run_file.hpp"
+#include "ensemble.hpp"
 #include "simulation.hpp"
 #include "text_util.hpp"
 #include "sphshear_config.hpp"
@@ -110,28 +113,339 @@ bool finite_sample(const Sample& s) {
   return std::isfinite(s.density_mean) && std::isfinite(s.pressure_eos_mean) && std::isfinite(s.kinetic_energy_peculiar);
 }
 
-}  // namespace
 
-template <class E>
-RunSummary run_case(const Config& config, const RunOptions& options) {
-  std::ostream& log = options.log ? *options.log : std::cerr;
-  const bool quiet = options.progress == ProgressMode::None;
-  validate(config);
+
+// One member of a run: its file, averages and pending samples, and how it ended.
+class MemberRun {
+ public:
+  MemberRun(const Config& config, const std::string& space) {
+    summary.config = config;
+    summary.derived = derive(config);
+    summary.execution_space = space;
+  }
   RunSummary summary;
-  summary.config = config;
-  summary.derived = derive(config);
-  const Derived& d = summary.derived;
+  std::unique_ptr<RunFileWriter> file;
+  std::unique_ptr<Averager> averager;
+  std::vector<Sample> pending;
+  Clock::time_point last_flush = Clock::now();
+  Clock::time_point started = Clock::now();
+  bool failed = false, done = false;
+  std::string error;
+  int exit_code = 0;
+
+  void flush(bool force) {
+    if (!file || pending.empty()) return;
+    if (!force && pending.size() < 256 && std::chrono::duration<double>(Clock::now() - last_flush).count() < 30.0) return;
+    file->append_samples(pending);
+    file->flush();
+    pending.clear();
+    last_flush = Clock::now();
+  }
+  // Stops the member: everything so far is written, the file says why.
+  void fail(const std::string& reason, int code) {
+    if (failed) return;
+    failed = true;
+    exit_code = code;
+    error = reason + (file ? fmt::format(" (everything up to here is in {})", summary.file) : std::string());
+    try {
+      flush(true);
+      if (file) file->set_status("failed: " + reason);
+    } catch (const std::exception&) {
+    }
+  }
+  // False (and the member failed) for a non-finite sample.
+  bool take(const Sample& s) {
+    if (!finite_sample(s)) {
+      fail(fmt::format("non-finite state (NaN or Inf) at step {}, strain {:.6g}: the run is unstable", s.step, s.strain), 6);
+      return false;
+    }
+    averager->add(s);
+    if (file) pending.push_back(s);
+    return true;
+  }
+};
+
+// Progress of an ensemble: steps of all members together, members finished.
+class EnsembleProgress {
+ public:
+  EnsembleProgress(ProgressMode mode, std::ostream& out, std::int64_t total, int members)
+      : out_(out), total_(total), members_(members), start_(Clock::now()), last_(start_ - std::chrono::hours(1)) {
+    if (mode == ProgressMode::Auto) mode = isatty(STDERR_FILENO) && &out == &std::cerr ? ProgressMode::Auto : ProgressMode::Lines;
+    mode_ = mode;
+  }
+  void update(std::int64_t done, int finished, bool force) {
+    if (mode_ == ProgressMode::None) return;
+    const auto now = Clock::now();
+    const double since = std::chrono::duration<double>(now - last_).count();
+    const int percent = total_ > 0 ? static_cast<int>(100 * done / total_) : 100;
+    const bool show = force || (mode_ == ProgressMode::Auto ? since >= 0.5 : (percent / 10 > last_decile_ || since >= 60.0));
+    if (!show) return;
+    last_ = now;
+    last_decile_ = percent / 10;
+    const double elapsed = std::chrono::duration<double>(now - start_).count();
+    const double rate = elapsed > 0 ? done / elapsed : 0.0;
+    const double left = rate > 0 ? (total_ - done) / rate : NAN;
+    const std::string line =
+        fmt::format("ensemble steps {}/{} ({:3d}%)  members done {}/{}  {:.0f} member-steps/s  elapsed {}  left {} (at "
+                    "the rate so far)",
+                    done, total_, percent, finished, members_, rate, format_duration(elapsed), format_duration(left));
+    if (mode_ == ProgressMode::Auto) {
+      out_ << '\r' << line << "\033[K" << std::flush;
+      live_ = true;
+    } else {
+      out_ << "[sphshear] " << line << '\n' << std::flush;
+    }
+  }
+  // A line of its own (member finished or failed), not overwritten by the live line.
+  void note(const std::string& text) {
+    if (mode_ == ProgressMode::None) return;
+    if (live_) out_ << '\r' << "\033[K";
+    out_ << "[sphshear] " << text << '\n' << std::flush;
+  }
+  void finish() {
+    if (live_) out_ << '\n' << std::flush;
+    live_ = false;
+  }
+  ~EnsembleProgress() { finish(); }
+
+ private:
+  std::ostream& out_;
+  ProgressMode mode_ = ProgressMode::Lines;
+  std::int64_t total_;
+  int members_;
+  Clock::time_point start_, last_;
+  int last_decile_ = 0;
+  bool live_ = false;
+};
+
+// Refuses a member whose run cannot have a length (shear rate 0); RunError with the CLI's exit code.
+void check_runnable(const Config& config) {
+  validate(config);
   if (config.shear.shear_rate <= 0.0)
     throw RunError("shear.shear_rate = 0 gives no run length (n_steps = total_strain / (shear_rate dt)); "
                    "set shear.shear_rate > 0",
                    2);
-  E exec;
-  summary.execution_space = describe_space(exec);
+}
 
+// Packing and the streaming velocity of one member's initial state, in a Simulation of its own.
+template <class E>
+PackingOutcome initial_state(const Config& config, const E& exec, std::vector<double>& x, std::vector<double>& v,
+                             double& seconds) {
+  const auto tp = Clock::now();
   Simulation<E> sim(config, Boundary::LeesEdwards, exec);
+  sim.set_lattice();
+  if (config.packing.perturbation > 0.0)
+    sim.perturb(config.packing.perturbation, static_cast<std::uint64_t>(config.packing.seed));
+  PackingOutcome out;
+  try {
+    out = sim.pack();
+  } catch (const std::runtime_error& e) {
+    throw RunError(e.what(), 4);
+  }
+  sim.set_streaming_velocity();
+  x = sim.positions();
+  v = sim.velocities();
+  seconds = std::chrono::duration<double>(Clock::now() - tp).count();
+  return out;
+}
 
+}  // namespace
+
+template <class E>
+std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, const RunOptions& options) {
+  std::ostream& log = options.log ? *options.log : std::cerr;
+  const bool quiet = options.progress == ProgressMode::None;
+  const bool single = configs.size() == 1;
+  E exec;
+  const std::string space = describe_space(exec);
+  std::vector<MemberRun> runs;
+  runs.reserve(configs.size());
+  for (const Config& c : configs) runs.emplace_back(c, space);
+  auto tag = [&](std::size_t k) { return single ? std::string() : fmt::format("member {}: ", k); };
+
+  // Members that cannot start fail here; the others form the ensemble.
+  std::vector<int> index;  // ensemble member -> configs index
+  std::vector<Config> valid;
+  std::vector<std::vector<double>> x0, v0;
+  for (std::size_t k = 0; k < configs.size(); ++k) {
+    MemberRun& r = runs[k];
+    try {
+      check_runnable(configs[k]);
+      std::vector<double> x, v;
+      r.summary.packing = initial_state(configs[k], exec, x, v, r.summary.packing_seconds);
+      const PackingOutcome& p = r.summary.packing;
+      if (!quiet)
+        log << fmt::format("[sphshear] {}packing: {} steps, max|grad Gamma| s = {:.2e}, <Gamma> = {:.8f}, resting "
+                           "P_tot = {:.6g} Pa, <rho> = {:.6f} kg/m^3 ({:.2f} s)\n",
+                           tag(k), p.steps, p.max_grad_gamma, p.mean_gamma, p.resting_pressure, p.resting_density_mean,
+                           r.summary.packing_seconds);
+      index.push_back(static_cast<int>(k));
+      valid.push_back(configs[k]);
+      x0.push_back(std::move(x));
+      v0.push_back(std::move(v));
+    } catch (const RunError& e) {
+      r.fail(e.what(), e.exit_code);
+    } catch (const ConfigError& e) {
+      r.fail(e.what(), 2);
+    }
+  }
+  std::vector<MemberOutcome> outcomes(configs.size());
+  auto collect = [&]() {
+    for (std::size_t k = 0; k < configs.size(); ++k) {
+      outcomes[k].summary = runs[k].summary;
+      outcomes[k].ok = runs[k].done && !runs[k].failed;
+      outcomes[k].error = runs[k].error;
+      outcomes[k].exit_code = runs[k].exit_code;
+    }
+    return outcomes;
+  };
+  if (valid.empty()) return collect();
+
+  Ensemble<E> ens(valid, Boundary::LeesEdwards, exec);
+  const int K = ens.size();
+  for (int m = 0; m < K; ++m) ens.set_state(m, x0[m], v0[m]);
+  x0.clear();
+  v0.clear();
+  ens.prepare();
+
+  for (int m = 0; m < K; ++m) {
+    MemberRun& r = runs[index[m]];
+    const Config& config = valid[m];
+    const Derived& d = r.summary.derived;
+    r.averager = std::make_unique<Averager>(config, d);
+    if (options.write_file) {
+      RunHeader header;
+      header.config = config;
+      header.derived = d;
+      header.code_version = SPHSHEAR_VERSION_STRING;
+      header.kokkos_version = kokkos_version_string();
+      header.execution_space = space;
+      header.created_utc = utc_now();
+      header.packing = r.summary.packing;
+      try {
+        r.file = std::make_unique<RunFileWriter>(config.output.file, header);
+        r.summary.file = config.output.file;
+        r.file->write_snapshot(ens.snapshot(m));
+      } catch (const std::exception& e) {
+        r.file.reset();
+        r.fail(fmt::format("cannot create output.file = '{}': {}", config.output.file, e.what()), 5);
+        ens.set_active(m, false);
+        continue;
+      }
+    }
+    if (!quiet)
+      log << fmt::format("[sphshear] {}run: N = {}, dt = {:.6g} s, {} steps to strain {}, Re = {:.4g}, Ma = {:.4g}, on {}\n",
+                         tag(index[m]), d.n_particles, d.dt, d.n_steps, config.shear.total_strain, d.Re, d.Ma, space);
+  }
+
+  // Samples of the members due at this point, in one launch.
+  auto take_samples = [&](const std::vector<int>& due) {
+    if (due.empty()) return;
+    const std::vector<StateSums> sums = ens.sums(due);
+    for (std::size_t q = 0; q < due.size(); ++q) {
+      MemberRun& r = runs[index[due[q]]];
+      if (!r.take(ens.sample_from(due[q], sums[q]))) ens.set_active(due[q], false);
+    }
+  };
+  std::vector<int> all;
+  std::int64_t total_steps = 0;
+  for (int m = 0; m < K; ++m)
+    if (ens.active(m)) {
+      all.push_back(m);
+      total_steps += runs[index[m]].summary.derived.n_steps;
+    }
+  take_samples(all);
+
+  SignalGuard signals;
+  std::unique_ptr<Progress> progress;
+  std::unique_ptr<EnsembleProgress> eprogress;
+  if (single)
+    progress = std::make_unique<Progress>(options.progress, log, runs[0].summary.derived.n_steps);
+  else
+    eprogress = std::make_unique<EnsembleProgress>(options.progress, log, total_steps, K);
+  const auto t0 = Clock::now();
+  for (int m = 0; m < K; ++m) runs[index[m]].started = t0;
+  std::int64_t done_steps = 0;
+  int finished = 0;
+  std::vector<int> due;
+  while (ens.n_active() > 0) {
+    ens.step();
+    due.clear();
+    for (int m = 0; m < K; ++m) {
+      if (!ens.active(m)) continue;
+      ++done_steps;
+      MemberRun& r = runs[index[m]];
+      const std::int64_t k = ens.step_count(m), n = r.summary.derived.n_steps;
+      if (index[m] == 0 && k == options.inject_nan_at_step) {
+        std::vector<double> v = ens.velocities(m);
+        v[0] = std::numeric_limits<double>::quiet_NaN();
+        ens.set_state(m, ens.positions(m), v);
+      }
+      if (index[m] == 0 && k == options.raise_sigint_at_step) std::raise(SIGINT);
+      if (k % r.summary.config.output.sample_every == 0 || k == n) due.push_back(m);
+    }
+    take_samples(due);
+    for (int m = 0; m < K; ++m) {
+      if (!ens.active(m)) continue;
+      MemberRun& r = runs[index[m]];
+      const std::int64_t k = ens.step_count(m), n = r.summary.derived.n_steps;
+      const std::int64_t snapshot_every = r.summary.config.output.snapshot_every;
+      if (r.file && snapshot_every > 0 && k % snapshot_every == 0 && k != n) r.file->write_snapshot(ens.snapshot(m));
+      r.flush(false);
+      if (k == n) {
+        r.summary.wall_seconds = std::chrono::duration<double>(Clock::now() - r.started).count();
+        r.summary.steps = n;
+        r.summary.microseconds_per_step = 1e6 * r.summary.wall_seconds / std::max<std::int64_t>(1, n);
+        r.summary.results = r.averager->results();
+        if (r.file) {
+          r.flush(true);
+          r.file->write_snapshot(ens.snapshot(m));
+          r.file->write_results(r.summary.results);
+          r.file->set_status("complete");
+          r.file.reset();  // closed: other processes (a sweep) may read it from now on
+        }
+        r.done = true;
+        ens.set_active(m, false);
+        ++finished;
+        if (eprogress) eprogress->note(fmt::format("member {} complete: {} steps{}", index[m], n,
+                                                   r.summary.file.empty() ? "" : ", " + r.summary.file));
+      }
+    }
+    for (int m = 0; m < K; ++m) {
+      MemberRun& r = runs[index[m]];
+      if (r.failed && eprogress && !r.done) {
+        r.done = true;  // reported once
+        eprogress->note(fmt::format("member {} failed: {}", index[m], r.error));
+      }
+    }
+    if (progress) progress->update(ens.step_count(0), ens.strain(0));
+    if (eprogress) eprogress->update(done_steps, finished, false);
+    if (g_stop_signal != 0) {
+      if (progress) progress->finish();
+      if (eprogress) eprogress->finish();
+      for (int m = 0; m < K; ++m) {
+        if (!ens.active(m)) continue;
+        MemberRun& r = runs[index[m]];
+        r.fail(fmt::format("interrupted by signal {} at step {} of {}", static_cast<int>(g_stop_signal),
+                           ens.step_count(m), r.summary.derived.n_steps),
+               130);
+        ens.set_active(m, false);
+      }
+    }
+  }
+  if (eprogress) eprogress->update(done_steps, finished, true);
+  for (MemberRun& r : runs)
+    if (r.failed) r.done = false;
+  return collect();
+}
+
+template <class E>
+RunSummary run_case(const Config& config, const RunOptions& options) {
+  check_runnable(config);
+  const Derived d = derive(config);
   // Step limit: refuse long runs unless allowed, with an estimate from a short timing of this very case.
   if (d.n_steps > config.run.step_limit && !(options.allow_long || config.run.allow_long)) {
+    Simulation<E> sim(config, Boundary::LeesEdwards, E());
     sim.set_streaming_velocity();
     sim.prepare();
     const auto t0 = Clock::now();
@@ -147,107 +461,9 @@ RunSummary run_case(const Config& config, const RunOptions& options) {
                                1.0 / per_step),
                    3);
   }
-
-  // Initial state: lattice, optional perturbation, packing, then the streaming velocity.
-  const auto tp = Clock::now();
-  sim.set_lattice();
-  if (config.packing.perturbation > 0.0)
-    sim.perturb(config.packing.perturbation, static_cast<std::uint64_t>(config.packing.seed));
-  try {
-    summary.packing = sim.pack();
-  } catch (const std::runtime_error& e) {
-    throw RunError(e.what(), 4);
-  }
-  summary.packing_seconds = std::chrono::duration<double>(Clock::now() - tp).count();
-  if (!quiet)
-    log << fmt::format("[sphshear] packing: {} steps, max|grad Gamma| s = {:.2e}, <Gamma> = {:.8f}, resting "
-                       "P_tot = {:.6g} Pa, <rho> = {:.6f} kg/m^3 ({:.2f} s)\n",
-                       summary.packing.steps, summary.packing.max_grad_gamma, summary.packing.mean_gamma,
-                       summary.packing.resting_pressure, summary.packing.resting_density_mean, summary.packing_seconds);
-  sim.set_streaming_velocity();
-  sim.prepare();
-
-  std::unique_ptr<RunFileWriter> file;
-  if (options.write_file) {
-    RunHeader header;
-    header.config = config;
-    header.derived = d;
-    header.code_version = SPHSHEAR_VERSION_STRING;
-    header.kokkos_version = kokkos_version_string();
-    header.execution_space = summary.execution_space;
-    header.created_utc = utc_now();
-    header.packing = summary.packing;
-    try {
-      file = std::make_unique<RunFileWriter>(config.output.file, header);
-    } catch (const std::exception& e) {
-      throw RunError(fmt::format("cannot create output.file = '{}': {}", config.output.file, e.what()), 5);
-    }
-    summary.file = config.output.file;
-    file->write_snapshot(sim.snapshot());
-  }
-  if (!quiet)
-    log << fmt::format("[sphshear] run: N = {}, dt = {:.6g} s, {} steps to strain {}, Re = {:.4g}, Ma = {:.4g}, on {}\n",
-                       d.n_particles, d.dt, d.n_steps, config.shear.total_strain, d.Re, d.Ma, summary.execution_space);
-
-  Averager averager(config, d);
-  std::vector<Sample> pending;
-  auto last_flush = Clock::now();
-  auto flush_samples = [&](bool force) {
-    if (!file || pending.empty()) return;
-    if (!force && pending.size() < 256 && std::chrono::duration<double>(Clock::now() - last_flush).count() < 30.0) return;
-    file->append_samples(pending);
-    file->flush();
-    pending.clear();
-    last_flush = Clock::now();
-  };
-  auto fail = [&](const std::string& reason, int code) {
-    flush_samples(true);
-    if (file) file->set_status("failed: " + reason);
-    throw RunError(reason + (file ? fmt::format(" (everything up to here is in {})", summary.file) : std::string()),
-                   code);
-  };
-  auto take_sample = [&]() {
-    const Sample s = sim.sample();
-    if (!finite_sample(s))
-      fail(fmt::format("non-finite state (NaN or Inf) at step {}, strain {:.6g}: the run is unstable", s.step, s.strain), 6);
-    averager.add(s);
-    if (file) pending.push_back(s);
-  };
-
-  SignalGuard signals;
-  Progress progress(options.progress, log, d.n_steps);
-  const std::int64_t sample_every = config.output.sample_every, snapshot_every = config.output.snapshot_every;
-  take_sample();
-  const auto t0 = Clock::now();
-  for (std::int64_t k = 1; k <= d.n_steps; ++k) {
-    sim.step();
-    if (k == options.inject_nan_at_step) {
-      std::vector<double> v = sim.velocities();
-      v[0] = std::numeric_limits<double>::quiet_NaN();
-      sim.set_state(sim.positions(), v);
-    }
-    if (k == options.raise_sigint_at_step) std::raise(SIGINT);
-    if (k % sample_every == 0 || k == d.n_steps) take_sample();
-    if (file && snapshot_every > 0 && k % snapshot_every == 0 && k != d.n_steps) file->write_snapshot(sim.snapshot());
-    flush_samples(false);
-    progress.update(k, sim.strain());
-    if (g_stop_signal != 0) {
-      progress.finish();
-      fail(fmt::format("interrupted by signal {} at step {} of {}", static_cast<int>(g_stop_signal), k, d.n_steps), 130);
-    }
-  }
-  summary.wall_seconds = std::chrono::duration<double>(Clock::now() - t0).count();
-  progress.finish();
-  summary.steps = d.n_steps;
-  summary.microseconds_per_step = 1e6 * summary.wall_seconds / std::max<std::int64_t>(1, d.n_steps);
-  summary.results = averager.results();
-  if (file) {
-    flush_samples(true);
-    file->write_snapshot(sim.snapshot());
-    file->write_results(summary.results);
-    file->set_status("complete");
-  }
-  return summary;
+  const std::vector<MemberOutcome> out = run_ensemble<E>({config}, options);
+  if (!out[0].ok) throw RunError(out[0].error, out[0].exit_code);
+  return out[0].summary;
 }
 
 std::string format_results_table(const RunSummary& r) {
@@ -299,22 +515,31 @@ RunSummary run_case_default(const Config& config, const RunOptions& options) {
   return run_case<BuildExecutionSpace>(config, options);
 }
 
+std::vector<MemberOutcome> run_ensemble_default(const std::vector<Config>& configs, const RunOptions& options) {
+  return run_ensemble<BuildExecutionSpace>(configs, options);
+}
+
 std::string default_execution_space_description() { return describe_space(BuildExecutionSpace()); }
 
 #ifdef KOKKOS_ENABLE_SERIAL
 template RunSummary run_case<Kokkos::Serial>(const Config&, const RunOptions&);
+template std::vector<MemberOutcome> run_ensemble<Kokkos::Serial>(const std::vector<Config>&, const RunOptions&);
 #endif
 #ifdef KOKKOS_ENABLE_OPENMP
 template RunSummary run_case<Kokkos::OpenMP>(const Config&, const RunOptions&);
+template std::vector<MemberOutcome> run_ensemble<Kokkos::OpenMP>(const std::vector<Config>&, const RunOptions&);
 #endif
 #ifdef KOKKOS_ENABLE_CUDA
 template RunSummary run_case<Kokkos::Cuda>(const Config&, const RunOptions&);
+template std::vector<MemberOutcome> run_ensemble<Kokkos::Cuda>(const std::vector<Config>&, const RunOptions&);
 #endif
 #ifdef KOKKOS_ENABLE_HIP
 #if KOKKOS_VERSION >= 40000
 template RunSummary run_case<Kokkos::HIP>(const Config&, const RunOptions&);
+template std::vector<MemberOutcome> run_ensemble<Kokkos::HIP>(const std::vector<Config>&, const RunOptions&);
 #else
 template RunSummary run_case<Kokkos::Experimental::HIP>(const Config&, const RunOptions&);
+template std::vector<MemberOutcome> run_ensemble<Kokkos::Experimental::HIP>(const std::vector<Config>&, const RunOptions&);
 #endif
 #endif
 

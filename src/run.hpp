@@ -6,6 +6,7 @@
 #include <iosfwd>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "config.hpp"
 #include "run_record.hpp"
@@ -46,6 +47,24 @@ struct RunError : std::runtime_error {
   RunError(const std::string& what, int code) : std::runtime_error(what), exit_code(code) {}
   int exit_code;
 };
+
+// How one member of an ensemble run ended: ok, or the one-line reason and the CLI's exit code for it.
+struct MemberOutcome {
+  RunSummary summary;
+  bool ok = false;
+  std::string error;
+  int exit_code = 0;
+};
+
+// Runs several configurations at once through the ensemble engine (src/ensemble.hpp): each member is packed,
+// then all step together; each writes its own run file and drops out when it reaches its n_steps. A member
+// that cannot start or fails (bad input, packing, output file, non-finite state) stops alone; SIGINT/SIGTERM
+// stop all, with everything written. The members must share n_per_side, h_over_s and run.neighbor_skin
+// (std::invalid_argument otherwise). No step limit here (callers decide). Fault injection applies to member 0.
+template <class E>
+std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, const RunOptions& options = RunOptions());
+std::vector<MemberOutcome> run_ensemble_default(const std::vector<Config>& configs,
+                                                const RunOptions& options = RunOptions());
 
 // Runs a validated configuration on execution space E (an instantiated one: see simulation.hpp).
 template <class E>

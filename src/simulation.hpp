@@ -1,5 +1,6 @@
-// One periodic SPH cell under homogeneous shear: owns the particle Views and advances them with the
-// velocity Verlet scheme of docs/physics.md. Kernels come from kernels/; this class only orders them.
+// One periodic SPH cell under homogeneous shear: an ensemble of one member (src/ensemble.hpp), which advances
+// it with the velocity Verlet scheme of docs/physics.md, plus the preparation of its initial state (lattice,
+// perturbation, packing, streaming velocity).
 #pragma once
 
 #include <cstdint>
@@ -7,19 +8,14 @@
 
 #include <Kokkos_Core.hpp>
 
-#include "cell_list.hpp"
 #include "config.hpp"
+#include "ensemble.hpp"
 #include "run_record.hpp"
 #include "sph_params.hpp"
 #include "stress.hpp"
 #include "types.hpp"
 
 namespace sph {
-
-enum class Boundary {
-  LeesEdwards,  // the shear cell
-  Periodic      // plain periodic in all directions (reference for tests; equal to LeesEdwards at rate 0)
-};
 
 template <class ExecutionSpace>
 class Simulation {
@@ -30,9 +26,9 @@ class Simulation {
   explicit Simulation(const Config& config, Boundary boundary = Boundary::LeesEdwards,
                       const ExecutionSpace& exec = ExecutionSpace());
 
-  const Config& config() const { return config_; }
-  const Derived& derived() const { return derived_; }
-  int n_particles() const { return n_; }
+  const Config& config() const { return ens_.config(0); }
+  const Derived& derived() const { return ens_.derived(0); }
+  int n_particles() const { return ens_.particles_per_member(); }
 
   // ---- Initial state ----
   // Simple cubic lattice x = -L/2 + (i + 1/2) s, at rest.
@@ -45,62 +41,47 @@ class Simulation {
   // v = u(x) = shear_rate x e_z.
   void set_streaming_velocity();
   // Positions and velocities from host arrays (n x 3, row-major); positions are wrapped into the box.
-  void set_state(const std::vector<double>& x, const std::vector<double>& v);
+  void set_state(const std::vector<double>& x, const std::vector<double>& v) { ens_.set_state(0, x, v); }
   // Time step to use instead of derived().dt (tests), before the first step.
-  void set_time_step(double dt) { dt_ = dt; }
+  void set_time_step(double dt) { ens_.set_time_step(0, dt); }
   // Sets the step counter (tests: a strain, hence a Lees–Edwards offset, without integrating).
-  void set_step(std::int64_t step) { step_ = step; }
-  double time_step() const { return dt_; }
+  void set_step(std::int64_t step) { ens_.set_step(0, step); }
+  double time_step() const { return ens_.time_step(0); }
 
   // ---- Time integration ----
   // Densities, pressures and accelerations of the current state; call once before the first step and after
   // any set_* call.
-  void prepare();
-  void step();
-  std::int64_t step_count() const { return step_; }
-  double time() const { return static_cast<double>(step_) * dt_; }
-  double strain() const { return config_.shear.shear_rate * dt_ * static_cast<double>(step_); }
+  void prepare() { ens_.prepare(); }
+  void step() { ens_.step(); }
+  std::int64_t step_count() const { return ens_.step_count(0); }
+  double time() const { return ens_.time(0); }
+  double strain() const { return ens_.strain(0); }
   // Lees–Edwards offset delta = (shear_rate L t) mod L, from the step count.
-  double offset() const;
+  double offset() const { return ens_.offset(0); }
+  std::int64_t list_builds() const { return ens_.list_builds(0); }
+  void set_step_timer(StepTimer* timer) { ens_.set_step_timer(timer); }
 
   // ---- Measurement (all on the synchronised state: positions and velocities of the same time) ----
-  StateSums sums();
-  Sample sample();
-  Snapshot snapshot();
+  StateSums sums() { return ens_.sums(0); }
+  Sample sample() { return ens_.sample(0); }
+  Snapshot snapshot() { return ens_.snapshot(0); }
   // Pressure tensors [Pa] (sums / V).
-  static Tensor to_tensor(const Tensor3& t, double inv_volume);
+  static Tensor to_tensor(const Tensor3& t, double inv_volume) { return sph::to_tensor(t, inv_volume); }
 
   // ---- Access for tests and output ----
-  std::vector<double> positions() const;
-  std::vector<double> velocities() const;
-  std::vector<double> accelerations() const;
-  std::vector<double> densities() const;
-  std::vector<double> pressures() const;
-  // Neighbour list of the current positions as sorted index lists (rebuilt from the current state).
-  std::vector<std::vector<int>> neighbor_sets();
+  std::vector<double> positions() const { return ens_.positions(0); }
+  std::vector<double> velocities() const { return ens_.velocities(0); }
+  std::vector<double> accelerations() const { return ens_.accelerations(0); }
+  std::vector<double> densities() const { return ens_.densities(0); }
+  std::vector<double> pressures() const { return ens_.pressures(0); }
+  // Exact neighbour list of the current positions as sorted index lists (rebuilt from the current state).
+  std::vector<std::vector<int>> neighbor_sets() { return ens_.neighbor_sets(0); }
 
-  SPHParams params() const { return params_; }
+  SPHParams params() const { return ens_.params(0); }
+  Ensemble<ExecutionSpace>& ensemble() { return ens_; }
 
  private:
-  template <class F>
-  void with_box(F&& f) const;
-  void rebuild_neighbors();
-  void compute_density();
-  void compute_accelerations(const VectorView<memory_space>& velocity);
-
-  Config config_;
-  Derived derived_;
-  Boundary boundary_;
-  ExecutionSpace exec_;
-  SPHParams params_;
-  int n_ = 0;
-  double dt_ = 0.0;
-  std::int64_t step_ = 0;
-
-  VectorView<memory_space> x_, v_, v_pred_, a_;
-  ScalarView<memory_space> rho_, p_;
-  CellList<memory_space> cells_;
-  NeighborList<memory_space> neighbors_;
+  Ensemble<ExecutionSpace> ens_;
 };
 
 // The execution spaces this build instantiates Simulation for.

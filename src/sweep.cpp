@@ -288,11 +288,7 @@ struct Job {
   bool check = false;      // a similarity check (not the class representative)
   std::string toml_path, run_path;
   Config config;
-  // State while running.
-  pid_t pid = -1;
-  int err_fd = -1;
-  std::string err_buffer, last_lines;
-  std::int64_t steps_done = 0;
+  std::int64_t steps_done = 0;  // while running
   int status = 0;          // 0 pending, 1 running, 2 complete, 3 failed, 4 reused
   std::string message;
   Results results;
@@ -321,52 +317,90 @@ bool complete_and_matching(const Job& job) {
   }
 }
 
-void start_job(Job& job, const std::string& exe, int threads) {
+// A child process of the sphshear binary: `run` of one member (process engine) or `ensemble` of several.
+struct Child {
+  std::vector<std::size_t> jobs;  // indices into the sweep's jobs; member k of an ensemble is jobs[k]
+  pid_t pid = -1;
+  int err_fd = -1;
+  std::string err_buffer, last_lines;
+  bool running = false;
+};
+
+void start_child(Child& child, std::vector<Job>& jobs, const std::string& exe, int threads) {
   int fds[2];
   if (pipe2(fds, O_CLOEXEC) != 0) throw std::runtime_error(fmt::format("pipe failed: {}", std::strerror(errno)));
+  std::vector<std::string> args = {exe, child.jobs.size() == 1 ? "run" : "ensemble"};
+  for (std::size_t j : child.jobs) args.push_back(jobs[j].toml_path);
+  for (const char* a : {"--allow-long", "--progress", "lines"}) args.emplace_back(a);
+  args.push_back(fmt::format("--kokkos-threads={}", threads));
   const pid_t pid = fork();
   if (pid < 0) throw std::runtime_error(fmt::format("fork failed: {}", std::strerror(errno)));
   if (pid == 0) {
-    // Child: stderr into the pipe, stdout (the results table) discarded; threads unpinned, since several
-    // runs share the cores.
+    // Child: stderr into the pipe, stdout (the results tables) discarded; threads unpinned, since several
+    // runs may share the cores.
     dup2(fds[1], STDERR_FILENO);
     close(fds[0]);
     close(fds[1]);
     const int devnull = open("/dev/null", O_WRONLY);
     if (devnull >= 0) dup2(devnull, STDOUT_FILENO);
     setenv("OMP_PROC_BIND", "false", 1);
-    const std::string threads_arg = fmt::format("--kokkos-threads={}", threads);
-    const char* argv[] = {exe.c_str(), "run", job.toml_path.c_str(), "--allow-long", "--progress", "lines",
-                          threads_arg.c_str(), nullptr};
-    execv(exe.c_str(), const_cast<char* const*>(argv));
+    std::vector<char*> argv;
+    for (std::string& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    execv(exe.c_str(), argv.data());
     std::fprintf(stderr, "sphshear sweep: cannot execute %s: %s\n", exe.c_str(), std::strerror(errno));
     _exit(127);
   }
   close(fds[1]);
   fcntl(fds[0], F_SETFL, fcntl(fds[0], F_GETFL) | O_NONBLOCK);
-  job.pid = pid;
-  job.err_fd = fds[0];
-  job.status = 1;
+  child.pid = pid;
+  child.err_fd = fds[0];
+  child.running = true;
+  for (std::size_t j : child.jobs) jobs[j].status = 1;
 }
 
-// Reads what a child wrote to stderr; keeps the progress (steps done) and the last lines for messages.
-void drain(Job& job) {
+// Reads what a child wrote to stderr: progress (steps done), members of an ensemble that finished (returned,
+// as indices into child.jobs), and the last lines for messages.
+std::vector<int> drain(Child& child, std::vector<Job>& jobs) {
+  std::vector<int> finished;
   char buf[4096];
   for (;;) {
-    const ssize_t n = read(job.err_fd, buf, sizeof buf);
+    const ssize_t n = read(child.err_fd, buf, sizeof buf);
     if (n <= 0) break;
-    job.err_buffer.append(buf, static_cast<std::size_t>(n));
+    child.err_buffer.append(buf, static_cast<std::size_t>(n));
   }
   std::size_t pos;
-  while ((pos = job.err_buffer.find('\n')) != std::string::npos) {
-    const std::string line = job.err_buffer.substr(0, pos);
-    job.err_buffer.erase(0, pos + 1);
+  while ((pos = child.err_buffer.find('\n')) != std::string::npos) {
+    const std::string line = child.err_buffer.substr(0, pos);
+    child.err_buffer.erase(0, pos + 1);
     long long k = 0, total = 0;
-    if (std::sscanf(line.c_str(), "[sphshear] step %lld/%lld", &k, &total) == 2) job.steps_done = k;
+    int member = 0;
+    if (std::sscanf(line.c_str(), "[sphshear] step %lld/%lld", &k, &total) == 2 && child.jobs.size() == 1)
+      jobs[child.jobs[0]].steps_done = k;
+    if (std::sscanf(line.c_str(), "[sphshear] ensemble steps %lld/%lld", &k, &total) == 2 && child.jobs.size() > 1) {
+      // Shared out over the members still running, for the sweep's step count.
+      std::vector<std::size_t> live;
+      for (std::size_t j : child.jobs)
+        if (jobs[j].status == 1) live.push_back(j);
+      std::int64_t rest = k;
+      for (std::size_t j : child.jobs)
+        if (jobs[j].status != 1) rest -= jobs[j].config.shear.shear_rate > 0 ? derive(jobs[j].config).n_steps : 0;
+      for (std::size_t j : live) jobs[j].steps_done = live.empty() ? 0 : std::max<std::int64_t>(0, rest) / live.size();
+    }
+    // sscanf counts %d as matched even when the text after it differs: %n marks a full match.
+    int end = 0;
+    if (std::sscanf(line.c_str(), "[sphshear] member %d complete%n", &member, &end) == 1 && end > 0 && member >= 0 &&
+        member < static_cast<int>(child.jobs.size()))
+      finished.push_back(member);
+    end = 0;
+    if (std::sscanf(line.c_str(), "[sphshear] member %d failed%n", &member, &end) == 1 && end > 0 && member >= 0 &&
+        member < static_cast<int>(child.jobs.size()))
+      jobs[child.jobs[member]].message = line;
     if (line.find("WARNING") == std::string::npos && line.find("OMP_P") == std::string::npos &&
         line.find("For ") == std::string::npos && line.find("In general") == std::string::npos)
-      job.last_lines = line;
+      child.last_lines = line;
   }
+  return finished;
 }
 
 // The sweep file, written whole to a temporary file and renamed over the old one, so it is never half
@@ -580,6 +614,38 @@ SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
     log << fmt::format("[sweep] resuming: {} of {} runs are complete and kept\n", outcome.runs_reused, outcome.runs_total);
   write_sweep_file(outcome.sweep_file, spec, plan, jobs);
 
+  // Children: the ensemble engine runs the pending members of each compatible group (same n_per_side,
+  // h_over_s and neighbour skin) as one `sphshear ensemble` process on all cores; the process engine runs
+  // one `sphshear run` per member, several at once.
+  std::vector<Child> children;
+  const bool ensemble = options.engine != "processes";
+  if (ensemble) {
+    for (std::size_t j = 0; j < jobs.size(); ++j) {
+      if (jobs[j].status != 0) continue;
+      const Config& c = jobs[j].config;
+      Child* group = nullptr;
+      for (Child& ch : children) {
+        const Config& o = jobs[ch.jobs[0]].config;
+        if (o.particles.n_per_side == c.particles.n_per_side && o.particles.h_over_s == c.particles.h_over_s &&
+            effective_neighbor_skin(o) == effective_neighbor_skin(c))
+          group = &ch;
+      }
+      if (!group) {
+        children.emplace_back();
+        group = &children.back();
+      }
+      group->jobs.push_back(j);
+    }
+  } else {
+    for (std::size_t j = 0; j < jobs.size(); ++j)
+      if (jobs[j].status == 0) {
+        children.emplace_back();
+        children.back().jobs.push_back(j);
+      }
+  }
+  const int children_at_once = ensemble ? 1 : jobs_at_once;
+  const int threads = ensemble ? (options.threads_per_run > 1 ? options.threads_per_run : cores) : options.threads_per_run;
+
   g_sweep_signal = 0;
   auto old_int = std::signal(SIGINT, on_sweep_signal);
   auto old_term = std::signal(SIGTERM, on_sweep_signal);
@@ -590,54 +656,63 @@ SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
   int running = 0;
   std::int64_t steps_finished = 0;
   bool stopping = false;
+  auto finish_job = [&](Job& j, bool exited_ok, const std::string& why) {
+    if (j.status != 1) return;
+    if (exited_ok && validate_run_file(j.run_path, true).empty()) {
+      j.results = read_results(j.run_path);
+      j.status = 2;
+      ++outcome.runs_done;
+      steps_finished += plan.members[j.member].n_steps;
+    } else {
+      j.status = 3;
+      if (j.message.empty()) j.message = why;
+      ++outcome.runs_failed;
+      log << fmt::format("\n[sweep] run of member {} (class {}) failed: {}\n", plan.members[j.member].index,
+                         plan.members[j.member].class_id, j.message);
+    }
+    j.steps_done = 0;
+    write_sweep_file(outcome.sweep_file, spec, plan, jobs);
+  };
   for (;;) {
     if (g_sweep_signal != 0 && !stopping) {
       stopping = true;
-      for (Job& j : jobs)
-        if (j.status == 1) kill(j.pid, SIGTERM);
+      for (Child& c : children)
+        if (c.running) kill(c.pid, SIGTERM);
     }
-    while (!stopping && running < jobs_at_once && next < jobs.size()) {
-      Job& j = jobs[next++];
-      if (j.status != 0) continue;
-      start_job(j, options.executable, options.threads_per_run);
+    while (!stopping && running < children_at_once && next < children.size()) {
+      start_child(children[next++], jobs, options.executable, threads);
       ++running;
     }
     if (running == 0) break;
     std::vector<pollfd> fds;
-    for (const Job& j : jobs)
-      if (j.status == 1) fds.push_back(pollfd{j.err_fd, POLLIN, 0});
+    for (const Child& c : children)
+      if (c.running) fds.push_back(pollfd{c.err_fd, POLLIN, 0});
     poll(fds.data(), fds.size(), 500);
-    for (Job& j : jobs) {
-      if (j.status != 1) continue;
-      drain(j);
+    for (Child& c : children) {
+      if (!c.running) continue;
+      for (int k : drain(c, jobs)) finish_job(jobs[c.jobs[k]], true, "");
       int wstatus = 0;
-      const pid_t r = waitpid(j.pid, &wstatus, WNOHANG);
-      if (r != j.pid) continue;
-      drain(j);
-      close(j.err_fd);
+      const pid_t r = waitpid(c.pid, &wstatus, WNOHANG);
+      if (r != c.pid) continue;
+      for (int k : drain(c, jobs)) finish_job(jobs[c.jobs[k]], true, "");
+      close(c.err_fd);
+      c.running = false;
       --running;
       const int code = WIFEXITED(wstatus) ? WEXITSTATUS(wstatus) : 128 + WTERMSIG(wstatus);
-      if (code == 0 && validate_run_file(j.run_path, true).empty()) {
-        j.results = read_results(j.run_path);
-        j.status = 2;
-        ++outcome.runs_done;
-        steps_finished += plan.members[j.member].n_steps;
-      } else {
-        j.status = 3;
-        j.message = fmt::format("exit status {}: {}", code, j.last_lines);
-        ++outcome.runs_failed;
-        log << fmt::format("\n[sweep] run of member {} (class {}) failed: {}\n", plan.members[j.member].index,
-                           plan.members[j.member].class_id, j.message);
-      }
-      write_sweep_file(outcome.sweep_file, spec, plan, jobs);
+      for (std::size_t j : c.jobs)
+        finish_job(jobs[j], code == 0 || c.jobs.size() > 1, fmt::format("exit status {}: {}", code, c.last_lines));
     }
     const auto now = std::chrono::steady_clock::now();
     if (options.progress != ProgressMode::None &&
         (now - last_report > std::chrono::seconds(live ? 1 : 60) || running == 0)) {
       last_report = now;
       std::int64_t in_flight = 0;
+      int members_running = 0;
       for (const Job& j : jobs)
-        if (j.status == 1) in_flight += j.steps_done;
+        if (j.status == 1) {
+          in_flight += j.steps_done;
+          ++members_running;
+        }
       const double elapsed = std::chrono::duration<double>(now - t0).count();
       const double done_steps = static_cast<double>(steps_finished + in_flight);
       const double rate = elapsed > 0 ? done_steps / elapsed : 0;
@@ -645,7 +720,7 @@ SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
       const std::string line = fmt::format(
           "[sweep] runs {}/{} done ({} kept, {} failed, {} running)  {:.0f} steps/s  elapsed {}  left {}",
           outcome.runs_done + outcome.runs_reused, outcome.runs_total, outcome.runs_reused, outcome.runs_failed,
-          running, rate, format_duration(elapsed), format_duration(left));
+          members_running, rate, format_duration(elapsed), format_duration(left));
       if (live) log << '\r' << line << "\033[K" << std::flush;
       else log << line << '\n' << std::flush;
     }

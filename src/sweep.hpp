@@ -1,7 +1,8 @@
 // Parameter sweeps (`sphshear sweep FILE.toml`): a grid of (s, shear_rate, eta0, B) restricted by
 // Re_system, grouped into classes of equal (Re, Ma) whose normalised results are the same (docs/physics.md,
-// similarity); each class runs once, in child processes of the sphshear binary, several at once; a sweep
-// started again reuses every run that is complete and redoes only the others.
+// similarity); each class runs once, in child processes of the sphshear binary: by default one process runs
+// all pending members together through the ensemble engine, or one process per member, several at once; a
+// sweep started again reuses every run that is complete and redoes only the others.
 #pragma once
 
 #include <cstdint>
@@ -63,7 +64,9 @@ SweepPlan plan_sweep(const SweepSpec& spec, const std::string& tier);
 struct SweepOptions {
   std::string tier;                // empty: the spec's default tier
   int jobs = 0;                    // runs at once (0: one per core)
-  int threads_per_run = 1;         // Kokkos threads of each run
+  int threads_per_run = 1;         // Kokkos threads of each run (process engine; ensemble engine: > 1 sets its threads)
+  std::string engine = "ensemble"; // "ensemble": compatible members in one process, stepped together (all cores);
+                                   // "processes": one process per member, `jobs` at once
   bool dry_run = false;            // print the plan only
   std::string executable;          // the sphshear binary that runs the members
   ProgressMode progress = ProgressMode::Auto;

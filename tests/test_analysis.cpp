@@ -9,6 +9,10 @@
 #include "analysis.hpp"
 #include "predict.hpp"
 
+namespace sph::test {
+void expect_same_laws_and_predictions(const ScalingLaws& a, const ScalingLaws& b, const PredictInput& in);
+}
+
 namespace {
 
 struct Laws {
@@ -91,6 +95,19 @@ TEST(Analysis, ExactPointsFitBackAndPredictRoundTrips) {
   const sph::Prediction far = sph::predict(laws, sph::PredictInput{1e-3, 1000.0, 1.0, 40.0});
   ASSERT_FALSE(far.warnings.empty());
   EXPECT_NE(far.warnings[0].find("outside the fitted range"), std::string::npos);
+
+  // The TOML form written next to it (PREFIX.laws.toml) holds the same laws, to the bit, and predicts the same
+  // numbers; so do the laws made in memory from the analysis.
+  ASSERT_TRUE(std::filesystem::exists(prefix + ".laws.toml"));
+  const sph::ScalingLaws toml = sph::load_scaling_laws(prefix + ".laws.toml");
+  EXPECT_EQ(toml.source, laws.source);
+  EXPECT_EQ(laws.source, "analysis of synthetic");
+  EXPECT_NEAR(toml.k_stderr, a.eq16->k.stderr_, 0.0);
+  EXPECT_NEAR(toml.m_int_stderr, a.eq19->m_int.stderr_, 0.0);
+  for (const sph::PredictInput& q : {in, sph::PredictInput{1e-3, 1000.0, 1.0, 40.0}, sph::PredictInput{1e-5, 10.0, 1e-3, 4e6}}) {
+    sph::test::expect_same_laws_and_predictions(toml, laws, q);
+    sph::test::expect_same_laws_and_predictions(sph::scaling_laws_from_analysis(a, "analysis of synthetic"), laws, q);
+  }
 }
 
 }  // namespace

@@ -289,6 +289,17 @@ TEST(ConfigValidate, LeesEdwardsMinimumImageNeedsTwoHBelowHalfBox) {
   EXPECT_NO_THROW(sph::validate(with_overrides({"particles.h_over_s=2.4"})));
 }
 
+TEST(ConfigValidate, NeighborSkinRangeAndEffectiveValue) {
+  EXPECT_CONTAINS(error_of([] { sph::validate(with_overrides({"run.neighbor_skin=-0.1"})); }), "run.neighbor_skin");
+  EXPECT_CONTAINS(error_of([] { sph::validate(with_overrides({"run.neighbor_skin=1.5"})); }), "[0, 1]");
+  EXPECT_NO_THROW(sph::validate(with_overrides({"run.neighbor_skin=0"})));
+  // n = 10, h = s: room (L/2)/h - 2 = 3, so the default 0.3 is used as given.
+  EXPECT_EQ(sph::effective_neighbor_skin(with_overrides({})), 0.3);
+  // n = 10, h = 2.4 s: room 5/2.4 - 2 = 0.0833..., skin reduced to 0.99 of it.
+  EXPECT_DOUBLE_EQ(sph::effective_neighbor_skin(with_overrides({"particles.h_over_s=2.4"})), 0.99 * (5.0 / 2.4 - 2.0));
+  EXPECT_EQ(sph::effective_neighbor_skin(with_overrides({"run.neighbor_skin=0"})), 0.0);
+}
+
 TEST(ConfigValidate, NonFiniteDoublesRejectedByName) {
   Config c;
   c.fluid.eta0 = std::numeric_limits<double>::quiet_NaN();
@@ -454,7 +465,7 @@ TEST(ConfigDocs, EveryKeyIsDocumented) {
   std::stringstream doc;
   doc << in.rdbuf();
   const std::vector<std::string> keys = sph::config_key_names();
-  EXPECT_EQ(keys.size(), 20u);
+  EXPECT_EQ(keys.size(), 21u);
   for (const std::string& key : keys) {
     const std::string section = key.substr(0, key.find('.')), name = key.substr(key.find('.') + 1);
     EXPECT_CONTAINS(doc.str(), "[" + section + "]");

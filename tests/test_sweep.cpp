@@ -83,6 +83,34 @@ std::string small_sweep(const std::string& dir) {
          "[base.shear]\ntotal_strain=0.05\n[base.packing]\nperturbation=0.2\n[base.output]\nsample_every=2\n";
 }
 
+TEST(Sweep, ProcessEngineGivesTheEnsembleEngineResults) {
+  // The same small sweep through both engines: every run completes, and each run's results agree (the two
+  // engines step the same kernels; only the stress reductions may differ in their last bits).
+  std::map<std::string, std::vector<double>> by_engine;
+  for (const std::string engine : {"processes", "ensemble"}) {
+    const std::string dir = (fs::temp_directory_path() / "sphshear-tests" / ("engine-" + engine)).string();
+    fs::remove_all(dir);
+    const sph::SweepSpec spec = sph::parse_sweep_spec(small_sweep(dir), "small.toml", ".");
+    sph::SweepOptions options;
+    options.executable = kExe;
+    options.engine = engine;
+    options.jobs = 2;
+    options.progress = sph::ProgressMode::None;
+    std::ostringstream log;
+    options.log = &log;
+    const sph::SweepOutcome out = sph::run_sweep(spec, options);
+    ASSERT_EQ(out.runs_done, 4) << engine << "\n" << log.str();
+    std::vector<std::string> files;
+    for (const auto& e : fs::directory_iterator(dir + "/runs"))
+      if (e.path().extension() == ".h5") files.push_back(e.path().string());
+    std::sort(files.begin(), files.end());
+    for (const std::string& f : files) by_engine[engine].push_back(sph::read_results(f).S_diss.value);
+  }
+  ASSERT_EQ(by_engine["processes"].size(), 4u);
+  for (std::size_t k = 0; k < 4; ++k)
+    EXPECT_NEAR(by_engine["processes"][k], by_engine["ensemble"][k], 1e-10 * std::fabs(by_engine["ensemble"][k]));
+}
+
 TEST(Sweep, ResumeKeepsCompleteRunsAndRedoesTheRest) {
   const std::string dir = (fs::temp_directory_path() / "sphshear-tests" / "small-sweep").string();
   fs::remove_all(dir);

@@ -1,0 +1,124 @@
+// The batch every kernel works on: K members (independent simulations with the same particle count n) stored
+// one after another in the same Views (particle g = k n + i is particle i of member k), a table of per-member
+// constants, and the list of members a launch works on. A single run is a batch of one member; the ensemble
+// engine (src/ensemble.hpp) is a batch of many, advanced by the same launches.
+//
+// Work item t of a launch maps to member tasks(t / n) and its particle t % n: one flat range over all
+// particles of all members in the launch, so a launch fills the machine whatever K is.
+#pragma once
+
+#include <Kokkos_Core.hpp>
+
+#include "pair_geometry.hpp"
+#include "sph_params.hpp"
+#include "types.hpp"
+
+namespace sph {
+
+// Per-member constants of one step (plain data; the host rewrites the table before each step).
+struct MemberData {
+  SPHParams params{};
+  double L = 0.0;                   // box edge
+  double offset = 0.0;              // Lees–Edwards offset delta in [0, L) at the current time (0: periodic)
+  double jump = 0.0;                // velocity jump shear_rate L across the x faces (0: periodic)
+  double shear_rate = 0.0;          // of the streaming velocity, for peculiar velocities (0: periodic)
+  double dt = 0.0;                  // time step
+  double list_cutoff = 0.0;         // range of the stored (Verlet) neighbour list: 2h + skin
+  double strain_since_build = 0.0;  // shear_rate (t - t_build) of the stored list
+};
+
+// The pair geometry of a member: the box type is a compile-time choice of the launch.
+template <class Box>
+struct BoxOf;
+template <>
+struct BoxOf<LeesEdwardsBox> {
+  KOKKOS_INLINE_FUNCTION static LeesEdwardsBox make(const MemberData& m) { return LeesEdwardsBox{m.L, m.offset, m.jump}; }
+};
+template <>
+struct BoxOf<PeriodicBox> {
+  KOKKOS_INLINE_FUNCTION static PeriodicBox make(const MemberData& m) { return PeriodicBox{m.L}; }
+};
+
+// The members' particle fields (K n entries each).
+template <class MemorySpace>
+struct Fields {
+  VectorView<MemorySpace> x, v, v_pred, a;
+  ScalarView<MemorySpace> rho, p;
+  ScalarView<MemorySpace> p_over_rho2;  // P_i / rho_i^2, once per particle for the pair loops
+  ScalarView<MemorySpace> inv_rho;      // 1 / rho_i
+  VectorView<MemorySpace> x_ref;        // positions when the stored neighbour list was built
+};
+
+template <class MemorySpace>
+Fields<MemorySpace> make_fields(int total) {
+  Fields<MemorySpace> f;
+  f.x = VectorView<MemorySpace>("sph::x", total);
+  f.v = VectorView<MemorySpace>("sph::v", total);
+  f.v_pred = VectorView<MemorySpace>("sph::v_pred", total);
+  f.a = VectorView<MemorySpace>("sph::a", total);
+  f.rho = ScalarView<MemorySpace>("sph::rho", total);
+  f.p = ScalarView<MemorySpace>("sph::pressure", total);
+  f.p_over_rho2 = ScalarView<MemorySpace>("sph::p_over_rho2", total);
+  f.inv_rho = ScalarView<MemorySpace>("sph::inv_rho", total);
+  f.x_ref = VectorView<MemorySpace>("sph::x_ref", total);
+  return f;
+}
+
+template <class MemorySpace>
+struct Batch {
+  int n = 0;                                             // particles per member
+  Kokkos::View<const MemberData*, MemorySpace> members;  // all K members
+  IndexView<MemorySpace> tasks;                          // the members this launch works on
+  int n_tasks = 0;
+
+  int work() const { return n * n_tasks; }
+  KOKKOS_INLINE_FUNCTION int member(const int t) const { return tasks(t / n); }
+  KOKKOS_INLINE_FUNCTION int particle(const int t) const { return tasks(t / n) * n + t % n; }
+};
+
+// A batch of one member (tests, benchmarks, the packing stage): allocates its two small Views.
+template <class MemorySpace>
+Batch<MemorySpace> single_member_batch(const MemberData& m, int n) {
+  Kokkos::View<MemberData*, MemorySpace> members("sph::member", 1);
+  IndexView<MemorySpace> tasks("sph::tasks", 1);  // zero-initialised: member 0
+  auto mh = Kokkos::create_mirror_view(members);
+  mh(0) = m;
+  Kokkos::deep_copy(members, mh);
+  Batch<MemorySpace> b;
+  b.n = n;
+  b.members = members;
+  b.tasks = tasks;
+  b.n_tasks = 1;
+  return b;
+}
+
+// The geometry part of a member from a box (the other fields stay zero).
+inline MemberData member_geometry(const LeesEdwardsBox& box, double list_cutoff) {
+  MemberData m;
+  m.L = box.L;
+  m.offset = box.offset;
+  m.jump = box.jump;
+  m.list_cutoff = list_cutoff;
+  return m;
+}
+inline MemberData member_geometry(const PeriodicBox& box, double list_cutoff) {
+  MemberData m;
+  m.L = box.L;
+  m.list_cutoff = list_cutoff;
+  return m;
+}
+
+// Team policy over `league` members for per-member reductions: on host backends the threads are shared out
+// among the members (a lone member gets them all), on GPUs the backend picks the team size.
+template <class ExecutionSpace>
+Kokkos::TeamPolicy<ExecutionSpace> member_team_policy(const ExecutionSpace& exec, int league) {
+  if constexpr (Kokkos::SpaceAccessibility<Kokkos::HostSpace, typename ExecutionSpace::memory_space>::accessible) {
+    const int threads = exec.concurrency();
+    const int team = league >= threads ? 1 : threads / (league > 0 ? league : 1);
+    return Kokkos::TeamPolicy<ExecutionSpace>(exec, league, team);
+  } else {
+    return Kokkos::TeamPolicy<ExecutionSpace>(exec, league, Kokkos::AUTO);
+  }
+}
+
+}  // namespace sph

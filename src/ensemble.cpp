@@ -1,0 +1,400 @@
+#include "ensemble.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include <fmt/format.h>
+
+#include "density.hpp"
+#include "forces.hpp"
+#include "integrate.hpp"
+#include "pair_geometry.hpp"
+
+namespace sph {
+
+Tensor to_tensor(const Tensor3& t, double inv_volume) {
+  Tensor out;
+  for (int k = 0; k < 9; ++k) out[k] = t.t[k] * inv_volume;
+  return out;
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// Times one phase of a step into `slot` when a timer is set (fenced), runs it plainly otherwise.
+template <class E, class F>
+void timed(const E& exec, double* slot, F&& f) {
+  if (!slot) {
+    f();
+    return;
+  }
+  exec.fence();
+  const auto t0 = Clock::now();
+  f();
+  exec.fence();
+  *slot += std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+}  // namespace
+
+template <class E>
+Ensemble<E>::Ensemble(const std::vector<Config>& configs, Boundary boundary, const E& exec)
+    : boundary_(boundary), exec_(exec) {
+  if (configs.empty()) throw std::invalid_argument("Ensemble: no members");
+  for (std::size_t k = 0; k < configs.size(); ++k) {
+    Member m;
+    m.config = configs[k];
+    m.derived = derive(m.config);
+    m.dt = m.derived.dt;
+    m.rate = boundary == Boundary::Periodic ? 0.0 : m.config.shear.shear_rate;
+    m.params.mass = m.derived.mass;
+    m.params.h = m.derived.h;
+    m.params.eta0 = m.config.fluid.eta0;
+    m.params.xi = m.config.fluid.xi;
+    m.params.epsilon = m.config.fluid.epsilon;
+    m.params.eos = TaitEOS{m.config.fluid.rho0, m.config.fluid.B, m.config.fluid.eos_exponent};
+    m.list_cutoff = (2.0 + effective_neighbor_skin(m.config)) * m.derived.h;
+    const int n = static_cast<int>(m.derived.n_particles);
+    const int nc = cells_per_side(m.derived.L, m.list_cutoff);
+    if (k == 0) {
+      n_ = n;
+      nc_ = nc;
+      skin_ = effective_neighbor_skin(m.config);
+    } else if (n != n_ || nc != nc_ || effective_neighbor_skin(m.config) != skin_) {
+      throw std::invalid_argument(fmt::format(
+          "Ensemble: member {} has {} particles, {} cells per side and run.neighbor_skin = {}; member 0 has {}, {} "
+          "and {} (members must agree in particles.n_per_side, particles.h_over_s and run.neighbor_skin)",
+          k, n, nc, effective_neighbor_skin(m.config), n_, nc_, skin_));
+    }
+    members_.push_back(m);
+  }
+  const int K = size();
+  f_ = make_fields<memory_space>(K * n_);
+  table_ = Kokkos::View<MemberData*, memory_space>("sph::members", K);
+  table_host_ = Kokkos::create_mirror_view(table_);
+  task_storage_ = IndexView<memory_space>("sph::tasks", K);
+  rebuild_storage_ = IndexView<memory_space>("sph::rebuild_tasks", K);
+  sample_storage_ = IndexView<memory_space>("sph::sample_tasks", K);
+  displacement_ = ScalarView<memory_space>("sph::displacement", K);
+  sums_ = Kokkos::View<StateSums*, memory_space>("sph::state_sums", K);
+
+  // Lattice at rest: x = -L/2 + (i + 1/2) s.
+  for (int k = 0; k < K; ++k) {
+    const int side = static_cast<int>(members_[k].config.particles.n_per_side);
+    const double s = members_[k].derived.s, half = 0.5 * members_[k].derived.L;
+    std::vector<double> x(3 * static_cast<std::size_t>(n_)), v(x.size(), 0.0);
+    int i = 0;
+    for (int ix = 0; ix < side; ++ix)
+      for (int iy = 0; iy < side; ++iy)
+        for (int iz = 0; iz < side; ++iz, ++i) {
+          x[3 * i + 0] = (ix + 0.5) * s - half;
+          x[3 * i + 1] = (iy + 0.5) * s - half;
+          x[3 * i + 2] = (iz + 0.5) * s - half;
+        }
+    set_state(k, x, v);
+  }
+}
+
+template <class E>
+template <class F>
+void Ensemble<E>::with_box(F&& f) const {
+  if (boundary_ == Boundary::Periodic)
+    f(PeriodicBox{0.0});
+  else
+    f(LeesEdwardsBox{0.0, 0.0, 0.0});
+}
+
+template <class E>
+double Ensemble<E>::offset(int k) const {
+  if (boundary_ == Boundary::Periodic) return 0.0;
+  const double gamma = strain(k);
+  return members_[k].derived.L * (gamma - std::floor(gamma));
+}
+
+template <class E>
+void Ensemble<E>::set_active(int k, bool active) {
+  members_.at(k).active = active;
+}
+
+template <class E>
+int Ensemble<E>::n_active() const {
+  return static_cast<int>(std::count_if(members_.begin(), members_.end(), [](const Member& m) { return m.active; }));
+}
+
+template <class E>
+std::vector<int> Ensemble<E>::active_members() const {
+  std::vector<int> out;
+  for (int k = 0; k < size(); ++k)
+    if (members_[k].active) out.push_back(k);
+  return out;
+}
+
+template <class E>
+std::vector<int> Ensemble<E>::all_members() const {
+  std::vector<int> out(size());
+  for (int k = 0; k < size(); ++k) out[k] = k;
+  return out;
+}
+
+// The per-member constants at each member's current step. Host backends write the table in place (the mirror
+// is the View itself); GPU backends copy K small records.
+template <class E>
+void Ensemble<E>::write_member_table() {
+  for (int k = 0; k < size(); ++k) {
+    const Member& m = members_[k];
+    MemberData d;
+    d.params = m.params;
+    d.L = m.derived.L;
+    d.offset = offset(k);
+    d.jump = m.rate * m.derived.L;
+    d.shear_rate = m.rate;
+    d.dt = m.dt;
+    d.list_cutoff = m.list_cutoff;
+    d.strain_since_build = m.rate * m.dt * static_cast<double>(m.step - m.build_step);
+    table_host_(k) = d;
+  }
+  Kokkos::deep_copy(exec_, table_, table_host_);
+}
+
+template <class E>
+Batch<typename E::memory_space> Ensemble<E>::batch_of(const std::vector<int>& members, IndexView<memory_space>& storage) {
+  auto host = Kokkos::create_mirror_view(storage);
+  exec_.fence();  // the previous contents may still be in use by a launch
+  for (std::size_t t = 0; t < members.size(); ++t) host(t) = members[t];
+  Kokkos::deep_copy(exec_, storage, host);
+  Batch<memory_space> b;
+  b.n = n_;
+  b.members = table_;
+  b.tasks = storage;
+  b.n_tasks = static_cast<int>(members.size());
+  return b;
+}
+
+template <class E>
+void Ensemble<E>::rebuild_lists(const std::vector<int>& members) {
+  if (members.empty()) return;
+  const Batch<memory_space> b = batch_of(members, rebuild_storage_);
+  build_cell_list(exec_, b, size(), nc_, f_.x, cells_);
+  with_box([&](auto box) { build_neighbor_list<decltype(box)>(exec_, b, f_.x, cells_, stored_, f_.x_ref); });
+  for (int k : members) {
+    members_[k].build_step = members_[k].step;
+    ++members_[k].builds;
+  }
+  if (timer_) timer_->rebuilds += static_cast<std::int64_t>(members.size());
+}
+
+// Rebuilds the stored lists of `members` that could miss a pair within 2h now (all of them with force or
+// skin 0); the exact lists follow from them in exact_lists_and_density.
+template <class E>
+void Ensemble<E>::update_lists(const std::vector<int>& members, const Batch<memory_space>& b, bool force) {
+  std::vector<int> rebuild;
+  if (force || skin_ == 0.0) {
+    rebuild = members;
+  } else {
+    timed(exec_, timer_ ? &timer_->displacement : nullptr, [&] {
+      with_box([&](auto box) { max_displacement<decltype(box)>(exec_, b, f_.x, f_.x_ref, displacement_); });
+    });
+    auto disp = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), displacement_);
+    for (int k : members) {
+      const Member& m = members_[k];
+      const double e = m.rate * m.dt * static_cast<double>(m.step - m.build_step);
+      if (needs_rebuild(m.params.cutoff(), m.list_cutoff, e, disp(k))) rebuild.push_back(k);
+    }
+  }
+  timed(exec_, timer_ ? &timer_->rebuild : nullptr, [&] { rebuild_lists(rebuild); });
+}
+
+// The exact lists from the stored ones, then density, pressure and (with predict) the predictor. Two
+// launches: one fused pass measured 1.45x slower than the two (bench_kernels, 1 thread, N = 1000).
+template <class E>
+void Ensemble<E>::exact_lists_and_density(const Batch<memory_space>& b, bool predict) {
+  with_box([&](auto box) {
+    using Box = decltype(box);
+    timed(exec_, timer_ ? &timer_->filter : nullptr,
+          [&] { filter_neighbor_list<Box>(exec_, b, f_.x, stored_, exact_); });
+    timed(exec_, timer_ ? &timer_->density : nullptr,
+          [&] { compute_density<Box>(exec_, b, f_, exact_, predict); });
+  });
+}
+
+template <class E>
+void Ensemble<E>::prepare() {
+  write_member_table();
+  const std::vector<int> all = all_members();
+  const Batch<memory_space> b = batch_of(all, task_storage_);
+  update_lists(all, b, true);
+  exact_lists_and_density(b, false);
+  with_box([&](auto box) { compute_accelerations<decltype(box)>(exec_, b, f_, f_.v, exact_, false); });
+  exec_.fence();
+}
+
+template <class E>
+void Ensemble<E>::step() {
+  const std::vector<int> members = active_members();
+  if (members.empty()) return;
+  for (int k : members) ++members_[k].step;
+  write_member_table();  // offsets at the new time, for the remap and the pair geometry
+  const Batch<memory_space> b = batch_of(members, task_storage_);
+  timed(exec_, timer_ ? &timer_->kick_drift : nullptr, [&] { kick_drift(exec_, b, f_); });
+  update_lists(members, b, false);
+  exact_lists_and_density(b, true);
+  timed(exec_, timer_ ? &timer_->forces : nullptr, [&] {
+    with_box([&](auto box) { compute_accelerations<decltype(box)>(exec_, b, f_, f_.v_pred, exact_, true); });
+  });
+  if (timer_) ++timer_->steps;
+  exec_.fence();
+}
+
+template <class E>
+std::vector<StateSums> Ensemble<E>::sums(const std::vector<int>& members) {
+  write_member_table();
+  const Batch<memory_space> b = batch_of(members, sample_storage_);
+  with_box([&](auto box) { reduce_states<decltype(box)>(exec_, b, f_, exact_, sums_); });
+  auto host = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), sums_);
+  std::vector<StateSums> out;
+  for (int k : members) out.push_back(host(k));
+  return out;
+}
+
+template <class E>
+Sample Ensemble<E>::sample_from(int k, const StateSums& s) const {
+  const Member& m = members_[k];
+  const double inv_v = 1.0 / m.derived.volume;
+  Sample out;
+  out.step = m.step;
+  out.time = time(k);
+  out.strain = strain(k);
+  out.stress_kinetic = to_tensor(s.kinetic, inv_v);
+  out.stress_potential = to_tensor(s.potential, inv_v);
+  out.stress_dissipative = to_tensor(s.dissipative, inv_v);
+  out.density_mean = s.density / n_;
+  out.pressure_eos_mean = s.pressure / n_;
+  out.kinetic_energy_peculiar = s.kinetic_energy_peculiar;
+  return out;
+}
+
+namespace {
+
+// Rows [k n, (k+1) n) of a View as a host vector (n x 3 row-major or n), whatever the View's layout.
+template <class View>
+std::vector<double> copy_rows3(const View& view, int first, int count) {
+  auto host = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), view);
+  std::vector<double> out(3 * static_cast<std::size_t>(count));
+  for (int i = 0; i < count; ++i)
+    for (int a = 0; a < 3; ++a) out[3 * i + a] = host(first + i, a);
+  return out;
+}
+template <class View>
+std::vector<double> copy_rows1(const View& view, int first, int count) {
+  auto host = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), view);
+  return std::vector<double>(host.data() + first, host.data() + first + count);
+}
+
+}  // namespace
+
+template <class E>
+void Ensemble<E>::set_state(int k, const std::vector<double>& x, const std::vector<double>& v) {
+  if (x.size() != 3 * static_cast<std::size_t>(n_) || v.size() != x.size())
+    throw std::invalid_argument(fmt::format("set_state: expected {} values, got {} and {}", 3 * n_, x.size(), v.size()));
+  const double L = members_.at(k).derived.L;
+  exec_.fence();
+  auto xh = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), f_.x);
+  auto vh = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), f_.v);
+  for (int i = 0; i < n_; ++i)
+    for (int a = 0; a < 3; ++a) {
+      double xa = x[3 * i + a];
+      xa -= L * std::floor((xa + 0.5 * L) / L);
+      xh(k * n_ + i, a) = xa;
+      vh(k * n_ + i, a) = v[3 * i + a];
+    }
+  Kokkos::deep_copy(f_.x, xh);
+  Kokkos::deep_copy(f_.v, vh);
+}
+
+template <class E>
+std::vector<double> Ensemble<E>::positions(int k) const { exec_.fence(); return copy_rows3(f_.x, k * n_, n_); }
+template <class E>
+std::vector<double> Ensemble<E>::velocities(int k) const { exec_.fence(); return copy_rows3(f_.v, k * n_, n_); }
+template <class E>
+std::vector<double> Ensemble<E>::accelerations(int k) const { exec_.fence(); return copy_rows3(f_.a, k * n_, n_); }
+template <class E>
+std::vector<double> Ensemble<E>::densities(int k) const { exec_.fence(); return copy_rows1(f_.rho, k * n_, n_); }
+template <class E>
+std::vector<double> Ensemble<E>::pressures(int k) const { exec_.fence(); return copy_rows1(f_.p, k * n_, n_); }
+
+template <class E>
+Snapshot Ensemble<E>::snapshot(int k) {
+  // Accelerations of the stored state: forces from (x, v) itself, then the integrator's values are restored.
+  const std::vector<double> a_keep = accelerations(k);
+  write_member_table();
+  const Batch<memory_space> b = batch_of({k}, sample_storage_);
+  with_box([&](auto box) { compute_accelerations<decltype(box)>(exec_, b, f_, f_.v, exact_, false); });
+  Snapshot out;
+  out.step = members_[k].step;
+  out.time = time(k);
+  out.strain = strain(k);
+  out.lees_edwards_offset = offset(k);
+  out.n_particles = n_;
+  out.position = positions(k);
+  out.velocity = velocities(k);
+  out.acceleration = accelerations(k);
+  out.density = densities(k);
+  out.pressure = pressures(k);
+  {
+    auto ah = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), f_.a);
+    for (int i = 0; i < n_; ++i)
+      for (int a = 0; a < 3; ++a) ah(k * n_ + i, a) = a_keep[3 * i + a];
+    Kokkos::deep_copy(f_.a, ah);
+  }
+  const Sample s = sample(k);
+  out.stress_kinetic = s.stress_kinetic;
+  out.stress_potential = s.stress_potential;
+  out.stress_dissipative = s.stress_dissipative;
+  return out;
+}
+
+template <class E>
+std::vector<std::vector<int>> Ensemble<E>::neighbor_sets(int k) {
+  write_member_table();
+  const Batch<memory_space> b = batch_of({k}, task_storage_);
+  update_lists({k}, b, true);
+  exact_lists_and_density(b, false);  // the same densities again, from the same positions
+  return current_neighbor_sets(k);
+}
+
+template <class E>
+std::vector<std::vector<int>> Ensemble<E>::current_neighbor_sets(int k) const {
+  exec_.fence();
+  auto counts = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), exact_.counts);
+  auto nb = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), exact_.neighbors);
+  std::vector<std::vector<int>> out(n_);
+  for (int i = 0; i < n_; ++i) {
+    const int g = k * n_ + i;
+    for (int q = 0; q < counts(g); ++q) out[i].push_back(nb(g, q) - k * n_);
+    std::sort(out[i].begin(), out[i].end());
+  }
+  return out;
+}
+
+#ifdef KOKKOS_ENABLE_SERIAL
+template class Ensemble<Kokkos::Serial>;
+#endif
+#ifdef KOKKOS_ENABLE_OPENMP
+template class Ensemble<Kokkos::OpenMP>;
+#endif
+#ifdef KOKKOS_ENABLE_CUDA
+template class Ensemble<Kokkos::Cuda>;
+#endif
+#ifdef KOKKOS_ENABLE_HIP
+#if KOKKOS_VERSION >= 40000
+template class Ensemble<Kokkos::HIP>;
+#else
+template class Ensemble<Kokkos::Experimental::HIP>;
+#endif
+#endif
+
+}  // namespace sph

@@ -1,0 +1,168 @@
+// The time-stepping engine: K independent shear cells (members) with the same particle count, stored in one
+// set of batched Views and advanced by one set of kernel launches per step (kernels/batch.hpp). Each member
+// keeps its own parameters, time step, step count, Lees–Edwards offset and neighbour lists; members can be
+// switched off (a finished run drops out of the launches). A single run is an ensemble of one member
+// (src/simulation.hpp), so both go through exactly the same code.
+//
+// Launches per step: kick_drift, displacement (skipped with skin 0), neighbor_filter (exact list), density
+// (with pressure and predictor), forces (with the final kick): 5 on the usual step, independent of K, plus
+// the list rebuild when a member needs it (bin_count, bin_offsets, bin_fill, bin_sort, neighbor_list and two
+// fills). A sample adds one (stress).
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include <Kokkos_Core.hpp>
+
+#include "batch.hpp"
+#include "cell_list.hpp"
+#include "config.hpp"
+#include "run_record.hpp"
+#include "stress.hpp"
+#include "types.hpp"
+
+namespace sph {
+
+enum class Boundary {
+  LeesEdwards,  // the shear cell
+  Periodic      // plain periodic in all directions (reference for tests; equal to LeesEdwards at rate 0)
+};
+
+// Pressure tensor [Pa] from a sum before the 1/V.
+Tensor to_tensor(const Tensor3& t, double inv_volume);
+
+// Optional per-phase wall times of step() (benchmarks): each phase is fenced and timed when a timer is set.
+struct StepTimer {
+  double kick_drift = 0.0, displacement = 0.0, rebuild = 0.0;
+  double filter = 0.0;   // neighbor_filter: the exact list from the stored one
+  double density = 0.0;  // density, pressure, predictor
+  double forces = 0.0;   // forces and the final kick
+  std::int64_t steps = 0, rebuilds = 0;
+  double total() const { return kick_drift + displacement + rebuild + filter + density + forces; }
+};
+
+template <class ExecutionSpace>
+class Ensemble {
+ public:
+  using execution_space = ExecutionSpace;
+  using memory_space = typename ExecutionSpace::memory_space;
+
+  // All members must have the same particle count and the same number of cells per side (n_per_side,
+  // h_over_s and run.neighbor_skin equal); throws std::invalid_argument otherwise. Particles start on the
+  // lattice at rest.
+  explicit Ensemble(const std::vector<Config>& configs, Boundary boundary = Boundary::LeesEdwards,
+                    const ExecutionSpace& exec = ExecutionSpace());
+
+  int size() const { return static_cast<int>(members_.size()); }
+  int particles_per_member() const { return n_; }
+  const Config& config(int k) const { return members_[k].config; }
+  const Derived& derived(int k) const { return members_[k].derived; }
+  SPHParams params(int k) const { return members_[k].params; }
+  const ExecutionSpace& exec() const { return exec_; }
+  // All members' particle fields (member k's particle i is entry k n + i).
+  const Fields<memory_space>& fields() const { return f_; }
+
+  // ---- State of one member ----
+  // Positions and velocities from host arrays (n x 3, row-major); positions are wrapped into the box.
+  void set_state(int k, const std::vector<double>& x, const std::vector<double>& v);
+  std::vector<double> positions(int k) const;
+  std::vector<double> velocities(int k) const;
+  std::vector<double> accelerations(int k) const;
+  std::vector<double> densities(int k) const;
+  std::vector<double> pressures(int k) const;
+  void set_time_step(int k, double dt) { members_[k].dt = dt; }
+  double time_step(int k) const { return members_[k].dt; }
+  void set_step(int k, std::int64_t step) { members_[k].step = step; }
+  std::int64_t step_count(int k) const { return members_[k].step; }
+  double time(int k) const { return static_cast<double>(members_[k].step) * members_[k].dt; }
+  double strain(int k) const { return members_[k].rate * members_[k].dt * static_cast<double>(members_[k].step); }
+  // Lees–Edwards offset delta = (shear_rate L t) mod L, from the step count (0 for periodic boxes).
+  double offset(int k) const;
+  // Builds of the stored neighbour list so far (the first one included).
+  std::int64_t list_builds(int k) const { return members_[k].builds; }
+
+  // ---- Which members step ----
+  void set_active(int k, bool active);
+  bool active(int k) const { return members_[k].active; }
+  int n_active() const;
+
+  // ---- Time integration ----
+  // Neighbour lists, densities, pressures and accelerations of every member's current state; call before the
+  // first step and after any set_* call.
+  void prepare();
+  // One velocity Verlet step of every active member.
+  void step();
+  void set_step_timer(StepTimer* timer) { timer_ = timer; }
+
+  // ---- Measurement (on the synchronised state) ----
+  std::vector<StateSums> sums(const std::vector<int>& members);
+  StateSums sums(int k) { return sums(std::vector<int>{k})[0]; }
+  Sample sample_from(int k, const StateSums& s) const;
+  Sample sample(int k) { return sample_from(k, sums(k)); }
+  // The state of member k with the accelerations of (x, v) itself (not of the integrator's predictor).
+  Snapshot snapshot(int k);
+  // The exact neighbour list of member k's current positions as sorted local index lists.
+  std::vector<std::vector<int>> neighbor_sets(int k);
+  // The exact list in use (as the last step or prepare() left it), as sorted local index lists.
+  std::vector<std::vector<int>> current_neighbor_sets(int k) const;
+
+ private:
+  struct Member {
+    Config config;
+    Derived derived;
+    SPHParams params;
+    double dt = 0.0;
+    double rate = 0.0;  // shear rate of the box (0 for periodic)
+    double list_cutoff = 0.0;
+    std::int64_t step = 0;
+    std::int64_t build_step = 0;
+    std::int64_t builds = 0;
+    bool active = true;
+  };
+  template <class F>
+  void with_box(F&& f) const;
+  void write_member_table();
+  Batch<memory_space> batch_of(const std::vector<int>& members, IndexView<memory_space>& storage);
+  void update_lists(const std::vector<int>& members, const Batch<memory_space>& batch, bool force);
+  void rebuild_lists(const std::vector<int>& members);
+  void exact_lists_and_density(const Batch<memory_space>& batch, bool predict);
+  std::vector<int> active_members() const;
+  std::vector<int> all_members() const;
+
+  std::vector<Member> members_;
+  Boundary boundary_;
+  ExecutionSpace exec_;
+  int n_ = 0;
+  int nc_ = 1;
+  double skin_ = 0.0;  // in units of h
+  StepTimer* timer_ = nullptr;
+
+  Fields<memory_space> f_;
+  Kokkos::View<MemberData*, memory_space> table_;
+  typename Kokkos::View<MemberData*, memory_space>::HostMirror table_host_;
+  IndexView<memory_space> task_storage_, rebuild_storage_, sample_storage_;
+  ScalarView<memory_space> displacement_;
+  Kokkos::View<StateSums*, memory_space> sums_;
+  CellList<memory_space> cells_;
+  NeighborList<memory_space> stored_, exact_;
+};
+
+#ifdef KOKKOS_ENABLE_SERIAL
+extern template class Ensemble<Kokkos::Serial>;
+#endif
+#ifdef KOKKOS_ENABLE_OPENMP
+extern template class Ensemble<Kokkos::OpenMP>;
+#endif
+#ifdef KOKKOS_ENABLE_CUDA
+extern template class Ensemble<Kokkos::Cuda>;
+#endif
+#ifdef KOKKOS_ENABLE_HIP
+#if KOKKOS_VERSION >= 40000
+extern template class Ensemble<Kokkos::HIP>;
+#else
+extern template class Ensemble<Kokkos::Experimental::HIP>;
+#endif
+#endif
+
+}  // namespace sph

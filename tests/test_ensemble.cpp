@@ -1,0 +1,241 @@
+// The ensemble engine and the stored (Verlet) neighbour list: members of an ensemble evolve exactly as the
+// same runs alone, finished members drop out without disturbing the others, the exact list filtered from the
+// stored one equals a brute-force search at every step under strong shear, the rebuild criterion's bound,
+// and the run driver's per-member files and failures.
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <limits>
+#include <sstream>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "backends.hpp"
+#include "cell_list.hpp"
+#include "config.hpp"
+#include "ensemble.hpp"
+#include "run.hpp"
+#include "run_file.hpp"
+#include "simulation.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+template <class E>
+class EnsembleEngine : public ::testing::Test {};
+TYPED_TEST_SUITE(EnsembleEngine, sph::test::Backends, sph::test::BackendName);
+
+// Three members that differ in every per-member parameter (B, eta0, shear rate, hence dt and offset).
+std::vector<sph::Config> three_members() {
+  std::vector<sph::Config> out;
+  const double B[3] = {400.0, 4.0e4, 1.0e3}, eta0[3] = {0.1, 0.01, 1.0}, rate[3] = {1000.0, 300.0, 5000.0};
+  for (int k = 0; k < 3; ++k) {
+    sph::Config c = sph::default_config();
+    c.fluid.B = B[k];
+    c.fluid.eta0 = eta0[k];
+    c.shear.shear_rate = rate[k];
+    out.push_back(c);
+  }
+  return out;
+}
+
+// A perturbed lattice with the streaming velocity, prepared.
+template <class E>
+sph::Simulation<E> start(const sph::Config& c, unsigned seed) {
+  sph::Simulation<E> sim(c);
+  sim.perturb(0.2, seed);
+  sim.set_streaming_velocity();
+  sim.prepare();
+  return sim;
+}
+
+double max_abs_diff(const std::vector<double>& a, const std::vector<double>& b) {
+  double m = 0.0;
+  for (std::size_t i = 0; i < a.size(); ++i) m = std::max(m, std::fabs(a[i] - b[i]));
+  return m;
+}
+
+TYPED_TEST(EnsembleEngine, MembersEqualTheSameRunsAlone) {
+  const std::vector<sph::Config> configs = three_members();
+  std::vector<sph::Simulation<TypeParam>> alone;
+  sph::Ensemble<TypeParam> ens(configs);
+  for (int k = 0; k < 3; ++k) {
+    alone.push_back(start<TypeParam>(configs[k], 10 + k));
+    ens.set_state(k, alone[k].positions(), alone[k].velocities());
+  }
+  ens.prepare();
+  // Member 1 stops after 40 steps (a finished run); the others go on to 120.
+  for (int step = 1; step <= 120; ++step) {
+    if (step == 41) ens.set_active(1, false);
+    ens.step();
+    for (int k = 0; k < 3; ++k)
+      if (k != 1 || step <= 40) alone[k].step();
+  }
+  for (int k = 0; k < 3; ++k) {
+    SCOPED_TRACE(k);
+    EXPECT_EQ(ens.step_count(k), k == 1 ? 40 : 120);
+    // Same kernels, same per-particle arithmetic, same neighbour order: bit for bit.
+    EXPECT_EQ(max_abs_diff(ens.positions(k), alone[k].positions()), 0.0);
+    EXPECT_EQ(max_abs_diff(ens.velocities(k), alone[k].velocities()), 0.0);
+    EXPECT_EQ(max_abs_diff(ens.densities(k), alone[k].densities()), 0.0);
+    EXPECT_EQ(ens.list_builds(k), alone[k].list_builds());
+    // Stress sums: one team per member in the ensemble; alone, a member may get all threads, which changes
+    // the order of the reduction (round-off only; equal on one thread).
+    const sph::StateSums a = ens.sums(k), b = alone[k].sums();
+    double scale = 0.0, diff = 0.0;
+    for (int q = 0; q < 9; ++q) {
+      scale = std::max({scale, std::fabs(b.potential.t[q]), std::fabs(b.dissipative.t[q])});
+      diff = std::max({diff, std::fabs(a.potential.t[q] - b.potential.t[q]),
+                       std::fabs(a.dissipative.t[q] - b.dissipative.t[q])});
+    }
+    ASSERT_GT(scale, 0.0);
+    if (TypeParam().concurrency() == 1) {
+      EXPECT_EQ(diff, 0.0);
+    }
+    EXPECT_LE(diff, 1e-12 * scale);
+  }
+}
+
+TYPED_TEST(EnsembleEngine, MembersMustShareParticleCountAndCells) {
+  std::vector<sph::Config> configs = three_members();
+  configs[2].particles.n_per_side = 12;
+  try {
+    sph::Ensemble<TypeParam> ens(configs);
+    FAIL() << "no error for members of different sizes";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("member 2 has 1728 particles"), std::string::npos) << e.what();
+  }
+}
+
+// Brute-force neighbour sets within 2h with the Lees–Edwards minimum image, by explicit image search.
+std::vector<std::vector<int>> brute_force_sets(const std::vector<double>& x, double L, double delta, double cutoff) {
+  const int n = static_cast<int>(x.size() / 3);
+  std::vector<std::vector<int>> out(n);
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) {
+      if (j == i) continue;
+      bool near = false;
+      for (int kx = -1; kx <= 1 && !near; ++kx)
+        for (int ky = -1; ky <= 1 && !near; ++ky)
+          for (int kz = -2; kz <= 2 && !near; ++kz) {
+            const double d[3] = {x[3 * i] - x[3 * j] - kx * L, x[3 * i + 1] - x[3 * j + 1] - ky * L,
+                                 x[3 * i + 2] - x[3 * j + 2] - kx * delta - kz * L};
+            near = d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < cutoff * cutoff;
+          }
+      if (near) out[i].push_back(j);
+    }
+  return out;
+}
+
+TYPED_TEST(EnsembleEngine, StoredListNeverMissesAPairUnderStrongShear) {
+  // Strain 0.02 per step and fast random motion: the stored list must be rebuilt often, and the exact list
+  // filtered from it must equal the brute-force search after every step. A pair that sits within round-off
+  // of 2h could be classified either way by the two distance formulas: none is allowed closer than 1e-9 h.
+  sph::Config c = sph::default_config();
+  c.fluid.eta0 = 1e-3;
+  sph::Simulation<TypeParam> sim(c);
+  sim.perturb(0.3, 7);
+  sim.set_streaming_velocity();
+  sim.set_time_step(0.02 / c.shear.shear_rate);
+  {
+    std::vector<double> v = sim.velocities();
+    for (std::size_t q = 0; q < v.size(); ++q) v[q] += 0.3 * c.shear.shear_rate * sim.derived().s * std::sin(1.7 * q);
+    sim.set_state(sim.positions(), v);
+  }
+  sim.prepare();
+  const double cutoff = 2.0 * sim.derived().h, L = sim.derived().L;
+  for (int step = 1; step <= 60; ++step) {
+    sim.step();
+    const auto got = sim.ensemble().current_neighbor_sets(0);
+    const auto want = brute_force_sets(sim.positions(), L, sim.offset(), cutoff);
+    int mismatches = 0;
+    for (std::size_t i = 0; i < want.size(); ++i)
+      if (got[i] != want[i]) ++mismatches;
+    ASSERT_EQ(mismatches, 0) << "step " << step;
+  }
+  EXPECT_GT(sim.list_builds(), 5);   // the criterion did trigger rebuilds
+  EXPECT_LT(sim.list_builds(), 61);  // and not at every step
+}
+
+TYPED_TEST(EnsembleEngine, SkinChangesOnlyRoundOff) {
+  sph::Config c = sph::default_config();
+  sph::Config c0 = c;
+  c0.run.neighbor_skin = 0.0;
+  sph::Simulation<TypeParam> a = start<TypeParam>(c, 5), b = start<TypeParam>(c0, 5);
+  for (int step = 0; step < 200; ++step) {
+    a.step();
+    b.step();
+  }
+  EXPECT_EQ(b.list_builds(), 201);  // every step and prepare()
+  EXPECT_LT(a.list_builds(), 40);
+  const double s = a.derived().s, u = c.shear.shear_rate * a.derived().L;
+  EXPECT_LT(max_abs_diff(a.positions(), b.positions()), 1e-11 * s);
+  EXPECT_LT(max_abs_diff(a.velocities(), b.velocities()), 1e-11 * u);
+}
+
+TEST(NeighborSkin, RebuildBoundUsesTheShearNorm) {
+  // ||A^-1|| of the simple shear A = [[1, 0], [e, 1]] from its 2x2 singular values, against the formula.
+  for (double e : {0.0, 1e-3, 0.1, 0.5, 2.0}) {
+    const double t = 2.0 + e * e;  // trace of A^T A
+    const double smax = std::sqrt(0.5 * (t + std::sqrt(t * t - 4.0)));
+    const double bound = 0.5 * (e + std::sqrt(e * e + 4.0));
+    EXPECT_NEAR(smax, bound, 1e-12 * bound) << e;
+    // Exactly at the bound the list is no longer trusted; just inside it is.
+    const double D = 0.01, cutoff = 2.0;
+    const double range = bound * (cutoff + 2.0 * D);
+    EXPECT_FALSE(sph::needs_rebuild(cutoff, range * (1 + 1e-12), e, D));
+    EXPECT_TRUE(sph::needs_rebuild(cutoff, range * (1 - 1e-12), e, D));
+  }
+  EXPECT_TRUE(sph::needs_rebuild(2.0, 2.6, 0.0, 0.31));
+  EXPECT_FALSE(sph::needs_rebuild(2.0, 2.6, 0.0, 0.29));
+  // Strain alone: ||A^-1|| = 1.344 at |e| = 0.6 (2.69 > 2.6), 1.167 at 0.31 (2.33 < 2.6); either sign.
+  EXPECT_TRUE(sph::needs_rebuild(2.0, 2.6, -0.6, 0.0));
+  EXPECT_TRUE(sph::needs_rebuild(2.0, 2.6, 0.6, 0.0));
+  EXPECT_FALSE(sph::needs_rebuild(2.0, 2.6, -0.31, 0.0));
+}
+
+TEST(RunEnsemble, MembersWriteTheirOwnFilesAndFailAlone) {
+  const fs::path dir = fs::temp_directory_path() / "sphshear-tests" / "run-ensemble";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::vector<sph::Config> configs;
+  for (int k = 0; k < 3; ++k) {
+    sph::Config c = sph::default_config();
+    c.shear.total_strain = 0.5 + 0.25 * k;  // 100, 150, 200 steps: members finish at different times
+    c.fluid.B = 400.0 * (k + 1);
+    c.output.file = (dir / ("m" + std::to_string(k) + ".h5")).string();
+    configs.push_back(c);
+  }
+  sph::RunOptions options;
+  options.progress = sph::ProgressMode::None;
+  const std::vector<sph::MemberOutcome> out = sph::run_ensemble_default(configs, options);
+  ASSERT_EQ(out.size(), 3u);
+  for (int k = 0; k < 3; ++k) {
+    SCOPED_TRACE(k);
+    ASSERT_TRUE(out[k].ok) << out[k].error;
+    EXPECT_EQ(out[k].summary.steps, sph::derive(configs[k]).n_steps);
+    EXPECT_TRUE(sph::validate_run_file(configs[k].output.file, true).empty());
+  }
+  // Each member's results equal the same run alone (samples agree to round-off of the stress reduction).
+  sph::Config c1 = configs[1];
+  c1.output.file = (dir / "alone.h5").string();
+  const sph::RunSummary alone = sph::run_case_default(c1, options);
+  const double scale = std::fabs(alone.results.S_diss.value);
+  EXPECT_NEAR(out[1].summary.results.S_diss.value, alone.results.S_diss.value, 1e-10 * scale);
+  EXPECT_NEAR(out[1].summary.results.P_tot.value, alone.results.P_tot.value, 1e-10 * std::fabs(alone.results.P_tot.value) + 1e-12);
+
+  // A NaN in member 0 stops member 0 only.
+  options.inject_nan_at_step = 30;
+  const std::vector<sph::MemberOutcome> bad = sph::run_ensemble_default(configs, options);
+  EXPECT_FALSE(bad[0].ok);
+  EXPECT_EQ(bad[0].exit_code, 6);
+  EXPECT_NE(bad[0].error.find("non-finite"), std::string::npos) << bad[0].error;
+  EXPECT_TRUE(bad[1].ok) << bad[1].error;
+  EXPECT_TRUE(bad[2].ok) << bad[2].error;
+  EXPECT_EQ(sph::read_status(configs[0].output.file).rfind("failed", 0), 0u);
+  EXPECT_EQ(sph::read_status(configs[2].output.file), "complete");
+}
+
+}  // namespace
