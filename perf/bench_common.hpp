@@ -149,9 +149,9 @@ constexpr double kFlopDensityPair = 27;       // d (3), images (4), r^2 (5), sqr
 constexpr double kFlopDensityParticle = 8;    // rho = m sum (1), P = B((rho/rho0)^gamma - 1) (4, pow as 1),
                                               // P/rho^2 (2), 1/rho (1)
 constexpr double kFlopPredictorParticle = 6;  // v~ = v + a dt/2 (3 x 2), in the density launch of step()
-constexpr double kFlopForcePair = 52;         // d, dv (6), images (6), r^2 (5), sqrt (1), grad W (14),
-                                              // pressure term (3), v.r (5), viscous term (5), pot + diss (1),
-                                              // accumulate c d (6)
+constexpr double kFlopForcePair = 54;         // d, dv (6), images (6), r^2 (5), sqrt (1), reg = r^2 + eps h^2
+                                              // (1), c = 1/(r reg) (2), grad W factor g (13), v.r (5), pressure
+                                              // term (3), viscous term (5), pot + diss (1), accumulate c d (6)
 constexpr double kFlopForceParticle = 4;      // C (1/rho_i), C = m^2 eta0 xi / 2 (1, the i-only factor of the
                                               // viscous term), a = sum / m (3)
 constexpr double kFlopKickParticle = 6;       // v = v_half + a dt/2 (3 x 2), in the force launch of step()
@@ -159,11 +159,11 @@ constexpr double kFlopKickDriftParticle = 22; // v_half = v + a dt/2 (6), x + v_
                                               // y and z wraps (4 + 4)
 // The integrator's share of one step: kick_drift, the predictor in density and the kick in forces.
 constexpr double kFlopIntegrateParticle = kFlopKickDriftParticle + kFlopPredictorParticle + kFlopKickParticle;
-// reduce_state (a sample, not part of step()): the force pair up to pot and diss (45), f_pot and f_diss
+// reduce_state (a sample, not part of step()): the force pair up to pot and diss (47), f_pot and f_diss
 // (6), two half outer products r (x) f (2 x 21) and the dissipation 0.5 diss (v.r) (3, v.r being the one of
 // the pair terms); per particle the peculiar velocity (2), kinetic tensor (21), kinetic energy (7),
 // momentum (6), sums of rho and P (2), internal energy (9) and the i-only viscous factor (1).
-constexpr double kFlopStressPair = 96;
+constexpr double kFlopStressPair = 98;
 constexpr double kFlopStressParticle = 48;
 
 // Useful floating-point work of one step: density and force loops over the exact list's pairs plus the

@@ -8,7 +8,7 @@
 //
 // The shares come from a second timed loop of the very same step() with a StepTimer set
 // (Simulation::set_step_timer, src/ensemble.hpp): step() then fences and times each of its phases
-// (kick_drift, displacement, rebuild, density with the exact-list filter, forces with the final kick). No
+// (kick_drift, displacement, rebuild, filter, density with the predictor, forces with the final kick). No
 // copy of the kernel sequence is needed.
 //
 // The ensemble mode times Ensemble<DefaultExecutionSpace>::step() with K members (--ensemble, default
@@ -45,8 +45,9 @@ namespace sphbench {
 
 // Seconds spent in each phase of Simulation::step() (src/ensemble.hpp, StepTimer), per step. The phases are
 // those StepTimer has: kick_drift, displacement (the rebuild test), rebuild (cell list + stored list),
-// density (with the exact-list filter fused into it; a separate "filter" phase when StepTimer has one) and
-// forces (with the final kick).
+// filter (the exact list from the stored one), density (with the predictor) and forces (with the final
+// kick). The filter phase is taken only if StepTimer has one: an engine that fuses the filter into the
+// density launch times both as "density".
 template <class T, class = void>
 struct HasFilterPhase : std::false_type {};
 template <class T>
@@ -431,13 +432,14 @@ int main(int argc, char** argv) {
                     r.kernels.total() > 0 ? 100.0 * r.kernels.t[g] / r.kernels.total() : 0.0);
       std::printf(" %18s", cell);
     }
-    std::printf(" %9.1f %9.1f %9.1f %11.1f\n", 1e6 * r.kernels.total(), r.timed_us_per_step, r.us_per_step,
-                r.us_per_rebuild());
+    char per_rebuild[32] = "-";  // no rebuild in the timed loop
+    if (r.rebuilds > 0) std::snprintf(per_rebuild, sizeof per_rebuild, "%.1f", r.us_per_rebuild());
+    std::printf(" %9.1f %9.1f %9.1f %11s\n", 1e6 * r.kernels.total(), r.timed_us_per_step, r.us_per_step, per_rebuild);
   }
   std::printf("(phases: sum of the phases; fenced: wall time per step of the timed loop, the rest being host work between\n"
               " the phases; step(): the plain loop above. rebuild is the cell list and stored-list build, averaged over\n"
               " all steps, and us/rebuild the same per rebuild; displacement is the rebuild test, skipped with skin 0;\n"
-              " density includes the exact-list filter and the predictor, forces the final kick)\n");
+              " density includes the predictor, forces the final kick)\n");
 
   std::printf("\nuseful FLOP per pair: density %.0f, forces %.0f; per particle: %.0f (density and EOS %.0f, force "
               "prefactor %.0f, integration %.0f = kick_drift %.0f + predictor %.0f + kick %.0f)\n",

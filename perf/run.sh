@@ -58,6 +58,8 @@ if [ "$quick" = 1 ]; then
 else
   kernel_args+=("--benchmark_min_time=$min_time")
 fi
+# On a GPU one small member cannot fill the device: time ensembles up to the size of the full tier and beyond.
+[ "$device" = 1 ] && [ "$quick" = 0 ] && step_args+=(--ensemble 1,16,64,256)
 
 load_start=$(cut -d' ' -f1-3 /proc/loadavg 2>/dev/null || echo unknown)
 say "$(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo 2>/dev/null | sed 's/.*: //'), load average $load_start"

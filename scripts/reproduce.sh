@@ -2,13 +2,13 @@
 # The paper's study in one command: runs a tier of the Table 1 sweep (inputs/paper-table1.toml), fits the
 # scaling laws, draws Figures 1-4 and writes docs/reproduction.md (figures in docs/figures/).
 #
-#   bash scripts/reproduce.sh [TIER] [--build DIR] [--update-reference-laws]
+#   bash scripts/reproduce.sh [TIER] [--build DIR] [--update-reference-laws] [--note TEXT]
 #
 # TIER: smoke, ci (default), full or complete (docs/sweep.md; `sphshear sweep ... --dry-run` shows the plan
 # and an estimated time). The sweep is resumable: run the same command again after an interruption and the
 # finished runs are kept. --build DIR: a built tree (default build/openmp; built with scripts/build.sh if
 # missing). --update-reference-laws also copies the fitted laws to inputs/reference-laws.toml (the defaults
-# of `sphshear predict`, embedded at the next build).
+# of `sphshear predict`, embedded at the next build). --note TEXT adds a paragraph to the report.
 set -euo pipefail
 say() { printf '[reproduce] %s\n' "$*" >&2; }
 die() { printf '[reproduce] error: %s\n' "$*" >&2; exit 1; }
@@ -17,12 +17,14 @@ root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 tier=ci
 build="$root/build/openmp"
 update_laws=0
+note=""
 while [ $# -gt 0 ]; do
   case "$1" in
-    -h|--help) sed -n '2,12p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,13p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
     --build) [ $# -ge 2 ] || die "--build needs a directory"; build="$2"; shift ;;
     --build=*) build="${1#--build=}" ;;
     --update-reference-laws) update_laws=1 ;;
+    --note) [ $# -ge 2 ] || die "--note needs a text"; note="$2"; shift ;;
     -*) die "unknown option '$1'" ;;
     *) tier="$1" ;;
   esac
@@ -61,7 +63,7 @@ mkdir -p "$root/docs/figures"
 machine="$(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ *//')"
 "$py" "$root/scripts/reproduction_report.py" --analysis "$outdir/analysis.h5" --sweep "$outdir/sweep.h5" \
   --figures figures --out "$root/docs/reproduction.md" --wall "$wall" \
-  --command "bash scripts/reproduce.sh $tier" --machine "$machine"
+  --command "bash scripts/reproduce.sh $tier" --machine "$machine" --note "$note"
 if [ "$update_laws" = 1 ]; then
   cp "$outdir/analysis.laws.toml" "$root/inputs/reference-laws.toml"
   say "inputs/reference-laws.toml updated (rebuild to embed it)"

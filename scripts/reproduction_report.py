@@ -70,6 +70,7 @@ def main():
     ap.add_argument("--wall", type=float, default=float("nan"), help="wall time of the sweep [s]")
     ap.add_argument("--command", default="bash scripts/reproduce.sh")
     ap.add_argument("--machine", default="")
+    ap.add_argument("--note", default="", help="a paragraph added under the header (e.g. how the runs were made)")
     args = ap.parse_args()
 
     for path in (args.analysis, args.sweep):
@@ -96,9 +97,13 @@ def main():
     w("")
     w(f"on {datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}"
       + (f" ({args.machine})" if args.machine else "") + f", from the `{tier}` tier of `inputs/paper-table1.toml`: "
-      f"{n} of {classes_total} classes of equal (Re, Ma) (docs/sweep.md). Sweep wall time: {duration(args.wall)}.")
+      f"{n} of {classes_total} classes of equal (Re, Ma) (docs/sweep.md). Wall time of the sweep in this command: "
+      f"{duration(args.wall)} (runs kept from an earlier start are not counted).")
     w(f"Sweep: {text(a, 'source')}.")
     w("")
+    if args.note:
+        w(args.note)
+        w("")
     w("The paper is Bierwisch & Polfer, *Scaling laws for implicit viscosities in SPH*; its statements are quoted")
     w("by number (Eqs. 16-19, Figs. 1-4) and compared with the fits of `sphshear analyze` (docs/analysis.md),")
     w("whose uncertainties are standard errors scaled by the reduced chi2. The paper gives none.")
@@ -183,13 +188,20 @@ def main():
           f"{verdict(ok_t)}: the threshold found is {fmt(thv)} ({fmt(ratio, 2)} times the paper's value; "
           f"status {text(th, 'status')}).")
     else:
-        low = pts["P_norm"] < 1e-3
+        low = (pts["P_norm"] < 1e-3) & np.isfinite(pts["diss_dev"])
         dev = pts["diss_dev"][low] if np.any(low) else np.array([])
-        detail = (f"{int(np.sum(low))} classes lie below 1e-3 with S_diss/Σ_shear − 1 from {fmt(float(dev.min()))} "
-                  f"to {fmt(float(dev.max()))}" if dev.size else "no class lies below P_tot/Σ_stiff = 1e-3")
-        w(f"2. *Below P_tot/Σ_stiff ≈ 1e-3 the dissipative stress is within 0.5 % of Σ_shear (xi = 23.9).* "
-          f"{verdict(None)}: no threshold could be located "
-          f"(status {text(th, 'status') if th is not None else 'n/a'}); {detail}.")
+        if dev.size:
+            ok_t = bool(np.all(np.abs(dev) <= 0.005))
+            w(f"2. *Below P_tot/Σ_stiff ≈ 1e-3 the dissipative stress is within 0.5 % of Σ_shear (xi = 23.9).* "
+              f"{verdict(ok_t)}: {int(np.sum(low))} classes lie below 1e-3, with S_diss/Σ_shear − 1 from "
+              f"{fmt(float(dev.min()))} to {fmt(float(dev.max()))} (threshold status "
+              f"{text(th, 'status') if th is not None else 'n/a'}). With sphshear's packed states, xi = 23.9 gives a "
+              f"dissipative stress a few per cent low at every pressure; `sphshear calibrate` measures the xi that "
+              f"makes it 1 (docs/calibrate.md).")
+        else:
+            w(f"2. *Below P_tot/Σ_stiff ≈ 1e-3 the dissipative stress is within 0.5 % of Σ_shear (xi = 23.9).* "
+              f"{verdict(None)}: no class lies below P_tot/Σ_stiff = 1e-3 (threshold status "
+              f"{text(th, 'status') if th is not None else 'n/a'}).")
     # Eq. 17
     z, rel = deviation(eb[0], eb[1], 2.0)
     ok17 = None if not determined(eb) else abs(z) <= 3.0 or abs(rel) <= 0.15
@@ -224,8 +236,8 @@ def main():
         ok19 = None
         if determined(m) and determined(xc):
             ok19 = (abs(zm) <= 3.0 or abs(relm) <= 0.15) and (0.3 <= xc[0] / 3e-3 <= 3.0)
-        w(f"5. *Fig. 4 / Eq. 19: two regimes, P_tot/Σ_stiff ∝ x² (inertial) at large x = Ma/Re^½ and ∝ x^(2/3) "
-          f"(intermediate) at small x, crossing near x ≈ 3e-3.* {verdict(ok19)}: m_int = {pm(*m)} "
+        w(f"5. *Fig. 4 / Eq. 19: two regimes, P_tot/Σ_stiff ∝ x² (inertial branch) at small x = Ma/Re^½ and ∝ "
+          f"x^(2/3) (intermediate branch) at large x, crossing near x ≈ 3e-3.* {verdict(ok19)}: m_int = {pm(*m)} "
           f"({fmt(100 * relm, 2)} % from 2/3), crossover x_c = {pm(*xc)} ({fmt(xc[0] / 3e-3, 2)} times 3e-3).")
     else:
         w(f"5. *Fig. 4 / Eq. 19: two regimes and a crossover near x ≈ 3e-3.* {verdict(None)}: Eq. 19 was not "

@@ -21,7 +21,7 @@ const std::string kExe = std::string(SPHSHEAR_BINARY_DIR) + "/sphshear";
 
 TEST(Sweep, PaperTable1GridClassesAndTiers) {
   const sph::SweepSpec spec = sph::load_sweep_spec(kSource + "/inputs/paper-table1.toml");
-  const std::map<std::string, std::size_t> expected = {{"smoke", 3}, {"ci", 10}, {"full", 16}, {"complete", 27}};
+  const std::map<std::string, std::size_t> expected = {{"smoke", 3}, {"ci-short", 7}, {"ci", 10}, {"full", 16}, {"complete", 27}};
   for (const auto& [tier, n_classes] : expected) {
     const sph::SweepPlan plan = sph::plan_sweep(spec, tier);
     EXPECT_EQ(plan.grid_size, 108);
