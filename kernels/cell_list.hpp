@@ -17,8 +17,6 @@
 // be missing from it (see needs_rebuild); with skin = 0 it is rebuilt every step.
 #pragma once
 
-#include <cmath>
-
 #include <Kokkos_Core.hpp>
 
 #include "batch.hpp"
@@ -339,7 +337,7 @@ void max_displacement(const ExecutionSpace& exec, const Batch<MemorySpace>& batc
 // ||A^-1|| (cutoff + 2D) < list_cutoff.
 inline bool needs_rebuild(double cutoff, double list_cutoff, double e, double D) {
   const double ae = e < 0 ? -e : e;
-  const double norm = 0.5 * (ae + std::sqrt(ae * ae + 4.0));
+  const double norm = 0.5 * (ae + math::sqrt(ae * ae + 4.0));
   return !(norm * (cutoff + 2.0 * D) < list_cutoff);
 }
 

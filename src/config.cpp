@@ -4,6 +4,7 @@
 // "allowed keys" lists of error messages all walk that one table, so a new key needs one line there (plus its
 // range check in validate(), its default in config.hpp and its row in docs/input.md).
 #include "config.hpp"
+#include "toml_text.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -99,39 +100,9 @@ std::string unknown_section_message(std::string_view section) {
 
 // ---- Text forms of values -------------------------------------------------------------------------
 
-// A double as a TOML float that reads back to the same bits: fmt's "{}" gives the shortest round-trip
-// representation; a ".0" is appended when that looks like an integer (1000 -> 1000.0), so the key stays a
-// float in TOML. inf and nan are spelled the TOML way (validate() rejects them, but the text stays valid).
-std::string toml_float(double v) {
-  if (std::isnan(v)) return "nan";
-  if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
-  std::string s = fmt::format("{}", v);
-  if (s.find_first_of(".eE") == std::string::npos) s += ".0";
-  return s;
-}
-
-// A string as a TOML basic string (quoted, with escapes for '"', '\' and control characters).
-std::string toml_string(const std::string& s) {
-  std::string out = "\"";
-  for (const char ch : s) {
-    const auto u = static_cast<unsigned char>(ch);
-    switch (ch) {
-      case '"': out += "\\\""; break;
-      case '\\': out += "\\\\"; break;
-      case '\n': out += "\\n"; break;
-      case '\t': out += "\\t"; break;
-      case '\r': out += "\\r"; break;
-      case '\b': out += "\\b"; break;
-      case '\f': out += "\\f"; break;
-      default:
-        if (u < 0x20 || u == 0x7f)
-          out += fmt::format("\\u{:04X}", static_cast<unsigned>(u));
-        else
-          out += ch;  // printable ASCII and UTF-8 sequences pass through
-    }
-  }
-  return out + "\"";
-}
+// Text forms of values (src/toml_text.hpp).
+std::string toml_float(double v) { return toml_text::number(v); }
+std::string toml_string(const std::string& s) { return toml_text::quoted(s); }
 
 // A TOML node in words, for type errors: "string \"abc\"", "float 1.5", "array", ...
 std::string describe(const toml::node& node) {

@@ -1,5 +1,5 @@
-// TOML text forms of values for the files sphshear writes (laws, calibration results): doubles that read back
-// to the same bits, quoted strings. (src/config.cpp has its own copies in an anonymous namespace.)
+// TOML text forms of values for the files sphshear writes (resolved inputs, laws, calibration results):
+// doubles that read back to the same bits, quoted strings.
 #pragma once
 
 #include <cmath>
