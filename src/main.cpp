@@ -93,6 +93,10 @@ int cmd_ensemble(const std::vector<std::string>& files, const std::vector<std::s
                                       "--set run.allow_long=true",
                                       file, d.n_steps, config.run.step_limit),
                           3);
+    for (std::size_t k = 0; k < configs.size(); ++k)
+      if (configs[k].output.file == config.output.file)
+        throw sph::ConfigError(fmt::format("{} and {} both write output.file = '{}'; every member needs its own file",
+                                           files[k], file, config.output.file));
     configs.push_back(config);
   }
   sph::RunOptions options;

@@ -4,10 +4,13 @@
 // and the run driver's per-member files and failures.
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <limits>
 #include <sstream>
 #include <vector>
+
+#include <sys/wait.h>
 
 #include <gtest/gtest.h>
 
@@ -236,6 +239,30 @@ TEST(RunEnsemble, MembersWriteTheirOwnFilesAndFailAlone) {
   EXPECT_TRUE(bad[2].ok) << bad[2].error;
   EXPECT_EQ(sph::read_status(configs[0].output.file).rfind("failed", 0), 0u);
   EXPECT_EQ(sph::read_status(configs[2].output.file), "complete");
+}
+
+TEST(RunEnsemble, CommandRefusesMembersSharingAnOutputFile) {
+  const fs::path dir = fs::temp_directory_path() / "sphshear-tests" / "ensemble-cli";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string input = (dir / "a.toml").string();
+  {
+    std::FILE* f = std::fopen(input.c_str(), "w");
+    ASSERT_NE(f, nullptr);
+    std::fputs("[output]\nfile = \"same.h5\"\n", f);
+    std::fclose(f);
+  }
+  const std::string exe = std::string(SPHSHEAR_BINARY_DIR) + "/sphshear";
+  const std::string cmd = "cd '" + dir.string() + "' && '" + exe + "' ensemble a.toml a.toml --progress none 2>&1";
+  std::FILE* pipe = popen(cmd.c_str(), "r");
+  ASSERT_NE(pipe, nullptr);
+  std::string out;
+  char buf[512];
+  while (std::fgets(buf, sizeof buf, pipe)) out += buf;
+  const int status = pclose(pipe);
+  EXPECT_EQ(WEXITSTATUS(status), 2) << out;
+  EXPECT_NE(out.find("both write output.file = 'same.h5'"), std::string::npos) << out;
+  EXPECT_FALSE(fs::exists(dir / "same.h5"));
 }
 
 }  // namespace
