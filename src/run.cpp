@@ -178,7 +178,8 @@ class EnsembleProgress {
     const auto now = Clock::now();
     const double since = std::chrono::duration<double>(now - last_).count();
     const int percent = total_ > 0 ? static_cast<int>(100 * done / total_) : 100;
-    const bool show = force || (mode_ == ProgressMode::Auto ? since >= 0.5 : (percent / 10 > last_decile_ || since >= 60.0));
+    // Log lines every 10 % and at least every 15 s: a sweep reads them for its own progress line.
+    const bool show = force || (mode_ == ProgressMode::Auto ? since >= 0.5 : (percent / 10 > last_decile_ || since >= 15.0));
     if (!show) return;
     last_ = now;
     last_decile_ = percent / 10;
