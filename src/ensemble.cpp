@@ -21,6 +21,22 @@ Tensor to_tensor(const Tensor3& t, double inv_volume) {
   return out;
 }
 
+std::vector<double> lattice_positions(const Config& config) {
+  const Derived d = derive(config);
+  const int side = static_cast<int>(config.particles.n_per_side);
+  const double s = d.s, half = 0.5 * d.L;
+  std::vector<double> x(3 * static_cast<std::size_t>(d.n_particles));
+  int i = 0;
+  for (int ix = 0; ix < side; ++ix)
+    for (int iy = 0; iy < side; ++iy)
+      for (int iz = 0; iz < side; ++iz, ++i) {
+        x[3 * i + 0] = (ix + 0.5) * s - half;
+        x[3 * i + 1] = (iy + 0.5) * s - half;
+        x[3 * i + 2] = (iz + 0.5) * s - half;
+      }
+  return x;
+}
+
 namespace {
 
 using Clock = std::chrono::steady_clock;
@@ -82,20 +98,10 @@ Ensemble<E>::Ensemble(const std::vector<Config>& configs, Boundary boundary, con
   displacement_ = ScalarView<memory_space>("sph::displacement", K);
   sums_ = Kokkos::View<StateSums*, memory_space>("sph::state_sums", K);
 
-  // Lattice at rest: x = -L/2 + (i + 1/2) s.
+  // Lattice at rest.
   for (int k = 0; k < K; ++k) {
-    const int side = static_cast<int>(members_[k].config.particles.n_per_side);
-    const double s = members_[k].derived.s, half = 0.5 * members_[k].derived.L;
-    std::vector<double> x(3 * static_cast<std::size_t>(n_)), v(x.size(), 0.0);
-    int i = 0;
-    for (int ix = 0; ix < side; ++ix)
-      for (int iy = 0; iy < side; ++iy)
-        for (int iz = 0; iz < side; ++iz, ++i) {
-          x[3 * i + 0] = (ix + 0.5) * s - half;
-          x[3 * i + 1] = (iy + 0.5) * s - half;
-          x[3 * i + 2] = (iz + 0.5) * s - half;
-        }
-    set_state(k, x, v);
+    const std::vector<double> x = lattice_positions(members_[k].config);
+    set_state(k, x, std::vector<double>(x.size(), 0.0));
   }
 }
 

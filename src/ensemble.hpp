@@ -29,6 +29,9 @@ enum class Boundary {
   Periodic      // plain periodic in all directions (reference for tests; equal to LeesEdwards at rate 0)
 };
 
+// Simple cubic lattice x = -L/2 + (i + 1/2) s of a configuration (n x 3, row-major).
+std::vector<double> lattice_positions(const Config& config);
+
 // Pressure tensor [Pa] from a sum before the 1/V.
 Tensor to_tensor(const Tensor3& t, double inv_volume);
 

@@ -36,18 +36,8 @@ Simulation<E>::Simulation(const Config& config, Boundary boundary, const E& exec
 
 template <class E>
 void Simulation<E>::set_lattice() {
-  const int n = static_cast<int>(config().particles.n_per_side);
-  const double s = derived().s, half = 0.5 * derived().L;
-  std::vector<double> x(3 * static_cast<std::size_t>(n_particles())), v(x.size(), 0.0);
-  int i = 0;
-  for (int ix = 0; ix < n; ++ix)
-    for (int iy = 0; iy < n; ++iy)
-      for (int iz = 0; iz < n; ++iz, ++i) {
-        x[3 * i + 0] = (ix + 0.5) * s - half;
-        x[3 * i + 1] = (iy + 0.5) * s - half;
-        x[3 * i + 2] = (iz + 0.5) * s - half;
-      }
-  ens_.set_state(0, x, v);
+  const std::vector<double> x = lattice_positions(config());
+  ens_.set_state(0, x, std::vector<double>(x.size(), 0.0));
   ens_.set_step(0, 0);
 }
 
