@@ -1,8 +1,8 @@
-// Velocity Verlet for velocity-dependent forces (docs/physics.md). The step is four launches over the batch:
+// Velocity Verlet for velocity-dependent forces (docs/physics.md). The step is five launches over the batch:
 //   kick_drift:   v_half = v + a dt/2; r += v_half dt; Lees–Edwards remap of the particles that crossed an x
 //                 face (their z shifts by -+delta and the half-step velocity, the only velocity-like field
 //                 alive here, by -+shear_rate L in z), and periodic wrap of y, z;
-//   (neighbour list update, kernels/cell_list.hpp)
+//   displacement and neighbor_filter (kernels/cell_list.hpp): rebuild test, exact neighbour list;
 //   density:      rho, P and the predictor v~ = v_half + a dt/2 (kernels/density.hpp);
 //   forces:       a(r, v~), then v = v_half + a dt/2 (kernels/forces.hpp).
 // Each member uses its own dt, offset delta (at the new time) and jump.
