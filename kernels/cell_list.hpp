@@ -174,6 +174,9 @@ struct NeighborList {
   Kokkos::View<int**, MemorySpace> neighbors;  // K n x capacity
   int capacity = 0;
   int max_neighbors = 0;  // largest count of the last build
+  // Half list: each pair once, j > g (the pair kernels add it to both particles, kernels/pair_scatter.hpp).
+  // Full list: every j of g. Set before the build; a list filtered from a stored one takes the stored kind.
+  bool half = false;
 
   KOKKOS_INLINE_FUNCTION int count(const int g) const { return counts(g); }
   KOKKOS_INLINE_FUNCTION int neighbor(const int g, const int q) const { return neighbors(g, q); }
@@ -215,6 +218,7 @@ void build_neighbor_list(const ExecutionSpace& exec, const Batch<MemorySpace>& b
   const Batch<MemorySpace> b = batch;
   const CellList<MemorySpace> cl = cells;
   const int n = b.n;
+  const bool half = list.half;
   for (;;) {
     const auto counts = list.counts;
     const auto neighbors = list.neighbors;
@@ -230,10 +234,11 @@ void build_neighbor_list(const ExecutionSpace& exec, const Batch<MemorySpace>& b
           for (int a = 0; a < 3; ++a) x_ref(g, a) = x(g, a);
           int count = 0;
           // Branch-free accept: j is written to the next free slot either way and the slot is kept only
-          // when j is within range (the test is unpredictable: about 1 candidate in 5 passes).
+          // when j is within range (the test is unpredictable: about 1 candidate in 5 passes) and, for a
+          // half list, j > g.
           auto accept = [&](const int j, const double r2) {
             if (count < capacity) neighbors(g, count) = j;
-            count += r2 < cut2 ? 1 : 0;
+            count += (r2 < cut2 && (!half || j > g)) ? 1 : 0;
           };
           if (cl.nc >= 3) {
             for_each_candidate(cl, k, g, md.L, md.offset, [&](const int j, double sx, double sy, double sz) {
@@ -265,7 +270,8 @@ template <class Box, class ExecutionSpace, class MemorySpace>
 void filter_neighbor_list(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, const VectorView<MemorySpace>& x,
                           const NeighborList<MemorySpace>& stored, NeighborList<MemorySpace>& exact) {
   const int total = static_cast<int>(x.extent(0));
-  detail::reserve_rows(exec, exact, total, exact.capacity > 0 ? exact.capacity : 48);
+  exact.half = stored.half;
+  detail::reserve_rows(exec, exact, total, exact.capacity > 0 ? exact.capacity : (stored.half ? 24 : 48));
   const Batch<MemorySpace> b = batch;
   const NeighborList<MemorySpace> in = stored;
   for (;;) {

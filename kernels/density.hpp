@@ -3,56 +3,105 @@
 // launch can form the integrator's predicted velocity v~ = v + a dt/2 (it needs nothing from the neighbours).
 #pragma once
 
+#include <stdexcept>
+
 #include <Kokkos_Core.hpp>
 
 #include "batch.hpp"
 #include "cell_list.hpp"
 #include "cubic_spline.hpp"
+#include "pair_scatter.hpp"
 #include "types.hpp"
 
 namespace sph {
 
+// Density, pressure and the per-particle factors of particle g from its summed kernel values (self term
+// included) and, with predict, the predictor.
+template <class MemorySpace>
+KOKKOS_INLINE_FUNCTION void finish_density(const MemberData& md, const Fields<MemorySpace>& f, const int g,
+                                           const double kernel_sum, const bool predict) {
+  const double r = md.params.mass * kernel_sum;
+  const double P = md.params.eos.pressure(r);
+  f.rho(g) = r;
+  f.p(g) = P;
+  f.p_over_rho2(g) = P / (r * r);
+  f.inv_rho(g) = 1.0 / r;
+  if (predict) {
+    const double half = 0.5 * md.dt;
+    for (int c = 0; c < 3; ++c) f.v_pred(g, c) = f.v(g, c) + f.a(g, c) * half;
+  }
+}
+
+// With a full list: one launch, each particle sums over all its neighbours. With a half list (list.half):
+// a pair launch that adds W_ij to both particles through `scatter` (at least K n entries), then a launch
+// that reads the sums.
 template <class Box, class ExecutionSpace, class MemorySpace>
 void compute_density(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, const Fields<MemorySpace>& f,
-                     const NeighborList<MemorySpace>& list, bool predict) {
+                     const NeighborList<MemorySpace>& list, bool predict, const PairScatter<ExecutionSpace>& scatter) {
   const Batch<MemorySpace> b = batch;
   const NeighborList<MemorySpace> nl = list;
-  const auto x = f.x, v = f.v, v_pred = f.v_pred, a = f.a;
-  const auto rho = f.rho, pressure = f.p, p_over_rho2 = f.p_over_rho2, inv_rho = f.inv_rho;
+  const Fields<MemorySpace> fields = f;
+  const auto x = f.x;
+  if (!nl.half) {
+    Kokkos::parallel_for(
+        "sph::density", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
+          const int k = b.member(t), g = b.particle(t);
+          const MemberData md = b.members(k);
+          const Box box = BoxOf<Box>::make(md);
+          const double h = md.params.h;
+          double sum = CubicSpline::W(0.0, h);
+          const int count = nl.count(g);
+          for (int q = 0; q < count; ++q) {
+            const int j = nl.neighbor(g, q);
+            double d[3] = {x(g, 0) - x(j, 0), x(g, 1) - x(j, 1), x(g, 2) - x(j, 2)};
+            box.minimum_image(d);
+            sum += CubicSpline::W(math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]), h);
+          }
+          finish_density(md, fields, g, sum, predict);
+        });
+    return;
+  }
+  if (scatter.entries() < static_cast<int>(x.extent(0)))
+    throw std::logic_error("compute_density: the half list's scatter has fewer entries than particles");
+  const PairScatter<ExecutionSpace> sc = scatter;
   Kokkos::parallel_for(
-      "sph::density", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
+      "sph::density_pairs", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
         const int k = b.member(t), g = b.particle(t);
         const MemberData md = b.members(k);
         const Box box = BoxOf<Box>::make(md);
         const double h = md.params.h;
-        double sum = CubicSpline::W(0.0, h);
+        const int id = sc.acquire();
+        double sum = 0.0;
         const int count = nl.count(g);
         for (int q = 0; q < count; ++q) {
           const int j = nl.neighbor(g, q);
           double d[3] = {x(g, 0) - x(j, 0), x(g, 1) - x(j, 1), x(g, 2) - x(j, 2)};
           box.minimum_image(d);
-          sum += CubicSpline::W(math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]), h);
+          const double w = CubicSpline::W(math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]), h);
+          sum += w;
+          sc.add(id, j, w);
         }
-        const double r = md.params.mass * sum;
-        const double P = md.params.eos.pressure(r);
-        rho(g) = r;
-        pressure(g) = P;
-        p_over_rho2(g) = P / (r * r);
-        inv_rho(g) = 1.0 / r;
-        if (predict) {
-          const double half = 0.5 * md.dt;
-          for (int c = 0; c < 3; ++c) v_pred(g, c) = v(g, c) + a(g, c) * half;
-        }
+        sc.add(id, g, sum);
+        sc.release(id);
+      });
+  Kokkos::parallel_for(
+      "sph::density", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
+        const int k = b.member(t), g = b.particle(t);
+        const MemberData md = b.members(k);
+        finish_density(md, fields, g, CubicSpline::W(0.0, md.params.h) + sc.take(g), predict);
       });
 }
 
-// One cell, no batch (tests, benchmarks): density and pressure from `list`.
+// One cell, no batch (tests, benchmarks): density and pressure from `list` (full or half).
 template <class ExecutionSpace, class MemorySpace, class Box>
 void compute_density(const ExecutionSpace& exec, const Box& box, const SPHParams& params, const Fields<MemorySpace>& f,
                      const NeighborList<MemorySpace>& list) {
   MemberData m = member_geometry(box, params.cutoff());
   m.params = params;
-  compute_density<Box>(exec, single_member_batch<MemorySpace>(m, static_cast<int>(f.x.extent(0))), f, list, false);
+  const int total = static_cast<int>(f.x.extent(0));
+  const PairScatter<ExecutionSpace> scatter =
+      list.half ? PairScatter<ExecutionSpace>(exec, total, "sph::density_scatter") : PairScatter<ExecutionSpace>();
+  compute_density<Box>(exec, single_member_batch<MemorySpace>(m, total), f, list, false, scatter);
 }
 
 }  // namespace sph

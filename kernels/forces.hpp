@@ -3,11 +3,14 @@
 // members (with the integrator's final kick in the same launch when asked).
 #pragma once
 
+#include <stdexcept>
+
 #include <Kokkos_Core.hpp>
 
 #include "batch.hpp"
 #include "cell_list.hpp"
 #include "cubic_spline.hpp"
+#include "pair_scatter.hpp"
 #include "sph_params.hpp"
 #include "types.hpp"
 
@@ -41,18 +44,60 @@ KOKKOS_INLINE_FUNCTION PairTerms pair_terms(const SPHParams& p, const double d[3
 
 // a_i = (1/m) sum_j (f_ij^pot + f_ij^diss) with velocities `vel` (the predicted velocity in the integrator);
 // with `kick`, also v_i += a_i dt/2 (v holds the half-step velocity then; no other particle reads it here).
+// With a full list one launch gathers every pair twice. With a half list (list.half) a pair launch adds f_ij
+// to i and f_ji = -f_ij to j through `scatter` (at least 3 K n entries), then a launch reads the sums: the pair
+// coefficient is symmetric in (i, j) bit for bit, so Newton's third law holds exactly.
+template <class MemorySpace>
+KOKKOS_INLINE_FUNCTION void finish_acceleration(const MemberData& md, const Fields<MemorySpace>& f, const int g,
+                                                const double sum[3], const bool kick) {
+  const double inv_m = 1.0 / md.params.mass, half = 0.5 * md.dt;
+  for (int a = 0; a < 3; ++a) {
+    const double ai = sum[a] * inv_m;
+    f.a(g, a) = ai;
+    if (kick) f.v(g, a) += ai * half;
+  }
+}
+
 template <class Box, class ExecutionSpace, class MemorySpace>
 void compute_accelerations(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, const Fields<MemorySpace>& f,
-                           const VectorView<MemorySpace>& vel, const NeighborList<MemorySpace>& list, bool kick) {
+                           const VectorView<MemorySpace>& vel, const NeighborList<MemorySpace>& list, bool kick,
+                           const PairScatter<ExecutionSpace>& scatter) {
   const Batch<MemorySpace> b = batch;
   const NeighborList<MemorySpace> nl = list;
-  const auto x = f.x, v = f.v, acc = f.a;
+  const Fields<MemorySpace> fields = f;
+  const auto x = f.x;
   const auto p_over_rho2 = f.p_over_rho2, inv_rho = f.inv_rho;
+  if (!nl.half) {
+    Kokkos::parallel_for(
+        "sph::forces", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
+          const int k = b.member(t), g = b.particle(t);
+          const MemberData md = b.members(k);
+          const Box box = BoxOf<Box>::make(md);
+          double sum[3] = {0.0, 0.0, 0.0};
+          const double pr_i = p_over_rho2(g), ir_i = inv_rho(g);
+          const int count = nl.count(g);
+          for (int q = 0; q < count; ++q) {
+            const int j = nl.neighbor(g, q);
+            double d[3] = {x(g, 0) - x(j, 0), x(g, 1) - x(j, 1), x(g, 2) - x(j, 2)};
+            double dv[3] = {vel(g, 0) - vel(j, 0), vel(g, 1) - vel(j, 1), vel(g, 2) - vel(j, 2)};
+            box.minimum_image(d, dv);
+            const PairTerms pt = pair_terms(md.params, d, dv, pr_i, p_over_rho2(j), ir_i, inv_rho(j));
+            const double c = pt.pot + pt.diss;
+            for (int a = 0; a < 3; ++a) sum[a] += c * d[a];
+          }
+          finish_acceleration(md, fields, g, sum, kick);
+        });
+    return;
+  }
+  if (scatter.entries() < 3 * static_cast<int>(x.extent(0)))
+    throw std::logic_error("compute_accelerations: the half list's scatter has fewer than 3 entries per particle");
+  const PairScatter<ExecutionSpace> sc = scatter;
   Kokkos::parallel_for(
-      "sph::forces", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
+      "sph::forces_pairs", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
         const int k = b.member(t), g = b.particle(t);
         const MemberData md = b.members(k);
         const Box box = BoxOf<Box>::make(md);
+        const int id = sc.acquire();
         double sum[3] = {0.0, 0.0, 0.0};
         const double pr_i = p_over_rho2(g), ir_i = inv_rho(g);
         const int count = nl.count(g);
@@ -63,26 +108,33 @@ void compute_accelerations(const ExecutionSpace& exec, const Batch<MemorySpace>&
           box.minimum_image(d, dv);
           const PairTerms pt = pair_terms(md.params, d, dv, pr_i, p_over_rho2(j), ir_i, inv_rho(j));
           const double c = pt.pot + pt.diss;
-          for (int a = 0; a < 3; ++a) sum[a] += c * d[a];
+          for (int a = 0; a < 3; ++a) {
+            sum[a] += c * d[a];
+            sc.add(id, 3 * j + a, -c * d[a]);
+          }
         }
-        const double inv_m = 1.0 / md.params.mass, half = 0.5 * md.dt;
-        for (int a = 0; a < 3; ++a) {
-          const double ai = sum[a] * inv_m;
-          acc(g, a) = ai;
-          if (kick) v(g, a) += ai * half;
-        }
+        for (int a = 0; a < 3; ++a) sc.add(id, 3 * g + a, sum[a]);
+        sc.release(id);
+      });
+  Kokkos::parallel_for(
+      "sph::forces", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
+        const int k = b.member(t), g = b.particle(t);
+        const double sum[3] = {sc.take(3 * g), sc.take(3 * g + 1), sc.take(3 * g + 2)};
+        finish_acceleration(b.members(k), fields, g, sum, kick);
       });
 }
 
-// One cell, no batch (tests, benchmarks): accelerations from `vel`, no kick.
+// One cell, no batch (tests, benchmarks): accelerations from `vel` (full or half list), no kick.
 template <class ExecutionSpace, class MemorySpace, class Box>
 void compute_accelerations(const ExecutionSpace& exec, const Box& box, const SPHParams& params,
                            const Fields<MemorySpace>& f, const VectorView<MemorySpace>& vel,
                            const NeighborList<MemorySpace>& list) {
   MemberData m = member_geometry(box, params.cutoff());
   m.params = params;
-  compute_accelerations<Box>(exec, single_member_batch<MemorySpace>(m, static_cast<int>(f.x.extent(0))), f, vel, list,
-                             false);
+  const int total = static_cast<int>(f.x.extent(0));
+  const PairScatter<ExecutionSpace> scatter =
+      list.half ? PairScatter<ExecutionSpace>(exec, 3 * total, "sph::force_scatter") : PairScatter<ExecutionSpace>();
+  compute_accelerations<Box>(exec, single_member_batch<MemorySpace>(m, total), f, vel, list, false, scatter);
 }
 
 }  // namespace sph

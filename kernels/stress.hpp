@@ -3,8 +3,8 @@
 //   sigma^kin  = (1/V) m sum_i c_i (x) c_i,     c_i = v_i - shear_rate x_i e_z (peculiar velocity),
 //   sigma^pot  = (1/V) sum_{i<j} r_ij (x) f_ij^pot  = (1/2V) sum_i sum_{j != i} r_ij (x) f_ij^pot,
 //   sigma^diss = (1/V) sum_{i<j} r_ij (x) f_ij^diss (likewise).
-// The full neighbour list visits every pair twice; r_ij (x) f_ij is symmetric in (i, j), so each visit
-// adds half.
+// A full neighbour list visits every pair twice; r_ij (x) f_ij is symmetric in (i, j), so each visit adds
+// half. A half list (list.half) visits each pair once, which adds it whole.
 #pragma once
 
 #include <Kokkos_Core.hpp>
@@ -57,6 +57,7 @@ KOKKOS_INLINE_FUNCTION void add_particle_sums(const MemberData& md, const Box& b
   s.pressure += f.p(g);
   s.internal_energy += p.mass * p.eos.energy_per_mass(rho_i);
   const double pr_i = f.p_over_rho2(g), ir_i = f.inv_rho(g);
+  const double w = nl.half ? 1.0 : 0.5;
   const int count = nl.count(g);
   for (int q = 0; q < count; ++q) {
     const int j = nl.neighbor(g, q);
@@ -66,9 +67,9 @@ KOKKOS_INLINE_FUNCTION void add_particle_sums(const MemberData& md, const Box& b
     const PairTerms t = pair_terms(p, d, dv, pr_i, f.p_over_rho2(j), ir_i, f.inv_rho(j));
     const double f_pot[3] = {t.pot * d[0], t.pot * d[1], t.pot * d[2]};
     const double f_diss[3] = {t.diss * d[0], t.diss * d[1], t.diss * d[2]};
-    s.potential.add_outer(d, f_pot, 0.5);
-    s.dissipative.add_outer(d, f_diss, 0.5);
-    s.dissipation -= 0.5 * t.diss * (dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2]);
+    s.potential.add_outer(d, f_pot, w);
+    s.dissipative.add_outer(d, f_diss, w);
+    s.dissipation -= w * t.diss * (dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2]);
   }
 }
 

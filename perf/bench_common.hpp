@@ -12,6 +12,7 @@
 #include <set>
 #include <sstream>
 #include <string>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -51,12 +52,16 @@ inline sph::Config bench_config(int n_per_side) {
   c.particles.n_per_side = n_per_side;
   return c;
 }
-// The same with run.neighbor_skin = skin (in units of h; 0: the neighbour list is rebuilt every step).
-inline sph::Config bench_config(int n_per_side, double skin) {
+// The same with run.neighbor_skin = skin (in units of h; 0: the neighbour list is rebuilt every step) and
+// run.pair_list = pair_list.
+inline sph::Config bench_config(int n_per_side, double skin, const std::string& pair_list = "auto") {
   sph::Config c = bench_config(n_per_side);
   c.run.neighbor_skin = skin;
+  c.run.pair_list = pair_list;
   return c;
 }
+// Whether the benchmarks' execution space is the host (run.pair_list = "auto" resolves with it).
+constexpr bool kHostExec = std::is_same<Exec::memory_space, Kokkos::HostSpace>::value;
 
 // Step count whose Lees–Edwards offset is (as close as the step allows to) kOffsetFraction L.
 inline std::int64_t offset_step(const sph::Config& c, const sph::Derived& d) {
@@ -166,11 +171,19 @@ constexpr double kFlopIntegrateParticle = kFlopKickDriftParticle + kFlopPredicto
 constexpr double kFlopStressPair = 98;
 constexpr double kFlopStressParticle = 48;
 
-// Useful floating-point work of one step: density and force loops over the exact list's pairs plus the
-// per-particle work (EOS and pair factors, force prefactor, integration). Neighbour search (rebuild, filter,
-// displacement) is not counted as useful work.
-inline double flops_per_step(std::int64_t n_particles, std::int64_t pairs) {
-  return static_cast<double>(pairs) * (kFlopDensityPair + kFlopForcePair) +
+// With a half list (run.pair_list) each pair is computed once and its share scattered to the partner: the
+// pair counts above once per pair, plus the partner's additions (1 for the density, 3 for the force).
+constexpr double kFlopDensityHalfPair = kFlopDensityPair + 1;
+constexpr double kFlopForceHalfPair = kFlopForcePair + 3;
+
+// Useful floating-point work of one step: density and force loops over the exact list's pairs (`pairs`
+// directed pairs: each pair twice with a full list, computed once with a half list) plus the per-particle work
+// (EOS and pair factors, force prefactor, integration). Neighbour search (rebuild, filter, displacement) is
+// not counted as useful work.
+inline double flops_per_step(std::int64_t n_particles, std::int64_t pairs, bool half = false) {
+  const double pair_work = half ? 0.5 * static_cast<double>(pairs) * (kFlopDensityHalfPair + kFlopForceHalfPair)
+                                : static_cast<double>(pairs) * (kFlopDensityPair + kFlopForcePair);
+  return pair_work +
          static_cast<double>(n_particles) * (kFlopDensityParticle + kFlopForceParticle + kFlopIntegrateParticle);
 }
 

@@ -10,6 +10,8 @@
 //   forces           compute_accelerations (pressure + Cleary viscous pair forces; no kick)
 //   stress           reduce_states (the per-sample stress and energy sums; not part of step())
 //   kick_drift       kick_drift: half kick, drift and Lees–Edwards remap
+//   *_half           neighbor_list, neighbor_filter, density, forces and stress with half lists (each pair
+//                    once, the partner's share scattered: run.pair_list = "half", the default on the host)
 //
 // Each iteration is timed by hand around the kernel and a fence of the execution space (manual time).
 // Counters: items_per_second = particles per second, pairs_per_second = entries of the list the kernel
@@ -56,10 +58,14 @@ struct KernelState {
   sph::Fields<Mem> f;
   sph::CellList<Mem> cells;
   sph::NeighborList<Mem> stored, list;  // stored (Verlet) list and the exact list filtered from it
+  sph::NeighborList<Mem> stored_half, list_half;  // the same as half lists (each pair once)
+  sph::PairScatter<Exec> density_scatter, force_scatter;  // the half lists' partner sums
   // kick_drift moves particles: it works on copies of x and v (and the same a).
   sph::Fields<Mem> f_int;
   std::int64_t pairs = 0;         // directed pairs in the exact list
   std::int64_t stored_pairs = 0;  // directed pairs in the stored list
+  std::int64_t half_pairs = 0;    // entries (pairs) of the exact half list
+  std::int64_t stored_half_pairs = 0;
   std::int64_t candidates = 0;    // candidates the stencil hands to the distance test
   Kokkos::View<sph::StateSums*, Mem> sums;
 };
@@ -105,10 +111,18 @@ KernelState& state_for(int n_particles) {
   sph::build_cell_list(exec, s->batch, 1, s->nc, s->f.x, s->cells);
   sph::build_neighbor_list<Box>(exec, s->batch, s->f.x, s->cells, s->stored, s->f.x_ref);
   sph::filter_neighbor_list<Box>(exec, s->batch, s->f.x, s->stored, s->list);
-  sph::compute_density<Box>(exec, s->batch, s->f, s->list, false);  // rho, P, P/rho^2, 1/rho of this state
+  sph::compute_density<Box>(exec, s->batch, s->f, s->list, false, sph::PairScatter<Exec>());  // rho, P, P/rho^2, 1/rho
+  exec.fence();
+  s->stored_half.half = true;
+  sph::build_neighbor_list<Box>(exec, s->batch, s->f.x, s->cells, s->stored_half, s->f.x_ref);
+  sph::filter_neighbor_list<Box>(exec, s->batch, s->f.x, s->stored_half, s->list_half);
+  s->density_scatter = sph::PairScatter<Exec>(exec, s->n, "sphbench::density_scatter");
+  s->force_scatter = sph::PairScatter<Exec>(exec, 3 * s->n, "sphbench::force_scatter");
   exec.fence();
   s->pairs = count_pairs(s->list);
   s->stored_pairs = count_pairs(s->stored);
+  s->half_pairs = count_pairs(s->list_half);
+  s->stored_half_pairs = count_pairs(s->stored_half);
   s->candidates = count_candidates(s->cells, s->box, s->n);
   s->f_int = s->f;
   s->f_int.x = sph::VectorView<Mem>("sphbench::x_int", s->n);
@@ -175,14 +189,14 @@ void bm_neighbor_filter(benchmark::State& st, int n) {
 void bm_density(benchmark::State& st, int n) {
   KernelState& s = state_for(n);
   const Exec exec;
-  timed_loop(st, [&] { sph::compute_density<Box>(exec, s.batch, s.f, s.list, false); });
+  timed_loop(st, [&] { sph::compute_density<Box>(exec, s.batch, s.f, s.list, false, s.density_scatter); });
   set_counters(st, s, s.pairs, static_cast<double>(s.pairs) * kFlopDensityPair + s.n * kFlopDensityParticle);
 }
 
 void bm_forces(benchmark::State& st, int n) {
   KernelState& s = state_for(n);
   const Exec exec;
-  timed_loop(st, [&] { sph::compute_accelerations<Box>(exec, s.batch, s.f, s.f.v, s.list, false); });
+  timed_loop(st, [&] { sph::compute_accelerations<Box>(exec, s.batch, s.f, s.f.v, s.list, false, s.force_scatter); });
   set_counters(st, s, s.pairs, static_cast<double>(s.pairs) * kFlopForcePair + s.n * kFlopForceParticle);
 }
 
@@ -191,6 +205,43 @@ void bm_stress(benchmark::State& st, int n) {
   const Exec exec;
   timed_loop(st, [&] { sph::reduce_states<Box>(exec, s.batch, s.f, s.list, s.sums); });
   set_counters(st, s, s.pairs, static_cast<double>(s.pairs) * kFlopStressPair + s.n * kFlopStressParticle);
+}
+
+// The half-list versions (run.pair_list = "half"): each pair once, the partner's share scattered
+// (kernels/pair_scatter.hpp). pairs_per_second counts the pairs computed (entries of the half list).
+void bm_neighbor_list_half(benchmark::State& st, int n) {
+  KernelState& s = state_for(n);
+  const Exec exec;
+  timed_loop(st, [&] { sph::build_neighbor_list<Box>(exec, s.batch, s.f.x, s.cells, s.stored_half, s.f.x_ref); });
+  set_counters(st, s, s.stored_half_pairs, 0.0);
+}
+
+void bm_neighbor_filter_half(benchmark::State& st, int n) {
+  KernelState& s = state_for(n);
+  const Exec exec;
+  timed_loop(st, [&] { sph::filter_neighbor_list<Box>(exec, s.batch, s.f.x, s.stored_half, s.list_half); });
+  set_counters(st, s, s.stored_half_pairs, 0.0);
+}
+
+void bm_density_half(benchmark::State& st, int n) {
+  KernelState& s = state_for(n);
+  const Exec exec;
+  timed_loop(st, [&] { sph::compute_density<Box>(exec, s.batch, s.f, s.list_half, false, s.density_scatter); });
+  set_counters(st, s, s.half_pairs, static_cast<double>(s.half_pairs) * kFlopDensityHalfPair + s.n * kFlopDensityParticle);
+}
+
+void bm_forces_half(benchmark::State& st, int n) {
+  KernelState& s = state_for(n);
+  const Exec exec;
+  timed_loop(st, [&] { sph::compute_accelerations<Box>(exec, s.batch, s.f, s.f.v, s.list_half, false, s.force_scatter); });
+  set_counters(st, s, s.half_pairs, static_cast<double>(s.half_pairs) * kFlopForceHalfPair + s.n * kFlopForceParticle);
+}
+
+void bm_stress_half(benchmark::State& st, int n) {
+  KernelState& s = state_for(n);
+  const Exec exec;
+  timed_loop(st, [&] { sph::reduce_states<Box>(exec, s.batch, s.f, s.list_half, s.sums); });
+  set_counters(st, s, s.half_pairs, static_cast<double>(s.half_pairs) * kFlopStressPair + s.n * kFlopStressParticle);
 }
 
 // kick_drift forward and then backward (-dt) per iteration, so the particles stay where they are; the time
@@ -254,7 +305,9 @@ void register_all() {
   const std::pair<const char*, Fn> kernels[] = {
       {"cell_list", bm_cell_list}, {"neighbor_list", bm_neighbor_list}, {"neighbor_filter", bm_neighbor_filter},
       {"density", bm_density},     {"forces", bm_forces},
-      {"stress", bm_stress},       {"kick_drift", bm_kick_drift}};
+      {"stress", bm_stress},       {"kick_drift", bm_kick_drift},
+      {"neighbor_list_half", bm_neighbor_list_half}, {"neighbor_filter_half", bm_neighbor_filter_half},
+      {"density_half", bm_density_half}, {"forces_half", bm_forces_half}, {"stress_half", bm_stress_half}};
   const int sizes[] = {1000, 125000, 1000000};
   for (const auto& [name, fn] : kernels)
     for (const int n : sizes)

@@ -91,6 +91,7 @@ struct Options {
   std::string json;
   std::vector<int> n_per_side = {10, 50};
   std::vector<double> skins = {0.3, 0.0};
+  std::vector<std::string> pair_lists = {"auto"};
   std::vector<int> ensemble = {1, 2, 4, 8};  // empty: no ensemble mode
 };
 
@@ -98,6 +99,7 @@ struct CaseResult {
   std::string name;  // default, cell50, ...
   double skin = 0;   // run.neighbor_skin as configured
   double effective_skin = 0;
+  bool half = false;  // run.pair_list as resolved: half list (each pair once) or full
   int n_per_side = 0;
   int n = 0;
   std::int64_t steps = 0;  // plain loop
@@ -142,11 +144,11 @@ std::string skin_string(double skin) {
   std::snprintf(buf, sizeof buf, "%g", skin);
   return buf;
 }
-std::string CaseResult::label() const { return name + "/skin" + skin_string(skin); }
+std::string CaseResult::label() const { return name + "/skin" + skin_string(skin) + (half ? "/half" : "/full"); }
 
 const char* usage() {
   return "usage: bench_step [--kokkos-threads=N] [--quick] [--json FILE] [--min-time SECONDS] [--n-per-side LIST]\n"
-         "                  [--skin LIST] [--ensemble LIST]\n"
+         "                  [--skin LIST] [--pair-list LIST] [--ensemble LIST]\n"
          "       bench_step --help | --print-space\n"
          "  Times Simulation<DefaultExecutionSpace>::step() on the sheared benchmark state (perturbed lattice,\n"
          "  streaming velocity, Lees-Edwards offset 0.37 L), then again with its phases fenced and timed\n"
@@ -157,6 +159,8 @@ const char* usage() {
          "  --n-per-side LIST  comma-separated cases (default 10,50: N = 1000 and 125000)\n"
          "  --skin LIST        run.neighbor_skin values, in units of h, each case runs with each (default 0.3,0;\n"
          "                     0 rebuilds the neighbour list every step)\n"
+         "  --pair-list LIST   run.pair_list values (auto, half, full), each case runs with each (default auto:\n"
+         "                     half on the host, full on GPUs)\n"
          "  --ensemble LIST    member counts K of the ensemble mode on N = 1000, with the first skin (default\n"
          "                     1,2,4,8; 0 or an empty list: no ensemble mode)\n"
          "  --print-space      print the execution space and whether it is the host, then exit\n";
@@ -206,6 +210,13 @@ bool parse_args(int argc, char** argv, Options& o) {
           return v;
         });
         if (o.skins.empty()) throw std::invalid_argument("--skin needs at least one value");
+      } else if (is("--pair-list")) {
+        o.pair_lists = parse_list<std::string>(value("--pair-list"), [](const std::string& s) {
+          if (s != "auto" && s != "half" && s != "full")
+            throw std::invalid_argument("--pair-list values are auto, half or full (run.pair_list)");
+          return s;
+        });
+        if (o.pair_lists.empty()) throw std::invalid_argument("--pair-list needs at least one value");
       } else if (is("--ensemble")) {
         o.ensemble = parse_list<int>(value("--ensemble"), [](const std::string& s) {
           const int v = std::stoi(s);
@@ -247,12 +258,13 @@ Budget budget_for(int n, double skin, const Options& opt) {
   return b;
 }
 
-CaseResult run_case(int n_per_side, double skin, const Options& opt) {
+CaseResult run_case(int n_per_side, double skin, const std::string& pair_list, const Options& opt) {
   CaseResult r;
   r.n_per_side = n_per_side;
   r.skin = skin;
   r.name = n_per_side == 10 ? "default" : "cell" + std::to_string(n_per_side);
-  const sph::Config config = bench_config(n_per_side, skin);
+  const sph::Config config = bench_config(n_per_side, skin, pair_list);
+  r.half = sph::uses_half_list(config, kHostExec);
   r.effective_skin = sph::effective_neighbor_skin(config);
   sph::Simulation<Exec> sim = sheared_simulation(config);
   r.n = sim.n_particles();
@@ -294,7 +306,7 @@ CaseResult run_case(int n_per_side, double skin, const Options& opt) {
 
   const sph::LeesEdwardsBox box{sim.derived().L, sim.offset(), sim.config().shear.shear_rate * sim.derived().L};
   r.pairs = exact_pairs(sim.positions(), box, sim.params().cutoff());
-  r.flop_per_step = flops_per_step(r.n, r.pairs);
+  r.flop_per_step = flops_per_step(r.n, r.pairs, r.half);
   r.gflops = r.flop_per_step / (r.us_per_step * 1e-6) * 1e-9;
   r.finite = all_finite(sim.densities()) && all_finite(sim.positions());
   return r;
@@ -307,7 +319,7 @@ EnsembleResult run_ensemble(int members, double skin, const Options& opt) {
   r.members = members;
   r.skin = skin;
   const int n_per_side = 10;
-  const sph::Config config = bench_config(n_per_side, skin);
+  const sph::Config config = bench_config(n_per_side, skin, opt.pair_lists.front());
   sph::Ensemble<Exec> ens(std::vector<sph::Config>(members, config), sph::Boundary::LeesEdwards);
   for (int k = 0; k < members; ++k) {
     sph::Simulation<Exec> sim = sheared_simulation(config, kSeed + static_cast<std::uint64_t>(k));
@@ -388,7 +400,8 @@ int main(int argc, char** argv) {
 
   std::vector<CaseResult> results;
   for (const int n : opt.n_per_side)
-    for (const double skin : opt.skins) results.push_back(run_case(n, skin, opt));
+    for (const double skin : opt.skins)
+      for (const std::string& pl : opt.pair_lists) results.push_back(run_case(n, skin, pl, opt));
   std::vector<EnsembleResult> ensembles;
   for (const int k : opt.ensemble) ensembles.push_back(run_ensemble(k, opt.skins.front(), opt));
   const std::string load_end = load_average();
@@ -408,10 +421,10 @@ int main(int argc, char** argv) {
               peak_cores == 1 ? "" : "s", peak_threads, m.on_host ? "" : " (not comparable: device execution space)");
   std::printf("compiled for: %s\n", compiled_isa().c_str());
   std::printf("state: sc lattice h = s, perturbed +-0.2 s (no packing), streaming velocity, Lees-Edwards offset 0.37 L\n\n");
-  std::printf("%-17s %8s %6s %10s %10s %9s %14s %10s %9s %8s %7s %8s\n", "case", "N", "steps", "us/step", "median",
+  std::printf("%-22s %8s %6s %10s %10s %9s %14s %10s %9s %8s %7s %8s\n", "case", "N", "steps", "us/step", "median",
               "steps/s", "particle-st/s", "pairs/step", "rebuild%", "GFLOP/s", "%peak", "others%");
   for (const auto& r : results)
-    std::printf("%-17s %8d %6lld %10.1f %10.1f %9.1f %14.4g %10lld %9.1f %8.2f %7.2f %8.1f\n", r.label().c_str(), r.n,
+    std::printf("%-22s %8d %6lld %10.1f %10.1f %9.1f %14.4g %10lld %9.1f %8.2f %7.2f %8.1f\n", r.label().c_str(), r.n,
                 static_cast<long long>(r.steps), r.us_per_step, r.us_per_step_median, r.steps_per_second,
                 r.particle_steps_per_second, static_cast<long long>(r.pairs), r.rebuilds_per_100_steps(), r.gflops,
                 peak_threads > 0 ? 100.0 * r.gflops / peak_threads : 0.0, 100.0 * r.others_cpu);
@@ -421,11 +434,11 @@ int main(int argc, char** argv) {
 
   std::printf("\nshare of each phase of step() (StepTimer: the same step() with each phase fenced; us/step and %% of the "
               "phase sum)\n");
-  std::printf("%-17s", "case");
+  std::printf("%-22s", "case");
   for (const auto& k : results.front().kernels.names) std::printf(" %18s", k.c_str());
   std::printf(" %9s %9s %9s %11s\n", "phases", "fenced", "step()", "us/rebuild");
   for (const auto& r : results) {
-    std::printf("%-17s", r.label().c_str());
+    std::printf("%-22s", r.label().c_str());
     for (std::size_t g = 0; g < r.kernels.t.size(); ++g) {
       char cell[40];
       std::snprintf(cell, sizeof cell, "%.1f (%.1f%%)", 1e6 * r.kernels.t[g],
@@ -441,16 +454,20 @@ int main(int argc, char** argv) {
               " all steps, and us/rebuild the same per rebuild; displacement is the rebuild test, skipped with skin 0;\n"
               " density includes the predictor, forces the final kick)\n");
 
-  std::printf("\nuseful FLOP per pair: density %.0f, forces %.0f; per particle: %.0f (density and EOS %.0f, force "
+  std::printf("\nuseful FLOP per directed pair (full list): density %.0f, forces %.0f; per pair of a half list: density "
+              "%.0f, forces %.0f; per particle: %.0f (density and EOS %.0f, force "
               "prefactor %.0f, integration %.0f = kick_drift %.0f + predictor %.0f + kick %.0f)\n",
-              kFlopDensityPair, kFlopForcePair, kFlopDensityParticle + kFlopForceParticle + kFlopIntegrateParticle,
+              kFlopDensityPair, kFlopForcePair, kFlopDensityHalfPair, kFlopForceHalfPair, kFlopDensityParticle + kFlopForceParticle + kFlopIntegrateParticle,
               kFlopDensityParticle, kFlopForceParticle, kFlopIntegrateParticle, kFlopKickDriftParticle,
               kFlopPredictorParticle, kFlopKickParticle);
   std::printf("phase rates (fenced):");
-  for (const auto& r : results)
+  for (const auto& r : results) {
+    const double density_pairs = r.half ? 0.5 * r.pairs * kFlopDensityHalfPair : r.pairs * kFlopDensityPair;
+    const double force_pairs = r.half ? 0.5 * r.pairs * kFlopForceHalfPair : r.pairs * kFlopForcePair;
     std::printf("  %s: density %.2f GFLOP/s, forces %.2f GFLOP/s;", r.label().c_str(),
-                (r.pairs * kFlopDensityPair + r.n * (kFlopDensityParticle + kFlopPredictorParticle)) / r.kernels.of("density") * 1e-9,
-                (r.pairs * kFlopForcePair + r.n * (kFlopForceParticle + kFlopKickParticle)) / r.kernels.of("forces") * 1e-9);
+                (density_pairs + r.n * (kFlopDensityParticle + kFlopPredictorParticle)) / r.kernels.of("density") * 1e-9,
+                (force_pairs + r.n * (kFlopForceParticle + kFlopKickParticle)) / r.kernels.of("forces") * 1e-9);
+  }
   std::printf("\n");
 
   if (!ensembles.empty()) {
@@ -520,6 +537,7 @@ int main(int argc, char** argv) {
     for (std::size_t c = 0; c < results.size(); ++c) {
       const auto& r = results[c];
       out << "    {\"name\": " << json_string(r.name) << ", \"label\": " << json_string(r.label())
+          << ", \"pair_list\": " << json_string(r.half ? "half" : "full")
           << ", \"skin\": " << json_number(r.skin) << ", \"effective_skin\": " << json_number(r.effective_skin)
           << ", \"n_per_side\": " << r.n_per_side << ", \"n_particles\": " << r.n
           << ", \"steps\": " << r.steps << ", \"us_per_step\": " << json_number(r.us_per_step)

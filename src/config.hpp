@@ -45,6 +45,7 @@ struct RunConfig {
   std::int64_t step_limit = 2000000;
   bool allow_long = false;
   double neighbor_skin = 0.3;  // in units of h; 0: neighbour list rebuilt every step
+  std::string pair_list = "auto";  // "auto", "half" or "full" (see uses_half_list)
 };
 
 struct Config {
@@ -73,6 +74,10 @@ void validate(const Config& config);
 // run.neighbor_skin as used: reduced, if need be, so that the list range (2 + skin) h stays below L/2 (small
 // boxes with large h/s); a performance setting, so this never changes results beyond round-off.
 double effective_neighbor_skin(const Config& config);
+// run.pair_list as used: "half" and "full" as given; "auto" is half on host backends (each pair once, its
+// contribution scattered to both particles without atomics) and full on GPUs (each pair gathered twice, no
+// atomics). Like the skin, a performance setting: it changes results only at round-off level.
+bool uses_half_list(const Config& config, bool host_backend);
 // The resolved configuration as TOML text; parse_config(to_toml(c)) reproduces c exactly.
 std::string to_toml(const Config& config);
 // Every input key as "section.key", in the order of docs/input.md and to_toml().

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 
 #include <fmt/format.h>
 
@@ -41,6 +42,11 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+template <class E>
+constexpr bool is_host_backend() {
+  return std::is_same<typename E::memory_space, Kokkos::HostSpace>::value;
+}
+
 // Times one phase of a step into `slot` when a timer is set (fenced), runs it plainly otherwise.
 template <class E, class F>
 void timed(const E& exec, double* slot, F&& f) {
@@ -76,15 +82,19 @@ Ensemble<E>::Ensemble(const std::vector<Config>& configs, Boundary boundary, con
     m.list_cutoff = (2.0 + effective_neighbor_skin(m.config)) * m.derived.h;
     const int n = static_cast<int>(m.derived.n_particles);
     const int nc = cells_per_side(m.derived.L, m.list_cutoff);
+    const bool half = uses_half_list(m.config, is_host_backend<E>());
     if (k == 0) {
       n_ = n;
       nc_ = nc;
       skin_ = effective_neighbor_skin(m.config);
-    } else if (n != n_ || nc != nc_ || effective_neighbor_skin(m.config) != skin_) {
+      half_ = half;
+    } else if (n != n_ || nc != nc_ || effective_neighbor_skin(m.config) != skin_ || half != half_) {
       throw std::invalid_argument(fmt::format(
-          "Ensemble: member {} has {} particles, {} cells per side and run.neighbor_skin = {}; member 0 has {}, {} "
-          "and {} (members must agree in particles.n_per_side, particles.h_over_s and run.neighbor_skin)",
-          k, n, nc, effective_neighbor_skin(m.config), n_, nc_, skin_));
+          "Ensemble: member {} has {} particles, {} cells per side, run.neighbor_skin = {} and a {} pair list; "
+          "member 0 has {}, {}, {} and a {} list (members must agree in particles.n_per_side, particles.h_over_s, "
+          "run.neighbor_skin and run.pair_list)",
+          k, n, nc, effective_neighbor_skin(m.config), half ? "half" : "full", n_, nc_, skin_,
+          half_ ? "half" : "full"));
     }
     members_.push_back(m);
   }
@@ -97,6 +107,11 @@ Ensemble<E>::Ensemble(const std::vector<Config>& configs, Boundary boundary, con
   sample_storage_ = IndexView<memory_space>("sph::sample_tasks", K);
   displacement_ = ScalarView<memory_space>("sph::displacement", K);
   sums_ = Kokkos::View<StateSums*, memory_space>("sph::state_sums", K);
+  stored_.half = half_;
+  if (half_) {
+    density_scatter_ = PairScatter<E>(exec_, K * n_, "sph::density_scatter");
+    force_scatter_ = PairScatter<E>(exec_, 3 * K * n_, "sph::force_scatter");
+  }
 
   // Lattice at rest.
   for (int k = 0; k < K; ++k) {
@@ -223,7 +238,7 @@ void Ensemble<E>::exact_lists_and_density(const Batch<memory_space>& b, bool pre
     timed(exec_, timer_ ? &timer_->filter : nullptr,
           [&] { filter_neighbor_list<Box>(exec_, b, f_.x, stored_, exact_); });
     timed(exec_, timer_ ? &timer_->density : nullptr,
-          [&] { compute_density<Box>(exec_, b, f_, exact_, predict); });
+          [&] { compute_density<Box>(exec_, b, f_, exact_, predict, density_scatter_); });
   });
 }
 
@@ -234,7 +249,7 @@ void Ensemble<E>::prepare() {
   const Batch<memory_space> b = batch_of(all, task_storage_);
   update_lists(all, b, true);
   exact_lists_and_density(b, false);
-  with_box([&](auto box) { compute_accelerations<decltype(box)>(exec_, b, f_, f_.v, exact_, false); });
+  with_box([&](auto box) { compute_accelerations<decltype(box)>(exec_, b, f_, f_.v, exact_, false, force_scatter_); });
   exec_.fence();
 }
 
@@ -249,7 +264,7 @@ void Ensemble<E>::step() {
   update_lists(members, b, false);
   exact_lists_and_density(b, true);
   timed(exec_, timer_ ? &timer_->forces : nullptr, [&] {
-    with_box([&](auto box) { compute_accelerations<decltype(box)>(exec_, b, f_, f_.v_pred, exact_, true); });
+    with_box([&](auto box) { compute_accelerations<decltype(box)>(exec_, b, f_, f_.v_pred, exact_, true, force_scatter_); });
   });
   if (timer_) ++timer_->steps;
   exec_.fence();
@@ -338,7 +353,7 @@ Snapshot Ensemble<E>::snapshot(int k) {
   const std::vector<double> a_keep = accelerations(k);
   write_member_table();
   const Batch<memory_space> b = batch_of({k}, sample_storage_);
-  with_box([&](auto box) { compute_accelerations<decltype(box)>(exec_, b, f_, f_.v, exact_, false); });
+  with_box([&](auto box) { compute_accelerations<decltype(box)>(exec_, b, f_, f_.v, exact_, false, force_scatter_); });
   Snapshot out;
   out.step = members_[k].step;
   out.time = time(k);
@@ -380,9 +395,13 @@ std::vector<std::vector<int>> Ensemble<E>::current_neighbor_sets(int k) const {
   std::vector<std::vector<int>> out(n_);
   for (int i = 0; i < n_; ++i) {
     const int g = k * n_ + i;
-    for (int q = 0; q < counts(g); ++q) out[i].push_back(nb(g, q) - k * n_);
-    std::sort(out[i].begin(), out[i].end());
+    for (int q = 0; q < counts(g); ++q) {
+      const int j = nb(g, q) - k * n_;
+      out[i].push_back(j);
+      if (exact_.half) out[j].push_back(i);  // a half list holds (i, j) once, j > i
+    }
   }
+  for (auto& row : out) std::sort(row.begin(), row.end());
   return out;
 }
 

@@ -18,6 +18,7 @@
 #include "batch.hpp"
 #include "cell_list.hpp"
 #include "config.hpp"
+#include "pair_scatter.hpp"
 #include "run_record.hpp"
 #include "stress.hpp"
 #include "types.hpp"
@@ -139,6 +140,7 @@ class Ensemble {
   int n_ = 0;
   int nc_ = 1;
   double skin_ = 0.0;  // in units of h
+  bool half_ = false;  // half neighbour lists (run.pair_list, uses_half_list)
   StepTimer* timer_ = nullptr;
 
   Fields<memory_space> f_;
@@ -149,6 +151,7 @@ class Ensemble {
   Kokkos::View<StateSums*, memory_space> sums_;
   CellList<memory_space> cells_;
   NeighborList<memory_space> stored_, exact_;
+  PairScatter<ExecutionSpace> density_scatter_, force_scatter_;  // with half lists
 };
 
 #ifdef KOKKOS_ENABLE_SERIAL

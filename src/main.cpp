@@ -217,7 +217,7 @@ int main(int argc, char* argv[]) {
   run->add_flag("--print-config", print_config, "print the resolved input as TOML and exit");
 
   auto* ens = app.add_subcommand("ensemble", "run several cases at once through the ensemble engine (same "
-                                             "n_per_side, h_over_s and run.neighbor_skin)");
+                                             "n_per_side, h_over_s, run.neighbor_skin and run.pair_list)");
   std::vector<std::string> ens_files, ens_overrides;
   bool ens_allow_long = false;
   std::string ens_progress = "auto";

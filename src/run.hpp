@@ -59,7 +59,7 @@ struct MemberOutcome {
 // Runs several configurations at once through the ensemble engine (src/ensemble.hpp): each member is packed,
 // then all step together; each writes its own run file and drops out when it reaches its n_steps. A member
 // that cannot start or fails (bad input, packing, output file, non-finite state) stops alone; SIGINT/SIGTERM
-// stop all, with everything written. The members must share n_per_side, h_over_s and run.neighbor_skin
+// stop all, with everything written. The members must share n_per_side, h_over_s, run.neighbor_skin and run.pair_list
 // (std::invalid_argument otherwise). No step limit here (callers decide). Fault injection applies to member 0.
 template <class E>
 std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, const RunOptions& options = RunOptions());

@@ -615,7 +615,7 @@ SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
   write_sweep_file(outcome.sweep_file, spec, plan, jobs);
 
   // Children: the ensemble engine runs the pending members of each compatible group (same n_per_side,
-  // h_over_s and neighbour skin) as one `sphshear ensemble` process on all cores; the process engine runs
+  // h_over_s, neighbour skin and pair list) as one `sphshear ensemble` process on all cores; the process engine runs
   // one `sphshear run` per member, several at once.
   std::vector<Child> children;
   const bool ensemble = options.engine != "processes";
@@ -627,7 +627,7 @@ SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
       for (Child& ch : children) {
         const Config& o = jobs[ch.jobs[0]].config;
         if (o.particles.n_per_side == c.particles.n_per_side && o.particles.h_over_s == c.particles.h_over_s &&
-            effective_neighbor_skin(o) == effective_neighbor_skin(c))
+            effective_neighbor_skin(o) == effective_neighbor_skin(c) && o.run.pair_list == c.run.pair_list)
           group = &ch;
       }
       if (!group) {

@@ -317,6 +317,20 @@ TEST(ConfigValidate, NonFiniteDoublesRejectedByName) {
   EXPECT_CONTAINS(error_of([] { sph::validate(with_overrides({"fluid.rho0=-inf"})); }), "fluid.rho0 = -inf");
 }
 
+TEST(Config, PairList) {
+  EXPECT_EQ(with_overrides({}).run.pair_list, "auto");
+  EXPECT_TRUE(sph::uses_half_list(with_overrides({}), true));
+  EXPECT_FALSE(sph::uses_half_list(with_overrides({}), false));
+  EXPECT_TRUE(sph::uses_half_list(with_overrides({"run.pair_list=half"}), false));
+  EXPECT_FALSE(sph::uses_half_list(with_overrides({"run.pair_list=full"}), true));
+  const std::string e = error_of([] { sph::validate(with_overrides({"run.pair_list=twice"})); });
+  EXPECT_CONTAINS(e, "run.pair_list");
+  EXPECT_CONTAINS(e, "\"twice\"");
+  EXPECT_CONTAINS(e, "\"auto\", \"half\" or \"full\"");
+  const sph::Config c = with_overrides({"run.pair_list=full"});
+  EXPECT_EQ(sph::parse_config(sph::to_toml(c)).run.pair_list, "full");
+}
+
 // ---- Overrides -----------------------------------------------------------------------------------------
 
 TEST(ConfigOverrides, NumbersBoolsAndStrings) {
@@ -465,7 +479,7 @@ TEST(ConfigDocs, EveryKeyIsDocumented) {
   std::stringstream doc;
   doc << in.rdbuf();
   const std::vector<std::string> keys = sph::config_key_names();
-  EXPECT_EQ(keys.size(), 21u);
+  EXPECT_EQ(keys.size(), 22u);
   for (const std::string& key : keys) {
     const std::string section = key.substr(0, key.find('.')), name = key.substr(key.find('.') + 1);
     EXPECT_CONTAINS(doc.str(), "[" + section + "]");

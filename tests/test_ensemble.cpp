@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <limits>
 #include <sstream>
+#include <string>
 #include <vector>
 
 #include <sys/wait.h>
@@ -60,12 +61,15 @@ double max_abs_diff(const std::vector<double>& a, const std::vector<double>& b) 
   return m;
 }
 
-TYPED_TEST(EnsembleEngine, MembersEqualTheSameRunsAlone) {
-  const std::vector<sph::Config> configs = three_members();
-  std::vector<sph::Simulation<TypeParam>> alone;
-  sph::Ensemble<TypeParam> ens(configs);
+// Members of an ensemble against the same runs alone, with the given run.pair_list.
+template <class E>
+void expect_members_equal_runs_alone(const std::string& pair_list) {
+  std::vector<sph::Config> configs = three_members();
+  for (auto& c : configs) c.run.pair_list = pair_list;
+  std::vector<sph::Simulation<E>> alone;
+  sph::Ensemble<E> ens(configs);
   for (int k = 0; k < 3; ++k) {
-    alone.push_back(start<TypeParam>(configs[k], 10 + k));
+    alone.push_back(start<E>(configs[k], 10 + k));
     ens.set_state(k, alone[k].positions(), alone[k].velocities());
   }
   ens.prepare();
@@ -76,13 +80,20 @@ TYPED_TEST(EnsembleEngine, MembersEqualTheSameRunsAlone) {
     for (int k = 0; k < 3; ++k)
       if (k != 1 || step <= 40) alone[k].step();
   }
+  // A full list gathers each particle's sums in its own work item: the same arithmetic in the same order
+  // whatever the batch, bit for bit. A half list scatters the partner's share into one copy per thread
+  // (kernels/pair_scatter.hpp); which thread handles a particle depends on the batch's size, so on more than
+  // one thread the copies add the same terms in another grouping: round-off (about 1e-16 relative per sum),
+  // which 120 steps amplify to at most about 1e-13 here. On one thread the order is the same: bit for bit.
+  const bool exact = pair_list == "full" || E().concurrency() == 1;
   for (int k = 0; k < 3; ++k) {
     SCOPED_TRACE(k);
+    const sph::Derived d = sph::derive(configs[k]);
+    const double v_scale = configs[k].shear.shear_rate * d.L;
     EXPECT_EQ(ens.step_count(k), k == 1 ? 40 : 120);
-    // Same kernels, same per-particle arithmetic, same neighbour order: bit for bit.
-    EXPECT_EQ(max_abs_diff(ens.positions(k), alone[k].positions()), 0.0);
-    EXPECT_EQ(max_abs_diff(ens.velocities(k), alone[k].velocities()), 0.0);
-    EXPECT_EQ(max_abs_diff(ens.densities(k), alone[k].densities()), 0.0);
+    EXPECT_LE(max_abs_diff(ens.positions(k), alone[k].positions()), exact ? 0.0 : 1e-12 * d.L);
+    EXPECT_LE(max_abs_diff(ens.velocities(k), alone[k].velocities()), exact ? 0.0 : 1e-11 * v_scale);
+    EXPECT_LE(max_abs_diff(ens.densities(k), alone[k].densities()), exact ? 0.0 : 1e-13 * configs[k].fluid.rho0);
     EXPECT_EQ(ens.list_builds(k), alone[k].list_builds());
     // Stress sums: one team per member in the ensemble; alone, a member may get all threads, which changes
     // the order of the reduction (round-off only; equal on one thread).
@@ -94,11 +105,48 @@ TYPED_TEST(EnsembleEngine, MembersEqualTheSameRunsAlone) {
                        std::fabs(a.dissipative.t[q] - b.dissipative.t[q])});
     }
     ASSERT_GT(scale, 0.0);
-    if (TypeParam().concurrency() == 1) {
+    if (E().concurrency() == 1) {
       EXPECT_EQ(diff, 0.0);
     }
-    EXPECT_LE(diff, 1e-12 * scale);
+    EXPECT_LE(diff, exact ? 1e-12 * scale : 1e-10 * scale);
   }
+}
+
+TYPED_TEST(EnsembleEngine, MembersEqualTheSameRunsAloneFullList) { expect_members_equal_runs_alone<TypeParam>("full"); }
+TYPED_TEST(EnsembleEngine, MembersEqualTheSameRunsAloneHalfList) { expect_members_equal_runs_alone<TypeParam>("half"); }
+
+// The half list (each pair once, scattered to both particles) against the full list (each pair gathered
+// twice): the same pair terms, summed in another order, so the same trajectory to round-off; the same
+// neighbour sets and rebuild steps.
+TYPED_TEST(EnsembleEngine, HalfListEqualsFullList) {
+  sph::Config c = three_members()[0];
+  c.run.pair_list = "full";
+  sph::Simulation<TypeParam> full = start<TypeParam>(c, 7);
+  c.run.pair_list = "half";
+  sph::Simulation<TypeParam> half = start<TypeParam>(c, 7);
+  const sph::Derived d = sph::derive(c);
+  for (int step = 1; step <= 100; ++step) {
+    full.step();
+    half.step();
+  }
+  EXPECT_EQ(half.list_builds(), full.list_builds());
+  EXPECT_GT(full.list_builds(), 1);
+  EXPECT_LE(max_abs_diff(half.positions(), full.positions()), 1e-12 * d.L);
+  EXPECT_LE(max_abs_diff(half.velocities(), full.velocities()), 1e-11 * c.shear.shear_rate * d.L);
+  EXPECT_LE(max_abs_diff(half.densities(), full.densities()), 1e-13 * c.fluid.rho0);
+  EXPECT_GT(max_abs_diff(half.velocities(), std::vector<double>(3 * d.n_particles, 0.0)), 0.0);
+  const sph::StateSums a = half.sums(), b = full.sums();
+  for (int q = 0; q < 9; ++q) {
+    SCOPED_TRACE(q);
+    EXPECT_NEAR(a.potential.t[q], b.potential.t[q], 1e-10 * std::fabs(b.potential.t[0]));
+    EXPECT_NEAR(a.dissipative.t[q], b.dissipative.t[q], 1e-10 * std::fabs(b.dissipative.t[2]) + 1e-300);
+    EXPECT_NEAR(a.kinetic.t[q], b.kinetic.t[q], 1e-10 * std::fabs(b.kinetic.t[0]));
+  }
+  EXPECT_NEAR(a.dissipation, b.dissipation, 1e-10 * std::fabs(b.dissipation));
+  EXPECT_GT(b.dissipation, 0.0);
+  // Momentum: the half list applies f_ji = -f_ij exactly, so the peculiar momentum stays at round-off.
+  const double p_scale = d.mass * c.shear.shear_rate * d.L * d.n_particles;
+  for (int a2 = 0; a2 < 3; ++a2) EXPECT_LE(std::fabs(a.momentum_peculiar[a2] - b.momentum_peculiar[a2]), 1e-12 * p_scale);
 }
 
 TYPED_TEST(EnsembleEngine, MembersMustShareParticleCountAndCells) {

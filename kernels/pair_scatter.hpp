@@ -1,0 +1,62 @@
+// Sums over a half neighbour list (each pair once): the kernel of particle g adds the pair's contribution to
+// its own sum and scatters the partner's share to j. PairScatter holds the scattered sums between the pair
+// launch and the launch that reads them.
+//
+// Host backends (few threads) use one copy of the sums per thread (the thread's UniqueToken), so the pair
+// launch needs no atomics; the reading launch adds the copies in a fixed order (copy 0, 1, ...) and sets
+// them back to zero. With a static schedule the result is then the same from run to run for a given thread
+// count and batch. Devices, and hosts with more than kMaxCopies threads, use a single copy updated
+// atomically (the order of the additions, and so the last bits, then vary between runs).
+#pragma once
+
+#include <string>
+#include <type_traits>
+
+#include <Kokkos_Core.hpp>
+
+namespace sph {
+
+template <class ExecutionSpace>
+struct PairScatter {
+  using memory_space = typename ExecutionSpace::memory_space;
+  using Token = Kokkos::Experimental::UniqueToken<ExecutionSpace, Kokkos::Experimental::UniqueTokenScope::Global>;
+  static constexpr int kMaxCopies = 16;
+
+  Kokkos::View<double**, Kokkos::LayoutRight, memory_space> copies;  // n_copies x (entries); zero between uses
+  Token token;
+  int n_copies = 0;
+  bool atomic = true;
+
+  PairScatter() = default;
+  // Room for `entries` sums, all zero.
+  PairScatter(const ExecutionSpace& exec, int entries, const std::string& label) : token(exec) {
+    const bool host = std::is_same<memory_space, Kokkos::HostSpace>::value;
+    atomic = !host || token.size() > kMaxCopies;
+    n_copies = atomic ? 1 : token.size();
+    copies = Kokkos::View<double**, Kokkos::LayoutRight, memory_space>(label, n_copies, entries);
+  }
+  int entries() const { return static_cast<int>(copies.extent(1)); }
+
+  // The copy this thread adds to, for the duration of one work item (release it at the end).
+  KOKKOS_INLINE_FUNCTION int acquire() const { return atomic ? 0 : token.acquire(); }
+  KOKKOS_INLINE_FUNCTION void release(const int id) const {
+    if (!atomic) token.release(id);
+  }
+  KOKKOS_INLINE_FUNCTION void add(const int id, const int entry, const double w) const {
+    if (atomic)
+      Kokkos::atomic_add(&copies(0, entry), w);
+    else
+      copies(id, entry) += w;
+  }
+  // The sum of all copies at `entry`, which are set back to zero. Only after the pair launch has finished.
+  KOKKOS_INLINE_FUNCTION double take(const int entry) const {
+    double s = 0.0;
+    for (int c = 0; c < n_copies; ++c) {
+      s += copies(c, entry);
+      copies(c, entry) = 0.0;
+    }
+    return s;
+  }
+};
+
+}  // namespace sph
