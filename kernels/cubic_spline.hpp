@@ -23,10 +23,9 @@ struct CubicSpline {
     const double a = math::max(2.0 - q, 0.0), b = math::max(1.0 - q, 0.0);
     return inv_4pi * (-3.0 * a * a + 12.0 * b * b);
   }
-  KOKKOS_INLINE_FUNCTION static double W(double r, double h) {
-    const double ih = 1.0 / h;
-    return f(r * ih) * ih * ih * ih;
-  }
+  KOKKOS_INLINE_FUNCTION static double W(double r, double h) { return W_inv(r, 1.0 / h); }
+  // The same from ih = 1/h (pair loops compute it once, outside the loop).
+  KOKKOS_INLINE_FUNCTION static double W_inv(double r, double ih) { return f(r * ih) * ih * ih * ih; }
   // grad W_ij = r_ij f'(q) / (r_ij h^4): this returns the scalar f'(q) / (r h^4) that multiplies r_ij
   // (finite as r -> 0 only because f'(0) = 0; callers never pass r = 0: the self pair is not a pair).
   KOKKOS_INLINE_FUNCTION static double grad_factor(double r, double h) {

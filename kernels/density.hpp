@@ -48,14 +48,14 @@ void compute_density(const ExecutionSpace& exec, const Batch<MemorySpace>& batch
           const int k = b.member(t), g = b.particle(t);
           const MemberData md = b.members(k);
           const Box box = BoxOf<Box>::make(md);
-          const double h = md.params.h;
-          double sum = CubicSpline::W(0.0, h);
+          const double ih = 1.0 / md.params.h;
+          double sum = CubicSpline::W_inv(0.0, ih);
           const int count = nl.count(g);
           for (int q = 0; q < count; ++q) {
             const int j = nl.neighbor(g, q);
             double d[3] = {x(g, 0) - x(j, 0), x(g, 1) - x(j, 1), x(g, 2) - x(j, 2)};
             box.minimum_image(d);
-            sum += CubicSpline::W(math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]), h);
+            sum += CubicSpline::W_inv(math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]), ih);
           }
           finish_density(md, fields, g, sum, predict);
         });
@@ -69,7 +69,7 @@ void compute_density(const ExecutionSpace& exec, const Batch<MemorySpace>& batch
         const int k = b.member(t), g = b.particle(t);
         const MemberData md = b.members(k);
         const Box box = BoxOf<Box>::make(md);
-        const double h = md.params.h;
+        const double ih = 1.0 / md.params.h;
         const int id = sc.acquire();
         double sum = 0.0;
         const int count = nl.count(g);
@@ -77,7 +77,7 @@ void compute_density(const ExecutionSpace& exec, const Batch<MemorySpace>& batch
           const int j = nl.neighbor(g, q);
           double d[3] = {x(g, 0) - x(j, 0), x(g, 1) - x(j, 1), x(g, 2) - x(j, 2)};
           box.minimum_image(d);
-          const double w = CubicSpline::W(math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]), h);
+          const double w = CubicSpline::W_inv(math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]), ih);
           sum += w;
           sc.add(id, j, w);
         }

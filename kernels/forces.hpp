@@ -25,21 +25,44 @@ struct PairTerms {
   double pot, diss;
 };
 
+// The member's constants of the pair terms, computed once per particle outside the pair loops: a division
+// stays in the loop otherwise (the compiler may not move a possibly trapping 1/h out of a loop that can run
+// zero times). Each is the sub-expression the pair formula had, in the same order, so the results are the
+// same bits.
+struct PairConstants {
+  double ih;      // 1/h
+  double ih2;     // (1/h)^2
+  double eps_h2;  // eps h^2
+  double m2;      // m^2
+  double visc;    // m^2 eta0 xi / 2
+};
+KOKKOS_INLINE_FUNCTION PairConstants pair_constants(const SPHParams& p) {
+  PairConstants c;
+  c.ih = 1.0 / p.h;
+  c.ih2 = c.ih * c.ih;
+  c.eps_h2 = p.epsilon * p.h * p.h;
+  c.m2 = p.mass * p.mass;
+  c.visc = 0.5 * c.m2 * p.eta0 * p.xi;
+  return c;
+}
+
 // One division per pair: with c = 1 / (r (r^2 + eps h^2)), 1/r = c (r^2 + eps h^2) and 1/(r^2 + eps h^2) = c r.
-KOKKOS_INLINE_FUNCTION PairTerms pair_terms(const SPHParams& p, const double d[3], const double dv[3], double p_rho2_i,
-                                            double p_rho2_j, double inv_rho_i, double inv_rho_j) {
+KOKKOS_INLINE_FUNCTION PairTerms pair_terms(const PairConstants& k, const double d[3], const double dv[3],
+                                            double p_rho2_i, double p_rho2_j, double inv_rho_i, double inv_rho_j) {
   const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
   const double r = math::sqrt(r2);
-  const double ih = 1.0 / p.h;
-  const double reg = r2 + p.epsilon * p.h * p.h;
+  const double reg = r2 + k.eps_h2;
   const double c = 1.0 / (r * reg);
-  const double g = CubicSpline::df(r * ih) * (c * reg) * (ih * ih) * (ih * ih);  // grad W_ij = g d
-  const double m2 = p.mass * p.mass;
+  const double g = CubicSpline::df(r * k.ih) * (c * reg) * k.ih2 * k.ih2;  // grad W_ij = g d
   const double vr = dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2];
   PairTerms t;
-  t.pot = -m2 * (p_rho2_i + p_rho2_j) * g;
-  t.diss = 0.5 * m2 * p.eta0 * p.xi * inv_rho_i * inv_rho_j * vr * (c * r) * g;
+  t.pot = -k.m2 * (p_rho2_i + p_rho2_j) * g;
+  t.diss = k.visc * inv_rho_i * inv_rho_j * vr * (c * r) * g;
   return t;
+}
+KOKKOS_INLINE_FUNCTION PairTerms pair_terms(const SPHParams& p, const double d[3], const double dv[3], double p_rho2_i,
+                                            double p_rho2_j, double inv_rho_i, double inv_rho_j) {
+  return pair_terms(pair_constants(p), d, dv, p_rho2_i, p_rho2_j, inv_rho_i, inv_rho_j);
 }
 
 // a_i = (1/m) sum_j (f_ij^pot + f_ij^diss) with velocities `vel` (the predicted velocity in the integrator);
@@ -75,13 +98,14 @@ void compute_accelerations(const ExecutionSpace& exec, const Batch<MemorySpace>&
           const Box box = BoxOf<Box>::make(md);
           double sum[3] = {0.0, 0.0, 0.0};
           const double pr_i = p_over_rho2(g), ir_i = inv_rho(g);
+          const PairConstants pc = pair_constants(md.params);
           const int count = nl.count(g);
           for (int q = 0; q < count; ++q) {
             const int j = nl.neighbor(g, q);
             double d[3] = {x(g, 0) - x(j, 0), x(g, 1) - x(j, 1), x(g, 2) - x(j, 2)};
             double dv[3] = {vel(g, 0) - vel(j, 0), vel(g, 1) - vel(j, 1), vel(g, 2) - vel(j, 2)};
             box.minimum_image(d, dv);
-            const PairTerms pt = pair_terms(md.params, d, dv, pr_i, p_over_rho2(j), ir_i, inv_rho(j));
+            const PairTerms pt = pair_terms(pc, d, dv, pr_i, p_over_rho2(j), ir_i, inv_rho(j));
             const double c = pt.pot + pt.diss;
             for (int a = 0; a < 3; ++a) sum[a] += c * d[a];
           }
@@ -100,13 +124,14 @@ void compute_accelerations(const ExecutionSpace& exec, const Batch<MemorySpace>&
         const int id = sc.acquire();
         double sum[3] = {0.0, 0.0, 0.0};
         const double pr_i = p_over_rho2(g), ir_i = inv_rho(g);
+        const PairConstants pc = pair_constants(md.params);
         const int count = nl.count(g);
         for (int q = 0; q < count; ++q) {
           const int j = nl.neighbor(g, q);
           double d[3] = {x(g, 0) - x(j, 0), x(g, 1) - x(j, 1), x(g, 2) - x(j, 2)};
           double dv[3] = {vel(g, 0) - vel(j, 0), vel(g, 1) - vel(j, 1), vel(g, 2) - vel(j, 2)};
           box.minimum_image(d, dv);
-          const PairTerms pt = pair_terms(md.params, d, dv, pr_i, p_over_rho2(j), ir_i, inv_rho(j));
+          const PairTerms pt = pair_terms(pc, d, dv, pr_i, p_over_rho2(j), ir_i, inv_rho(j));
           const double c = pt.pot + pt.diss;
           for (int a = 0; a < 3; ++a) {
             sum[a] += c * d[a];

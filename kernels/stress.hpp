@@ -58,13 +58,14 @@ KOKKOS_INLINE_FUNCTION void add_particle_sums(const MemberData& md, const Box& b
   s.internal_energy += p.mass * p.eos.energy_per_mass(rho_i);
   const double pr_i = f.p_over_rho2(g), ir_i = f.inv_rho(g);
   const double w = nl.half ? 1.0 : 0.5;
+  const PairConstants pc = pair_constants(p);
   const int count = nl.count(g);
   for (int q = 0; q < count; ++q) {
     const int j = nl.neighbor(g, q);
     double d[3] = {f.x(g, 0) - f.x(j, 0), f.x(g, 1) - f.x(j, 1), f.x(g, 2) - f.x(j, 2)};
     double dv[3] = {f.v(g, 0) - f.v(j, 0), f.v(g, 1) - f.v(j, 1), f.v(g, 2) - f.v(j, 2)};
     box.minimum_image(d, dv);
-    const PairTerms t = pair_terms(p, d, dv, pr_i, f.p_over_rho2(j), ir_i, f.inv_rho(j));
+    const PairTerms t = pair_terms(pc, d, dv, pr_i, f.p_over_rho2(j), ir_i, f.inv_rho(j));
     const double f_pot[3] = {t.pot * d[0], t.pot * d[1], t.pot * d[2]};
     const double f_diss[3] = {t.diss * d[0], t.diss * d[1], t.diss * d[2]};
     s.potential.add_outer(d, f_pot, w);
