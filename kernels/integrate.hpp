@@ -1,4 +1,5 @@
-// Velocity Verlet for velocity-dependent forces (docs/physics.md). The step is five launches over the batch:
+// Velocity Verlet for velocity-dependent forces (docs/physics.md). The step is five launches over the batch
+// (seven with half neighbour lists, where density and forces are each a pair launch and a per-particle one):
 //   kick_drift:   v_half = v + a dt/2; r += v_half dt; Lees–Edwards remap of the particles that crossed an x
 //                 face (their z shifts by -+delta and the half-step velocity, the only velocity-like field
 //                 alive here, by -+shear_rate L in z), and periodic wrap of y, z;

@@ -5,9 +5,10 @@
 // (src/simulation.hpp), so both go through exactly the same code.
 //
 // Launches per step: kick_drift, displacement (skipped with skin 0), neighbor_filter (exact list), density
-// (with pressure and predictor), forces (with the final kick): 5 on the usual step, independent of K, plus
-// the list rebuild when a member needs it (bin_count, bin_offsets, bin_fill, bin_sort, neighbor_list and two
-// fills). A sample adds one (stress).
+// (with pressure and predictor), forces (with the final kick): 5 on the usual step with full lists, 7 with
+// half lists (run.pair_list; density and forces each split into a pair launch and a per-particle launch),
+// independent of K, plus the list rebuild when a member needs it (bin_count, bin_offsets, bin_fill, bin_sort,
+// neighbor_list and two fills). A sample adds one (stress).
 #pragma once
 
 #include <cstdint>
