@@ -32,6 +32,35 @@ KOKKOS_INLINE_FUNCTION void finish_density(const MemberData& md, const Fields<Me
   }
 }
 
+namespace detail {
+// The pair launch of a half list: sum_j W_ij into i's own sum and W_ij into j's, through the scatter.
+template <bool Atomic, class Box, class ExecutionSpace, class MemorySpace>
+void density_pairs(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const VectorView<MemorySpace>& x,
+                   const NeighborList<MemorySpace>& nl, const PairScatter<ExecutionSpace>& sc) {
+  Kokkos::parallel_for(
+      "sph::density_pairs", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
+        const int k = b.member(t), g = b.particle(t);
+        const MemberData md = b.members(k);
+        const Box box = BoxOf<Box>::make(md);
+        const double ih = 1.0 / md.params.h;
+        const int id = sc.acquire();
+        const ScatterRow<Atomic> out = sc.template row<Atomic>(id);
+        double sum = 0.0;
+        const int count = nl.count(g);
+        for (int q = 0; q < count; ++q) {
+          const int j = nl.neighbor(g, q);
+          double d[3] = {x(g, 0) - x(j, 0), x(g, 1) - x(j, 1), x(g, 2) - x(j, 2)};
+          box.minimum_image(d);
+          const double w = CubicSpline::W_inv(math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]), ih);
+          sum += w;
+          out.add(j, w);
+        }
+        out.add(g, sum);
+        sc.release(id);
+      });
+}
+}  // namespace detail
+
 // With a full list: one launch, each particle sums over all its neighbours. With a half list (list.half):
 // a pair launch that adds W_ij to both particles through `scatter` (at least K n entries), then a launch
 // that reads the sums.
@@ -63,27 +92,11 @@ void compute_density(const ExecutionSpace& exec, const Batch<MemorySpace>& batch
   }
   if (scatter.entries() < static_cast<int>(x.extent(0)))
     throw std::logic_error("compute_density: the half list's scatter has fewer entries than particles");
+  if (scatter.atomic)
+    detail::density_pairs<true, Box>(exec, b, x, nl, scatter);
+  else
+    detail::density_pairs<false, Box>(exec, b, x, nl, scatter);
   const PairScatter<ExecutionSpace> sc = scatter;
-  Kokkos::parallel_for(
-      "sph::density_pairs", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
-        const int k = b.member(t), g = b.particle(t);
-        const MemberData md = b.members(k);
-        const Box box = BoxOf<Box>::make(md);
-        const double ih = 1.0 / md.params.h;
-        const int id = sc.acquire();
-        double sum = 0.0;
-        const int count = nl.count(g);
-        for (int q = 0; q < count; ++q) {
-          const int j = nl.neighbor(g, q);
-          double d[3] = {x(g, 0) - x(j, 0), x(g, 1) - x(j, 1), x(g, 2) - x(j, 2)};
-          box.minimum_image(d);
-          const double w = CubicSpline::W_inv(math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]), ih);
-          sum += w;
-          sc.add(id, j, w);
-        }
-        sc.add(id, g, sum);
-        sc.release(id);
-      });
   Kokkos::parallel_for(
       "sph::density", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
         const int k = b.member(t), g = b.particle(t);

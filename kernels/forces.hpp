@@ -81,6 +81,49 @@ KOKKOS_INLINE_FUNCTION void finish_acceleration(const MemberData& md, const Fiel
   }
 }
 
+namespace detail {
+// The pair launch of a half list: f_ij into i's own sum and f_ji = -f_ij into j's, through the scatter.
+// Scalar accumulators (not an array) keep the sums in registers.
+template <bool Atomic, class Box, class ExecutionSpace, class MemorySpace>
+void force_pairs(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const Fields<MemorySpace>& f,
+                 const VectorView<MemorySpace>& vel, const NeighborList<MemorySpace>& nl,
+                 const PairScatter<ExecutionSpace>& sc) {
+  const auto x = f.x;
+  const auto p_over_rho2 = f.p_over_rho2, inv_rho = f.inv_rho;
+  Kokkos::parallel_for(
+      "sph::forces_pairs", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
+        const int k = b.member(t), g = b.particle(t);
+        const MemberData md = b.members(k);
+        const Box box = BoxOf<Box>::make(md);
+        const int id = sc.acquire();
+        const ScatterRow<Atomic> out = sc.template row<Atomic>(id);
+        double sx = 0.0, sy = 0.0, sz = 0.0;
+        const double pr_i = p_over_rho2(g), ir_i = inv_rho(g);
+        const PairConstants pc = pair_constants(md.params);
+        const int count = nl.count(g);
+        for (int q = 0; q < count; ++q) {
+          const int j = nl.neighbor(g, q);
+          double d[3] = {x(g, 0) - x(j, 0), x(g, 1) - x(j, 1), x(g, 2) - x(j, 2)};
+          double dv[3] = {vel(g, 0) - vel(j, 0), vel(g, 1) - vel(j, 1), vel(g, 2) - vel(j, 2)};
+          box.minimum_image(d, dv);
+          const PairTerms pt = pair_terms(pc, d, dv, pr_i, p_over_rho2(j), ir_i, inv_rho(j));
+          const double c = pt.pot + pt.diss;
+          const double fx = c * d[0], fy = c * d[1], fz = c * d[2];
+          sx += fx;
+          sy += fy;
+          sz += fz;
+          out.add(3 * j, -fx);
+          out.add(3 * j + 1, -fy);
+          out.add(3 * j + 2, -fz);
+        }
+        out.add(3 * g, sx);
+        out.add(3 * g + 1, sy);
+        out.add(3 * g + 2, sz);
+        sc.release(id);
+      });
+}
+}  // namespace detail
+
 template <class Box, class ExecutionSpace, class MemorySpace>
 void compute_accelerations(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, const Fields<MemorySpace>& f,
                            const VectorView<MemorySpace>& vel, const NeighborList<MemorySpace>& list, bool kick,
@@ -96,7 +139,7 @@ void compute_accelerations(const ExecutionSpace& exec, const Batch<MemorySpace>&
           const int k = b.member(t), g = b.particle(t);
           const MemberData md = b.members(k);
           const Box box = BoxOf<Box>::make(md);
-          double sum[3] = {0.0, 0.0, 0.0};
+          double sx = 0.0, sy = 0.0, sz = 0.0;  // scalars, so that the sums stay in registers
           const double pr_i = p_over_rho2(g), ir_i = inv_rho(g);
           const PairConstants pc = pair_constants(md.params);
           const int count = nl.count(g);
@@ -107,40 +150,22 @@ void compute_accelerations(const ExecutionSpace& exec, const Batch<MemorySpace>&
             box.minimum_image(d, dv);
             const PairTerms pt = pair_terms(pc, d, dv, pr_i, p_over_rho2(j), ir_i, inv_rho(j));
             const double c = pt.pot + pt.diss;
-            for (int a = 0; a < 3; ++a) sum[a] += c * d[a];
+            sx += c * d[0];
+            sy += c * d[1];
+            sz += c * d[2];
           }
+          const double sum[3] = {sx, sy, sz};
           finish_acceleration(md, fields, g, sum, kick);
         });
     return;
   }
   if (scatter.entries() < 3 * static_cast<int>(x.extent(0)))
     throw std::logic_error("compute_accelerations: the half list's scatter has fewer than 3 entries per particle");
+  if (scatter.atomic)
+    detail::force_pairs<true, Box>(exec, b, f, vel, nl, scatter);
+  else
+    detail::force_pairs<false, Box>(exec, b, f, vel, nl, scatter);
   const PairScatter<ExecutionSpace> sc = scatter;
-  Kokkos::parallel_for(
-      "sph::forces_pairs", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
-        const int k = b.member(t), g = b.particle(t);
-        const MemberData md = b.members(k);
-        const Box box = BoxOf<Box>::make(md);
-        const int id = sc.acquire();
-        double sum[3] = {0.0, 0.0, 0.0};
-        const double pr_i = p_over_rho2(g), ir_i = inv_rho(g);
-        const PairConstants pc = pair_constants(md.params);
-        const int count = nl.count(g);
-        for (int q = 0; q < count; ++q) {
-          const int j = nl.neighbor(g, q);
-          double d[3] = {x(g, 0) - x(j, 0), x(g, 1) - x(j, 1), x(g, 2) - x(j, 2)};
-          double dv[3] = {vel(g, 0) - vel(j, 0), vel(g, 1) - vel(j, 1), vel(g, 2) - vel(j, 2)};
-          box.minimum_image(d, dv);
-          const PairTerms pt = pair_terms(pc, d, dv, pr_i, p_over_rho2(j), ir_i, inv_rho(j));
-          const double c = pt.pot + pt.diss;
-          for (int a = 0; a < 3; ++a) {
-            sum[a] += c * d[a];
-            sc.add(id, 3 * j + a, -c * d[a]);
-          }
-        }
-        for (int a = 0; a < 3; ++a) sc.add(id, 3 * g + a, sum[a]);
-        sc.release(id);
-      });
   Kokkos::parallel_for(
       "sph::forces", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
         const int k = b.member(t), g = b.particle(t);

@@ -16,6 +16,19 @@
 
 namespace sph {
 
+// One work item's view of the sums: its thread's copy (Atomic = false) or the single shared copy, updated
+// atomically (Atomic = true). Pair loops are instantiated for each, so the choice is made once per launch.
+template <bool Atomic>
+struct ScatterRow {
+  double* p;
+  KOKKOS_INLINE_FUNCTION void add(const int entry, const double w) const {
+    if constexpr (Atomic)
+      Kokkos::atomic_add(p + entry, w);
+    else
+      p[entry] += w;
+  }
+};
+
 template <class ExecutionSpace>
 struct PairScatter {
   using memory_space = typename ExecutionSpace::memory_space;
@@ -42,11 +55,10 @@ struct PairScatter {
   KOKKOS_INLINE_FUNCTION void release(const int id) const {
     if (!atomic) token.release(id);
   }
-  KOKKOS_INLINE_FUNCTION void add(const int id, const int entry, const double w) const {
-    if (atomic)
-      Kokkos::atomic_add(&copies(0, entry), w);
-    else
-      copies(id, entry) += w;
+  // The row of copy `id` (the value acquire() gave); with atomic, id is 0 and the row is shared.
+  template <bool Atomic>
+  KOKKOS_INLINE_FUNCTION ScatterRow<Atomic> row(const int id) const {
+    return ScatterRow<Atomic>{&copies(id, 0)};
   }
   // The sum of all copies at `entry`, which are set back to zero. Only after the pair launch has finished.
   KOKKOS_INLINE_FUNCTION double take(const int entry) const {

@@ -60,6 +60,8 @@ else
 fi
 # On a GPU one small member cannot fill the device: time ensembles up to the size of the full tier and beyond.
 [ "$device" = 1 ] && [ "$quick" = 0 ] && step_args+=(--ensemble 1,16,64,256)
+# On the host both pair lists (run.pair_list): half, the default there, first (the targets use the first).
+[ "$device" = 0 ] && [ "$quick" = 0 ] && step_args+=(--pair-list half,full)
 
 load_start=$(cut -d' ' -f1-3 /proc/loadavg 2>/dev/null || echo unknown)
 say "$(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo 2>/dev/null | sed 's/.*: //'), load average $load_start"
@@ -229,7 +231,8 @@ if "2" in threads and ctx["execution_space"] != "Cuda" and ctx["execution_space"
               + ("met" if ok else f"missing: {factor:.1f}x to go"))
         summary["targets"].append({"case": name, "what": what, "measured": measured, "target": goal, "met": ok,
                                    "factor_to_go": 1.0 if ok else factor})
-    # The targets are for step() as a run uses it: the default input's run.neighbor_skin (else the first skin).
+    # The targets are for step() as a run uses it: the default input's run.neighbor_skin (else the first skin)
+    # and the first pair list (half on the host, run.pair_list = "auto").
     def case_for(t, name):
         mine = [c for c in step[t]["cases"] if c["name"] == name]
         default_skin = step[t]["context"].get("default_skin")
