@@ -129,6 +129,19 @@ void write_param(const h5::Group& g, const std::string& name, const fit::FitPara
   g.write_attribute(name + "_stderr", p.stderr_);
 }
 
+// The chi2/dof-scaled covariance of the law's parameters (the one of its _stderr values) as an n x n attribute,
+// row-major, with covariance_parameters naming the order ("beta_inert, beta_int, m_int"), for predict's
+// propagation of errors. Not written if the fit had no such covariance.
+void write_covariance(const h5::Group& g, const char* law, const LawFitInfo& info) {
+  const std::vector<std::string>& names = law_covariance_parameters(law);
+  const hsize_t n = names.size();
+  if (info.covariance.size() != n * n) return;
+  g.write_attribute("covariance", info.covariance, {n, n});
+  std::string order;
+  for (const std::string& name : names) order += (order.empty() ? "" : ", ") + name;
+  g.write_attribute("covariance_parameters", order);
+}
+
 std::string pm(const fit::FitParameter& p) { return fmt::format("{:.4g} ± {:.2g}", p.value, p.stderr_); }
 std::string gof(const fit::FitResult& r) {
   return fmt::format("chi2/dof = {:.3g}/{} = {:.3g}, p = {:.3g}", r.chi2, r.dof, r.reduced_chi2, r.p_value);
@@ -246,18 +259,21 @@ void write_analysis(const Analysis& a, const std::string& prefix, const std::str
       h5::Group e = fits.create_group("eq16");
       write_param(e, "k", a.eq16->k);
       write_fit_attrs(e, a.eq16->fit, a.eq16->n_used);
+      write_covariance(e, "eq16", laws.eq16_fit);
     }
     if (a.eq17) {
       h5::Group e = fits.create_group("eq17");
       write_param(e, "a", a.eq17->a);
       write_param(e, "b", a.eq17->b);
       write_fit_attrs(e, a.eq17->fit, a.eq17->n_used);
+      write_covariance(e, "eq17", laws.eq17_fit);
     }
     if (a.eq18) {
       h5::Group e = fits.create_group("eq18");
       write_param(e, "mu_s", a.eq18->mu_s);
       write_param(e, "I0", a.eq18->I0);
       write_fit_attrs(e, a.eq18->fit, a.eq18->n_used);
+      write_covariance(e, "eq18", laws.eq18_fit);
     }
     if (a.eq19) {
       h5::Group e = fits.create_group("eq19");
@@ -266,6 +282,7 @@ void write_analysis(const Analysis& a, const std::string& prefix, const std::str
       write_param(e, "m_int", a.eq19->m_int);
       write_param(e, "x_c", a.eq19->x_c);
       write_fit_attrs(e, a.eq19->fit, a.eq19->n_used);
+      write_covariance(e, "eq19", laws.eq19_fit);
     }
     h5::Group t = fits.create_group("threshold");
     t.write_attribute("value", a.threshold.threshold);

@@ -201,6 +201,19 @@ void Object::write_attribute(const std::string& name, std::int64_t value) const 
   write_scalar(*this, name, H5T_STD_I64LE, H5T_NATIVE_INT64, &value, where("attribute '" + name + "'"));
 }
 
+void Object::write_attribute(const std::string& name, const std::vector<double>& data, const Shape& shape) const {
+  const std::string what = where("attribute '" + name + "'");
+  if (data.size() != element_count(shape))
+    throw std::invalid_argument("HDF5: " + std::to_string(data.size()) + " values do not fill shape " +
+                                describe(shape) + " of " + what);
+  if (has_attribute(name)) delete_attribute(name);
+  Handle space = make_space(shape);
+  Handle attr(check(H5Acreate2(id(), name.c_str(), H5T_IEEE_F64LE, space.id(), H5P_DEFAULT, H5P_DEFAULT),
+                    "cannot create " + what),
+              H5Aclose);
+  if (!data.empty()) check(H5Awrite(attr.id(), H5T_NATIVE_DOUBLE, data.data()), "cannot write " + what);
+}
+
 void Object::write_attribute(const std::string& name, const std::string& value, StringKind kind) const {
   const std::string what = where("attribute '" + name + "'");
   if (value.find('\0') != std::string::npos) throw std::invalid_argument("HDF5: NUL character in " + what);
@@ -252,6 +265,19 @@ double Object::read_attribute_double(const std::string& name) const {
 
 std::int64_t Object::read_attribute_int64(const std::string& name) const {
   return read_scalar<std::int64_t>(*this, name, H5T_NATIVE_INT64, where("attribute '" + name + "'"));
+}
+
+std::vector<double> Object::read_attribute_doubles(const std::string& name) const {
+  const std::string what = where("attribute '" + name + "'");
+  Handle attr = open_attribute(*this, name, what);
+  Handle ftype(check(H5Aget_type(attr.id()), "cannot get the type of " + what), H5Tclose);
+  const H5T_class_t cls = H5Tget_class(ftype.id());
+  if (cls != H5T_FLOAT && cls != H5T_INTEGER) throw std::runtime_error("HDF5: " + what + " is not numeric");
+  Handle space(check(H5Aget_space(attr.id()), "cannot get the dataspace of " + what), H5Sclose);
+  const hssize_t n = check(H5Sget_simple_extent_npoints(space.id()), "cannot count the values of " + what);
+  std::vector<double> data(static_cast<std::size_t>(n));
+  if (n > 0) check(H5Aread(attr.id(), H5T_NATIVE_DOUBLE, data.data()), "cannot read " + what);
+  return data;
 }
 
 std::string Object::read_attribute_string(const std::string& name) const {

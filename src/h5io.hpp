@@ -81,6 +81,9 @@ class Object : public Handle {
                        StringKind kind = StringKind::Variable) const {
     write_attribute(name, std::string(value), kind);
   }
+  // A float64 array attribute of the given shape (e.g. a covariance matrix, shape (n, n)); data holds the
+  // product of `shape` elements, row-major. An existing attribute of the same name is replaced.
+  void write_attribute(const std::string& name, const std::vector<double>& data, const Shape& shape) const;
   void delete_attribute(const std::string& name) const;
 
   TypeInfo attribute_type(const std::string& name) const;
@@ -88,6 +91,8 @@ class Object : public Handle {
   // Read a scalar attribute, converting between numeric types as HDF5 does (an int64 reads as double).
   double read_attribute_double(const std::string& name) const;
   std::int64_t read_attribute_int64(const std::string& name) const;
+  // A numeric attribute of any shape, row-major, converted to double (its shape: attribute_shape).
+  std::vector<double> read_attribute_doubles(const std::string& name) const;
   // Variable- or fixed-length string of any character set.
   std::string read_attribute_string(const std::string& name) const;
 

@@ -1,6 +1,7 @@
 #include "predict.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <fstream>
@@ -20,6 +21,16 @@
 namespace sph {
 
 const char* const reference_laws_origin = "embedded reference laws (inputs/reference-laws.toml)";
+
+const std::vector<std::string>& law_covariance_parameters(const std::string& law) {
+  static const std::vector<std::string> eq16{"k"}, eq17{"a", "b"}, eq18{"mu_s", "I0"},
+      eq19{"beta_inert", "beta_int", "m_int"};
+  if (law == "eq16") return eq16;
+  if (law == "eq17") return eq17;
+  if (law == "eq18") return eq18;
+  if (law == "eq19") return eq19;
+  throw std::invalid_argument(fmt::format("law_covariance_parameters: '{}' is not one of eq16, eq17, eq18, eq19", law));
+}
 
 namespace {
 
@@ -43,12 +54,25 @@ void set_points(ScalingLaws& L, const std::vector<double>& x19, const std::vecto
   }
 }
 
-LawFitInfo fit_info(const fit::FitResult& r, int n_used) {
+// The fit statistics of a law and the scaled covariance of the parameters predict uses, picked from the fit's
+// covariance by name (a fit with more parameters, e.g. Eq. 16 with an intercept, gives the marginal block).
+LawFitInfo fit_info(const fit::FitResult& r, int n_used, const char* law) {
   LawFitInfo info;
   info.n_points = n_used;
   info.dof = r.dof;
   info.chi2 = r.chi2;
   info.p_value = r.p_value;
+  const std::vector<std::string>& names = law_covariance_parameters(law);
+  std::vector<std::size_t> at;
+  for (const std::string& name : names) {
+    const auto it = std::find(r.names.begin(), r.names.end(), name);
+    if (it == r.names.end()) return info;  // not a fit of this law's parameters: no covariance
+    at.push_back(static_cast<std::size_t>(it - r.names.begin()));
+  }
+  const std::size_t m = r.names.size();
+  if (r.covariance_scaled.size() != m * m) return info;
+  for (const std::size_t i : at)
+    for (const std::size_t j : at) info.covariance.push_back(r.covariance_scaled[i * m + j]);
   return info;
 }
 
@@ -127,6 +151,35 @@ class Reader {
     }
     return out;
   }
+  std::vector<std::string> strings(const char* key) const {
+    const toml::node& n = node(key);
+    const toml::array* arr = n.as_array();
+    if (!arr) fail(fmt::format("{}: key '{}' must be an array of strings", where(origin_, n), qualified(key)));
+    std::vector<std::string> out;
+    for (const toml::node& e : *arr) {
+      if (auto v = e.as_string()) out.push_back(v->get());
+      else fail(fmt::format("{}: key '{}' must be an array of strings", where(origin_, e), qualified(key)));
+    }
+    return out;
+  }
+  // An n x n matrix written as n rows of n numbers ([[...], [...]]), returned row-major.
+  std::vector<double> matrix(const char* key, std::size_t n) const {
+    const toml::node& m = node(key);
+    const toml::array* rows = m.as_array();
+    const std::string shape = fmt::format("an array of {} rows of {} numbers", n, n);
+    if (!rows || rows->size() != n) fail(fmt::format("{}: key '{}' must be {}", where(origin_, m), qualified(key), shape));
+    std::vector<double> out;
+    for (const toml::node& row : *rows) {
+      const toml::array* r = row.as_array();
+      if (!r || r->size() != n) fail(fmt::format("{}: key '{}' must be {}", where(origin_, row), qualified(key), shape));
+      for (const toml::node& e : *r) {
+        if (auto v = e.as_floating_point()) out.push_back(std::isnan(v->get()) ? kNaN : v->get());
+        else if (auto v = e.as_integer()) out.push_back(static_cast<double>(v->get()));
+        else fail(fmt::format("{}: key '{}' must be {}", where(origin_, e), qualified(key), shape));
+      }
+    }
+    return out;
+  }
 
  private:
   std::string qualified(const std::string& key) const { return name_.empty() ? key : name_ + "." + key; }
@@ -149,8 +202,29 @@ const toml::table& table_of(const toml::table& root, const char* name, const std
   return *t;
 }
 
-// A law table: fitted = true with its parameters (value and _stderr) and fit statistics, or fitted = false
-// with a note and nothing else. Returns whether the law is present.
+// The names as one string: "beta_inert, beta_int, m_int".
+std::string joined(const std::vector<std::string>& names) {
+  std::string s;
+  for (const std::string& n : names) s += (s.empty() ? "" : ", ") + n;
+  return s;
+}
+
+// A covariance matrix read from a file: symmetric (as fits.cpp makes it; NaN matches NaN). Returns the entry
+// that is not, or "" if it is.
+std::string asymmetry(const std::vector<double>& c, std::size_t n) {
+  for (std::size_t i = 0; i < n; ++i)
+    for (std::size_t j = i + 1; j < n; ++j) {
+      const double a = c[i * n + j], b = c[j * n + i];
+      if (!(a == b || (std::isnan(a) && std::isnan(b))))
+        return fmt::format("entry ({}, {}) = {} but ({}, {}) = {}", i, j, toml_text::number(a), j, i,
+                           toml_text::number(b));
+    }
+  return "";
+}
+
+// A law table: fitted = true with its parameters (value and _stderr), fit statistics and, optionally (older
+// files lack them), covariance_parameters and covariance; or fitted = false with a note and nothing else.
+// Returns whether the law is present.
 bool read_law(const toml::table& root, const char* name, const std::vector<std::pair<const char*, double*>>& params,
               LawFitInfo& info, const std::string& origin) {
   const toml::table& t = table_of(root, name, origin);
@@ -162,7 +236,7 @@ bool read_law(const toml::table& root, const char* name, const std::vector<std::
     info.note = r.has("note") ? r.string("note") : std::string();
     return false;
   }
-  std::vector<std::string> allowed{"fitted", "n_points", "dof", "chi2", "p_value"};
+  std::vector<std::string> allowed{"fitted", "n_points", "dof", "chi2", "p_value", "covariance_parameters", "covariance"};
   for (const auto& [key, field] : params) {
     allowed.push_back(key);
     allowed.push_back(std::string(key) + "_stderr");
@@ -177,6 +251,23 @@ bool read_law(const toml::table& root, const char* name, const std::vector<std::
   info.dof = r.integer("dof");
   info.chi2 = r.number("chi2");
   info.p_value = r.number("p_value");
+  // The covariance is optional (older files lack it); when present, its parameter order must be the law's.
+  if (r.has("covariance") || r.has("covariance_parameters")) {
+    const std::vector<std::string>& expected = law_covariance_parameters(name);
+    if (!r.has("covariance_parameters"))
+      fail(fmt::format("{}: [{}] has covariance but no covariance_parameters (expected [{}])", origin, name,
+                       joined(expected)));
+    if (!r.has("covariance"))
+      fail(fmt::format("{}: [{}] has covariance_parameters but no covariance", origin, name));
+    const std::vector<std::string> order = r.strings("covariance_parameters");
+    if (order != expected)
+      fail(fmt::format("{}: {}.covariance_parameters = [{}] must be [{}] (the order of the fit)",
+                       where(origin, r.node("covariance_parameters")), name, joined(order), joined(expected)));
+    info.covariance = r.matrix("covariance", expected.size());
+    const std::string bad = asymmetry(info.covariance, expected.size());
+    if (!bad.empty())
+      fail(fmt::format("{}: {}.covariance is not symmetric: {}", where(origin, r.node("covariance")), name, bad));
+  }
   return true;
 }
 
@@ -198,6 +289,21 @@ void write_law(std::ostringstream& out, const char* name, const char* comment, b
     out << fmt::format("{} = {}\n{}_stderr = {}\n", key, number(field[0]), key, number(field[1]));
   out << fmt::format("n_points = {}\ndof = {}\nchi2 = {}\np_value = {}\n", info.n_points, info.dof, number(info.chi2),
                      number(info.p_value));
+  if (info.covariance.empty()) return;
+  const std::vector<std::string>& order = law_covariance_parameters(name);
+  const std::size_t n = order.size();
+  if (info.covariance.size() != n * n)
+    throw std::invalid_argument(fmt::format("scaling_laws_to_toml: the covariance of {} has {} entries, expected {} x {}",
+                                            name, info.covariance.size(), n, n));
+  out << "covariance_parameters = [";
+  for (std::size_t i = 0; i < n; ++i) out << (i ? ", " : "") << quoted(order[i]);
+  out << "]\ncovariance = [  # scaled by chi2/dof like the _stderr values (their squares are the diagonal)\n";
+  for (std::size_t i = 0; i < n; ++i) {
+    out << "  [";
+    for (std::size_t j = 0; j < n; ++j) out << (j ? ", " : "") << number(info.covariance[i * n + j]);
+    out << "],\n";
+  }
+  out << "]\n";
 }
 
 std::string numbers(const std::vector<double>& v) {
@@ -215,7 +321,7 @@ ScalingLaws scaling_laws_from_analysis(const Analysis& a, const std::string& sou
   if (a.eq16) {
     L.k = a.eq16->k.value;
     L.k_stderr = a.eq16->k.stderr_;
-    L.eq16_fit = fit_info(a.eq16->fit, a.eq16->n_used);
+    L.eq16_fit = fit_info(a.eq16->fit, a.eq16->n_used, "eq16");
   } else {
     L.eq16_fit.note = absent_note(a, "Eq. 16");
   }
@@ -225,7 +331,7 @@ ScalingLaws scaling_laws_from_analysis(const Analysis& a, const std::string& sou
     L.a_stderr = a.eq17->a.stderr_;
     L.b = a.eq17->b.value;
     L.b_stderr = a.eq17->b.stderr_;
-    L.eq17_fit = fit_info(a.eq17->fit, a.eq17->n_used);
+    L.eq17_fit = fit_info(a.eq17->fit, a.eq17->n_used, "eq17");
   } else {
     L.eq17_fit.note = absent_note(a, "Eq. 17");
   }
@@ -235,7 +341,7 @@ ScalingLaws scaling_laws_from_analysis(const Analysis& a, const std::string& sou
     L.mu_s_stderr = a.eq18->mu_s.stderr_;
     L.I0 = a.eq18->I0.value;
     L.I0_stderr = a.eq18->I0.stderr_;
-    L.eq18_fit = fit_info(a.eq18->fit, a.eq18->n_used);
+    L.eq18_fit = fit_info(a.eq18->fit, a.eq18->n_used, "eq18");
   } else {
     L.eq18_fit.note = absent_note(a, "Eq. 18");
   }
@@ -249,7 +355,7 @@ ScalingLaws scaling_laws_from_analysis(const Analysis& a, const std::string& sou
     L.m_int_stderr = a.eq19->m_int.stderr_;
     L.x_c = a.eq19->x_c.value;
     L.x_c_stderr = a.eq19->x_c.stderr_;
-    L.eq19_fit = fit_info(a.eq19->fit, a.eq19->n_used);
+    L.eq19_fit = fit_info(a.eq19->fit, a.eq19->n_used, "eq19");
   } else {
     L.eq19_fit.note = absent_note(a, "Eq. 19");
   }
@@ -270,8 +376,9 @@ ScalingLaws scaling_laws_from_analysis(const Analysis& a, const std::string& sou
 std::string scaling_laws_to_toml(const ScalingLaws& L) {
   std::ostringstream out;
   out << "# sphshear scaling laws: the fits of `sphshear analyze` (docs/analysis.md), read by `sphshear predict`.\n"
-         "# Standard errors (_stderr) are scaled by sqrt(chi2/dof); a law with fitted = false was not fitted\n"
-         "# (note says why) and predict does not use it.\n";
+         "# Standard errors (_stderr) are scaled by sqrt(chi2/dof), the covariance of each law's parameters (in the\n"
+         "# order of covariance_parameters) by chi2/dof; a law with fitted = false was not fitted (note says why) and\n"
+         "# predict does not use it.\n";
   out << "schema = " << quoted(kLawsSchema) << "\n";
   out << "source = " << quoted(L.source) << "\n";
   write_law(out, "eq16", "P_tot/Sigma_stiff = k (rho/rho0 - 1)", L.has_eq16, {{"k", &L.k}}, L.eq16_fit);
@@ -383,6 +490,21 @@ ScalingLaws load_scaling_laws(const std::string& path) {
     info.dof = g.read_attribute_int64("dof");
     info.chi2 = g.read_attribute_double("chi2");
     info.p_value = g.read_attribute_double("p_value");
+    // The scaled covariance (n x n, attribute covariance_parameters naming the order), absent in older files.
+    if (g.has_attribute("covariance")) {
+      const std::vector<std::string>& expected = law_covariance_parameters(name);
+      const std::size_t n = expected.size();
+      const h5::Shape shape = g.attribute_shape("covariance");
+      if (shape != h5::Shape{n, n})
+        throw std::runtime_error(fmt::format("{}: /fits/{}/covariance has shape {}, expected ({}, {})", path, name,
+                                             h5::describe(shape), n, n));
+      const std::string order =
+          g.has_attribute("covariance_parameters") ? g.read_attribute_string("covariance_parameters") : "";
+      if (order != joined(expected))
+        throw std::runtime_error(fmt::format("{}: /fits/{}/covariance_parameters = \"{}\" must be \"{}\"", path, name,
+                                             order, joined(expected)));
+      info.covariance = g.read_attribute_doubles("covariance");
+    }
     return true;
   };
   auto param = [](const h5::Group& g, const char* name, double& value, double& err) {
@@ -418,6 +540,94 @@ ScalingLaws load_scaling_laws(const std::string& path) {
 
 ScalingLaws reference_scaling_laws() { return parse_scaling_laws(build::reference_laws_toml, reference_laws_origin); }
 
+namespace {
+
+// The quantities predicted from the laws at fixed Re and Ma, and the laws each one uses (bit 16 .. 19 - 16).
+enum Quantity { kPNorm, kDensity, kI, kPotRatio, kEtaPot, kEtaKin, kQuantities };
+using LawValues = std::array<double, kQuantities>;
+constexpr unsigned kEq16 = 1u, kEq17 = 2u, kEq18 = 4u, kEq19 = 8u;
+constexpr unsigned kUses[kQuantities] = {kEq19, kEq19 | kEq16, kEq19, kEq19 | kEq18, kEq19 | kEq18, kEq19 | kEq17};
+
+LawValues evaluate_laws(const ScalingLaws& L, double Re, double Ma) {
+  LawValues v;
+  v.fill(kNaN);
+  const double x = Ma / std::sqrt(Re);
+  if (L.has_eq19) {
+    v[kPNorm] = 1.0 / (1.0 / (L.beta_inert * x * x) + 1.0 / (L.beta_int * std::pow(x, L.m_int)));
+    v[kI] = Ma / std::sqrt(v[kPNorm]);
+  }
+  if (L.has_eq16) v[kDensity] = v[kPNorm] / L.k;
+  if (L.has_eq18) v[kPotRatio] = L.mu_s + (1.0 - L.mu_s) / (L.I0 / v[kPNorm] + 1.0);
+  // S_pot/Sigma_shear = (S_pot/P_tot) (P_tot/Sigma_stiff) (Sigma_stiff/Sigma_shear), Sigma_stiff/Sigma_shear = Re/Ma^2.
+  v[kEtaPot] = v[kPotRatio] * v[kPNorm] * Re / (Ma * Ma);
+  if (L.has_eq17) v[kEtaKin] = L.a * std::pow(Re / v[kI], L.b);
+  return v;
+}
+
+// Where each law's parameters live in ScalingLaws, in the order of law_covariance_parameters().
+struct LawParameters {
+  const char* key;    // "eq19"
+  const char* label;  // "Eq. 19"
+  unsigned bit;
+  bool ScalingLaws::*present;
+  LawFitInfo ScalingLaws::*info;
+  std::vector<double ScalingLaws::*> value, stderr_;
+};
+const std::vector<LawParameters>& law_parameters() {
+  using S = ScalingLaws;
+  static const std::vector<LawParameters> laws{
+      {"eq16", "Eq. 16", kEq16, &S::has_eq16, &S::eq16_fit, {&S::k}, {&S::k_stderr}},
+      {"eq17", "Eq. 17", kEq17, &S::has_eq17, &S::eq17_fit, {&S::a, &S::b}, {&S::a_stderr, &S::b_stderr}},
+      {"eq18", "Eq. 18", kEq18, &S::has_eq18, &S::eq18_fit, {&S::mu_s, &S::I0}, {&S::mu_s_stderr, &S::I0_stderr}},
+      {"eq19", "Eq. 19", kEq19, &S::has_eq19, &S::eq19_fit, {&S::beta_inert, &S::beta_int, &S::m_int},
+       {&S::beta_inert_stderr, &S::beta_int_stderr, &S::m_int_stderr}}};
+  return laws;
+}
+
+// First-order propagation: for each present law, the Jacobian of every quantity with respect to its parameters
+// by central differences (step 1e-6 max(|p|, stderr)), and sigma_q^2 = sum over the laws q uses of J C J^T with
+// C the law's scaled covariance (its diagonal from the stderr values when the file has none: `diagonal_only`).
+// The laws are fitted to different data (or the same points in different variables) separately, so their
+// cross-covariances are taken as zero.
+LawValues propagate(const ScalingLaws& L, double Re, double Ma, const LawValues& value,
+                    std::vector<std::string>& diagonal_only) {
+  LawValues var{};
+  ScalingLaws M = L;  // perturbed one parameter at a time, then restored
+  for (const LawParameters& law : law_parameters()) {
+    if (!(L.*law.present)) continue;
+    const std::size_t n = law.value.size();
+    std::vector<double> C = (L.*law.info).covariance;
+    if (C.size() != n * n) {
+      C.assign(n * n, 0.0);
+      for (std::size_t j = 0; j < n; ++j) C[j * n + j] = (L.*law.stderr_[j]) * (L.*law.stderr_[j]);
+      if (L.has_eq19) diagonal_only.push_back(law.label);
+    }
+    std::vector<LawValues> J(n);  // J[j][q] = d quantity_q / d p_j
+    for (std::size_t j = 0; j < n; ++j) {
+      const double p0 = L.*law.value[j];
+      const double scale = std::fmax(std::fabs(p0), L.*law.stderr_[j]);  // fmax ignores a NaN stderr
+      const double h = 1e-6 * (scale > 0 && std::isfinite(scale) ? scale : 1.0);
+      M.*law.value[j] = p0 + h;
+      const LawValues up = evaluate_laws(M, Re, Ma);
+      M.*law.value[j] = p0 - h;
+      const LawValues down = evaluate_laws(M, Re, Ma);
+      M.*law.value[j] = p0;
+      const double step = (p0 + h) - (p0 - h);  // the step as represented
+      for (int q = 0; q < kQuantities; ++q) J[j][q] = (up[q] - down[q]) / step;
+    }
+    for (int q = 0; q < kQuantities; ++q) {
+      if (!(kUses[q] & law.bit) || !std::isfinite(value[q])) continue;
+      for (std::size_t i = 0; i < n; ++i)
+        for (std::size_t j = 0; j < n; ++j) var[q] += J[i][q] * C[i * n + j] * J[j][q];
+    }
+  }
+  LawValues err;
+  for (int q = 0; q < kQuantities; ++q) err[q] = std::isfinite(value[q]) ? std::sqrt(var[q]) : kNaN;
+  return err;
+}
+
+}  // namespace
+
 Prediction predict(const ScalingLaws& L, const PredictInput& in) {
   const double nan = kNaN;
   if (!(in.spacing > 0 && in.shear_rate > 0 && in.eta0 > 0 && in.B > 0 && in.rho0 > 0 && in.eos_exponent > 0))
@@ -428,18 +638,22 @@ Prediction predict(const ScalingLaws& L, const PredictInput& in) {
   p.Ma = in.shear_rate * in.spacing / cs;
   p.x19 = p.Ma / std::sqrt(p.Re);
   const double x = p.x19;
-  if (L.has_eq19) {
-    p.P_norm = 1.0 / (1.0 / (L.beta_inert * x * x) + 1.0 / (L.beta_int * std::pow(x, L.m_int)));
-    p.P_tot = p.P_norm * in.eos_exponent * in.B;
-    p.I = p.Ma / std::sqrt(p.P_norm);
-  } else {
-    p.P_norm = p.P_tot = p.I = nan;
-  }
-  p.density_error = L.has_eq16 ? p.P_norm / L.k : nan;
-  p.pot_ratio = L.has_eq18 ? L.mu_s + (1.0 - L.mu_s) / (L.I0 / p.P_norm + 1.0) : nan;
-  // S_pot/Sigma_shear = (S_pot/P_tot) (P_tot/Sigma_stiff) (Sigma_stiff/Sigma_shear), Sigma_stiff/Sigma_shear = Re/Ma^2.
-  p.eta_pot_over_eta0 = p.pot_ratio * p.P_norm * p.Re / (p.Ma * p.Ma);
-  p.eta_kin_over_eta0 = L.has_eq17 ? L.a * std::pow(p.Re / p.I, L.b) : nan;
+  const LawValues v = evaluate_laws(L, p.Re, p.Ma);
+  const LawValues e = propagate(L, p.Re, p.Ma, v, p.diagonal_only);
+  p.P_norm = v[kPNorm];
+  p.P_norm_stderr = e[kPNorm];
+  p.P_tot = p.P_norm * in.eos_exponent * in.B;
+  p.P_tot_stderr = p.P_norm_stderr * in.eos_exponent * in.B;
+  p.I = v[kI];
+  p.I_stderr = e[kI];
+  p.density_error = v[kDensity];
+  p.density_error_stderr = e[kDensity];
+  p.pot_ratio = v[kPotRatio];
+  p.pot_ratio_stderr = e[kPotRatio];
+  p.eta_pot_over_eta0 = v[kEtaPot];
+  p.eta_pot_stderr = e[kEtaPot];
+  p.eta_kin_over_eta0 = v[kEtaKin];
+  p.eta_kin_stderr = e[kEtaKin];
   p.below_threshold = std::isfinite(L.threshold) && p.P_norm < L.threshold;
   p.diss_deviation = nan;
   if (L.p_points.size() >= 2 && p.P_norm >= L.p_points.front() && p.P_norm <= L.p_points.back()) {
@@ -490,12 +704,22 @@ Prediction predict(const ScalingLaws& L, const PredictInput& in) {
                                      L.p_points.size() >= 2
                                          ? fmt::format(" ({:.3g} .. {:.3g})", L.p_points.front(), L.p_points.back())
                                          : std::string(" (fewer than 2 with P_tot > 0)")));
+  if (!p.diagonal_only.empty())
+    p.warnings.push_back(fmt::format("correlations unknown: diagonal errors only (no covariance stored for {}, as in "
+                                     "files written before `sphshear analyze` stored it; the propagated errors "
+                                     "neglect the correlations of the parameters)",
+                                     joined(p.diagonal_only)));
   return p;
 }
 
 namespace {
 
 std::string value(double v) { return std::isfinite(v) ? fmt::format("{:.4g}", v) : std::string("not predicted"); }
+// A predicted value with its propagated standard error ("error unknown" when a law it uses has none, e.g. dof = 0).
+std::string value_pm(double v, double e) {
+  if (!std::isfinite(v)) return value(v);
+  return std::isfinite(e) ? fmt::format("{:.4g} ± {:.2g}", v, e) : fmt::format("{:.4g} (error unknown)", v);
+}
 std::string pm(double v, double e) { return fmt::format("{:.4g} ± {:.2g}", v, e); }
 std::string quality(const char* law, const LawFitInfo& f) {
   return fmt::format("    {}: {} points, chi2/dof = {:.3g}/{}, p = {:.3g}\n", law, f.n_points, f.chi2, f.dof, f.p_value);
@@ -516,16 +740,20 @@ std::string format_prediction(const Prediction& p, const PredictInput& in, const
                                                     pm(L.beta_inert, L.beta_inert_stderr),
                                                     pm(L.beta_int, L.beta_int_stderr), pm(L.m_int, L.m_int_stderr))
                                       : std::string("Eq. 19 absent");
-  out << fmt::format("  total pressure          P_tot/Sigma_stiff = {}  ({}{})\n", value(p.P_norm),
-                     std::isfinite(p.P_tot) ? fmt::format("P_tot = {:.4g} Pa; ", p.P_tot) : std::string(), eq19);
-  out << fmt::format("  density error           rho/rho0 - 1      = {}  ({})\n", value(p.density_error),
+  out << fmt::format("  total pressure          P_tot/Sigma_stiff = {}  ({}{})\n", value_pm(p.P_norm, p.P_norm_stderr),
+                     std::isfinite(p.P_tot) ? fmt::format("P_tot = {} Pa; ", value_pm(p.P_tot, p.P_tot_stderr))
+                                            : std::string(),
+                     eq19);
+  out << fmt::format("  density error           rho/rho0 - 1      = {}  ({})\n",
+                     value_pm(p.density_error, p.density_error_stderr),
                      L.has_eq16 ? "Eq. 16: k = " + pm(L.k, L.k_stderr) : std::string("Eq. 16 absent"));
-  out << fmt::format("  inertial number         I                 = {}\n", value(p.I));
+  out << fmt::format("  inertial number         I                 = {}\n", value_pm(p.I, p.I_stderr));
   out << fmt::format("  potential viscosity     eta_pot/eta0      = {}  (S_pot/P_tot = {}; {})\n",
-                     value(p.eta_pot_over_eta0), value(p.pot_ratio),
+                     value_pm(p.eta_pot_over_eta0, p.eta_pot_stderr), value_pm(p.pot_ratio, p.pot_ratio_stderr),
                      L.has_eq18 ? fmt::format("Eq. 18: mu_s = {}, I0 = {}", pm(L.mu_s, L.mu_s_stderr), pm(L.I0, L.I0_stderr))
                                 : std::string("Eq. 18 absent"));
-  out << fmt::format("  kinetic viscosity       |eta_kin|/eta0    = {}  ({})\n", value(p.eta_kin_over_eta0),
+  out << fmt::format("  kinetic viscosity       |eta_kin|/eta0    = {}  ({})\n",
+                     value_pm(p.eta_kin_over_eta0, p.eta_kin_stderr),
                      L.has_eq17 ? fmt::format("Eq. 17: a = {}, b = {}", pm(L.a, L.a_stderr), pm(L.b, L.b_stderr))
                                 : std::string("Eq. 17 absent"));
   std::string threshold;
@@ -537,8 +765,10 @@ std::string format_prediction(const Prediction& p, const PredictInput& in, const
   else
     threshold = fmt::format("threshold not bracketed: {}, {:.3g} .. {:.3g}", L.threshold_status, L.threshold_lower,
                             L.threshold_upper);
-  out << fmt::format("  dissipative viscosity   eta_diss/eta0 - 1 = {}  (interpolated between {} measured points; {})\n",
-                     value(p.diss_deviation), L.p_points.size(), threshold);
+  out << fmt::format("  dissipative viscosity   eta_diss/eta0 - 1 = {}  ({}interpolated between {} measured points; {})\n",
+                     value(p.diss_deviation), std::isfinite(p.diss_deviation) ? "no error estimate: " : "",
+                     L.p_points.size(), threshold);
+  out << "  errors (±): first-order propagation of the covariances of the laws' parameters\n";
   out << "  fits used (standard errors scaled by sqrt(chi2/dof), docs/analysis.md):\n";
   if (L.has_eq16) out << quality("Eq. 16", L.eq16_fit);
   if (L.has_eq17) out << quality("Eq. 17", L.eq17_fit);

@@ -14,14 +14,24 @@ namespace sph {
 
 struct Analysis;
 
-// Goodness of fit of one law (as the analysis reported it), or why it is absent.
+// Goodness of fit of one law (as the analysis reported it) and the covariance of its parameters, or why it is
+// absent.
 struct LawFitInfo {
   std::int64_t n_points = 0;   // points fitted
   std::int64_t dof = 0;
   double chi2 = std::numeric_limits<double>::quiet_NaN();
   double p_value = std::numeric_limits<double>::quiet_NaN();
   std::string note;            // absent law: why (e.g. "fit did not converge ..."); "" otherwise
+  // The chi2/dof-scaled covariance of the law's parameters (fit::FitResult::covariance_scaled; its diagonal is
+  // the square of the _stderr values), row-major n x n in the order of law_covariance_parameters(). Empty when
+  // the file predates it (predict then uses the diagonal of the stderr values and says so).
+  std::vector<double> covariance;
 };
+
+// The parameters of a law ("eq16" .. "eq19") in the order of its covariance matrix, which is the order of its
+// fit (fits.hpp): eq16 (k), eq17 (a, b), eq18 (mu_s, I0), eq19 (beta_inert, beta_int, m_int). The derived
+// Eq. 19 crossover x_c is not a fitted parameter and has no row. Throws std::invalid_argument for other names.
+const std::vector<std::string>& law_covariance_parameters(const std::string& law);
 
 // The fitted laws (the /fits groups of an analysis file), their standard errors (the headline, chi2/dof-scaled
 // ones of docs/analysis.md), and the range of the points they came from.
@@ -75,16 +85,23 @@ struct PredictInput {
 };
 
 // A quantity is NaN when the laws it needs are absent; `unavailable` then says which and why.
+// Each law-based quantity has a standard error: first-order propagation of the (scaled) covariances of the
+// parameters of the laws it uses, sigma^2 = sum over those laws of J C J^T, with J the numerical Jacobian of the
+// quantity with respect to that law's parameters (central differences); the laws are independent fits. It is NaN
+// when the quantity is, or when a law it uses has no finite covariance (e.g. dof = 0). The interpolated
+// dissipative deviation has none.
 struct Prediction {
   double Re, Ma, x19;
-  double P_norm;          // P_tot/Sigma_stiff (Eq. 19)
-  double P_tot;           // [Pa]
-  double density_error;   // rho/rho0 - 1 (Eq. 16)
-  double I;               // Ma / sqrt(P_norm)
-  double pot_ratio;       // S_pot/P_tot (Eq. 18)
-  double eta_pot_over_eta0;   // S_pot/Sigma_shear: potential implicit viscosity / eta0
-  double eta_kin_over_eta0;   // |S_kin|/Sigma_shear (Eq. 17): kinetic implicit viscosity / eta0
+  double P_norm, P_norm_stderr;                // P_tot/Sigma_stiff (Eq. 19)
+  double P_tot, P_tot_stderr;                  // [Pa]
+  double density_error, density_error_stderr;  // rho/rho0 - 1 (Eqs. 19, 16)
+  double I, I_stderr;                          // Ma / sqrt(P_norm) (Eq. 19)
+  double pot_ratio, pot_ratio_stderr;          // S_pot/P_tot (Eqs. 19, 18)
+  double eta_pot_over_eta0, eta_pot_stderr;    // S_pot/Sigma_shear: potential implicit viscosity / eta0 (Eqs. 19, 18)
+  double eta_kin_over_eta0, eta_kin_stderr;    // |S_kin|/Sigma_shear: kinetic implicit viscosity / eta0 (Eqs. 19, 17)
   double diss_deviation;      // S_diss/Sigma_shear - 1 (log-log between neighbouring measured points; NaN outside)
+  // Laws used without a stored covariance (older files): their parameters are taken as uncorrelated.
+  std::vector<std::string> diagonal_only;  // "Eq. 19", ...
   bool below_threshold;       // P_norm below the 0.5 % threshold
   std::vector<std::string> unavailable;  // "density error: no fit of Eq. 16 (...)" for each quantity not predicted
   std::vector<std::string> warnings;     // outside the fitted range
