@@ -66,6 +66,9 @@ endif()
 add_library(sphshear_options INTERFACE)
 target_compile_options(sphshear_options INTERFACE
   $<$<COMPILE_LANG_AND_ID:CXX,GNU,Clang>:-Wall -Wextra>)
+# sqrt without the errno branch (and a libm call for negative input) in the pair loops; the code never reads
+# errno, and the results are the same bits (sqrt is correctly rounded either way).
+target_compile_options(sphshear_options INTERFACE $<$<COMPILE_LANG_AND_ID:CXX,GNU,Clang>:-fno-math-errno>)
 if(SPHSHEAR_SANITIZE)
   target_compile_options(sphshear_options INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer)
   target_link_options(sphshear_options INTERFACE -fsanitize=address,undefined)

@@ -65,7 +65,18 @@ machine="$(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | s
   --figures figures --out "$root/docs/reproduction.md" --wall "$wall" \
   --command "bash scripts/reproduce.sh $tier" --machine "$machine" --note "$note"
 if [ "$update_laws" = 1 ]; then
-  cp "$outdir/analysis.laws.toml" "$root/inputs/reference-laws.toml"
+  {
+    echo "# sphshear reference scaling laws, embedded into the binary at build time and used by \`sphshear predict\`"
+    echo "# when no --fits file is given."
+    echo "#"
+    echo "# From the \`$tier\` tier of the paper's Table 1 sweep (inputs/paper-table1.toml), made with"
+    echo "# \`bash scripts/reproduce.sh $tier --update-reference-laws\` on $(date -u +%Y-%m-%d): this is the sweep's"
+    echo "# analysis.laws.toml. docs/reproduction.md shows the points, fits and figures; \`source\` below names the"
+    echo "# analysis and the classes it covers."
+    echo "#"
+    cat "$outdir/analysis.laws.toml"
+  } > "$root/inputs/reference-laws.toml.new"
+  mv "$root/inputs/reference-laws.toml.new" "$root/inputs/reference-laws.toml"
   say "inputs/reference-laws.toml updated (rebuild to embed it)"
 fi
 say "done: docs/reproduction.md, docs/figures/fig1..4.png, $outdir/analysis.{h5,csv,md}"
