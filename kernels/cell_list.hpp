@@ -242,6 +242,9 @@ void build_neighbor_list(const ExecutionSpace& exec, const Batch<MemorySpace>& b
           };
           if (cl.nc >= 3) {
             for_each_candidate(cl, k, g, md.L, md.offset, [&](const int j, double sx, double sy, double sz) {
+              // A half list skips j < g before the distance: each cell's candidates come in index order, so
+              // this test changes outcome about once per cell and predicts well.
+              if (half && j < g) return;
               const double dx = xi - x(j, 0) - sx, dy = yi - x(j, 1) - sy, dz = zi - x(j, 2) - sz;
               accept(j, dx * dx + dy * dy + dz * dz);
             });

@@ -9,7 +9,6 @@
 // atomically (the order of the additions, and so the last bits, then vary between runs).
 #pragma once
 
-#include <string>
 #include <type_traits>
 
 #include <Kokkos_Core.hpp>
@@ -42,7 +41,8 @@ struct PairScatter {
 
   PairScatter() = default;
   // Room for `entries` sums, all zero.
-  PairScatter(const ExecutionSpace& exec, int entries, const std::string& label) : token(exec) {
+  template <class Label>  // a string literal or a std::string (what Kokkos::View takes as a label)
+  PairScatter(const ExecutionSpace& exec, int entries, const Label& label) : token(exec) {
     const bool host = std::is_same<memory_space, Kokkos::HostSpace>::value;
     atomic = !host || token.size() > kMaxCopies;
     n_copies = atomic ? 1 : token.size();
