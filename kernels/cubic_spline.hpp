@@ -15,12 +15,12 @@ struct CubicSpline {
   // mispredict the q > 1 test about every other pair). Same values as the piecewise form: on (1, 2)
   // subtracting 4 b^3 = 0 is exact.
   KOKKOS_INLINE_FUNCTION static double f(double q) {
-    const double a = math::max_nb(2.0 - q, 0.0), b = math::max_nb(1.0 - q, 0.0);
+    const double a = math::max(2.0 - q, 0.0), b = math::max(1.0 - q, 0.0);
     return inv_4pi * (a * a * a - 4.0 * b * b * b);
   }
   // df/dq = [-3(2-q)^2 + 12(1-q)^2] / (4 pi) on [0, 1], -3(2-q)^2 / (4 pi) on (1, 2), 0 beyond.
   KOKKOS_INLINE_FUNCTION static double df(double q) {
-    const double a = math::max_nb(2.0 - q, 0.0), b = math::max_nb(1.0 - q, 0.0);
+    const double a = math::max(2.0 - q, 0.0), b = math::max(1.0 - q, 0.0);
     return inv_4pi * (-3.0 * a * a + 12.0 * b * b);
   }
   KOKKOS_INLINE_FUNCTION static double W(double r, double h) { return W_inv(r, 1.0 / h); }

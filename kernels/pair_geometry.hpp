@@ -16,13 +16,11 @@ namespace sph {
 // no libm rounding call in the innermost loops. Valid for |d| < 2.5 L, which holds for any pair of wrapped
 // positions after a Lees–Edwards shift (|d_z| < L + delta < 2L).
 KOKKOS_INLINE_FUNCTION double wrap_difference(double d, double L) {
-  // if (d > half) d -= L; twice; if (d < -half) d += L; twice. Branch-free (math::if_greater): subtracting
-  // +0.0 leaves every d as it is, bit for bit (-0.0 included), and d - (-L) is d + L.
   const double half = 0.5 * L;
-  d -= math::if_greater(d, half, L);
-  d -= math::if_greater(d, half, L);
-  d -= math::if_less(d, -half, -L);
-  d -= math::if_less(d, -half, -L);
+  if (d > half) d -= L;
+  if (d > half) d -= L;
+  if (d < -half) d += L;
+  if (d < -half) d += L;
   return d;
 }
 
@@ -30,7 +28,7 @@ KOKKOS_INLINE_FUNCTION double wrap_difference(double d, double L) {
 // wrap_difference: n = +1 means the nearest image of j lies across +x of the box (i near +x, j near -x).
 KOKKOS_INLINE_FUNCTION double image_index(double d, double L) {
   const double half = 0.5 * L;
-  return math::if_greater(d, half, 1.0) - math::if_less(d, -half, 1.0);  // d > half ? 1 : (d < -half ? -1 : 0)
+  return d > half ? 1.0 : (d < -half ? -1.0 : 0.0);
 }
 
 // Lees–Edwards boundaries: shear in z across x.
