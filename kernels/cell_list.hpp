@@ -238,7 +238,7 @@ void build_neighbor_list(const ExecutionSpace& exec, const Batch<MemorySpace>& b
           // half list, j > g.
           auto accept = [&](const int j, const double r2) {
             if (count < capacity) neighbors(g, count) = j;
-            count += (r2 < cut2 && (!half || j > g)) ? 1 : 0;
+            count += static_cast<int>(r2 < cut2) & static_cast<int>(!half || j > g);  // & not &&: no branch
           };
           if (cl.nc >= 3) {
             for_each_candidate(cl, k, g, md.L, md.offset, [&](const int j, double sx, double sy, double sz) {
