@@ -32,6 +32,15 @@ KOKKOS_INLINE_FUNCTION void finish_density(const MemberData& md, const Fields<Me
   }
 }
 
+// W_ij of particles g and j (nearest image), from ih = 1/h.
+template <class Box, class MemorySpace>
+KOKKOS_INLINE_FUNCTION double pair_kernel(const Box& box, const double ih, const VectorView<MemorySpace>& x,
+                                          const int g, const int j) {
+  double d[3] = {x(g, 0) - x(j, 0), x(g, 1) - x(j, 1), x(g, 2) - x(j, 2)};
+  box.minimum_image(d);
+  return CubicSpline::W_inv(math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]), ih);
+}
+
 namespace detail {
 // The pair launch of a half list: sum_j W_ij into i's own sum and W_ij into j's, through the scatter.
 template <bool Atomic, class Box, class ExecutionSpace, class MemorySpace>
@@ -49,9 +58,7 @@ void density_pairs(const ExecutionSpace& exec, const Batch<MemorySpace>& b, cons
         const int count = nl.count(g);
         for (int q = 0; q < count; ++q) {
           const int j = nl.neighbor(g, q);
-          double d[3] = {x(g, 0) - x(j, 0), x(g, 1) - x(j, 1), x(g, 2) - x(j, 2)};
-          box.minimum_image(d);
-          const double w = CubicSpline::W_inv(math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]), ih);
+          const double w = pair_kernel(box, ih, x, g, j);
           sum += w;
           out.add(j, w);
         }
@@ -80,12 +87,7 @@ void compute_density(const ExecutionSpace& exec, const Batch<MemorySpace>& batch
           const double ih = 1.0 / md.params.h;
           double sum = CubicSpline::W_inv(0.0, ih);
           const int count = nl.count(g);
-          for (int q = 0; q < count; ++q) {
-            const int j = nl.neighbor(g, q);
-            double d[3] = {x(g, 0) - x(j, 0), x(g, 1) - x(j, 1), x(g, 2) - x(j, 2)};
-            box.minimum_image(d);
-            sum += CubicSpline::W_inv(math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]), ih);
-          }
+          for (int q = 0; q < count; ++q) sum += pair_kernel(box, ih, x, g, nl.neighbor(g, q));
           finish_density(md, fields, g, sum, predict);
         });
     return;

@@ -41,7 +41,7 @@ struct PairScatter {
 
   PairScatter() = default;
   // Room for `entries` sums, all zero.
-  template <class Label>  // a string literal or a std::string (what Kokkos::View takes as a label)
+  template <class Label>  // a string literal or a string object: whatever Kokkos::View takes as a label
   PairScatter(const ExecutionSpace& exec, int entries, const Label& label) : token(exec) {
     const bool host = std::is_same<memory_space, Kokkos::HostSpace>::value;
     atomic = !host || token.size() > kMaxCopies;
