@@ -13,7 +13,7 @@
 //
 // Stored list and exact list (docs/physics.md, "Neighbour lists"): the stored list holds the pairs within
 // range = 2h + skin when it is built; every step the exact list keeps the entries within 2h of the current
-// positions, with the current Lees–Edwards offset. The stored list is rebuilt before any pair within 2h can
+// positions, with the current Lees–Edwards offset (filtered in the density pass, kernels/density.hpp). The stored list is rebuilt before any pair within 2h can
 // be missing from it (see needs_rebuild); with skin = 0 it is rebuilt every step.
 #pragma once
 
@@ -177,9 +177,18 @@ struct NeighborList {
   // Half list: each pair once, j > g (the pair kernels add it to both particles, kernels/pair_scatter.hpp).
   // Full list: every j of g. Set before the build; a list filtered from a stored one takes the stored kind.
   bool half = false;
+  // An exact list can keep the pair geometry of each entry from the launch that filtered it (set
+  // keep_geometry before filtering): geometry(g, q, 0..2) = d = r_g - r_j of the nearest image, (g, q, 3) =
+  // |d|, (g, q, 4) = the velocity shift of that image, -n jump (0 for plain periodic boxes), so that
+  // v_g - v_j + shift is v_ij (kernels/pair_geometry.hpp). The force launch of the same positions then reads
+  // them instead of recomputing. Host backends keep it (it replaces the costliest part of a force pair);
+  // GPUs recompute, which is cheaper than the memory traffic of 40 bytes per pair.
+  bool keep_geometry = false;
+  Kokkos::View<double** [5], MemorySpace> geometry;  // K n x capacity x 5 when kept, else empty
 
   KOKKOS_INLINE_FUNCTION int count(const int g) const { return counts(g); }
   KOKKOS_INLINE_FUNCTION int neighbor(const int g, const int q) const { return neighbors(g, q); }
+  bool has_geometry() const { return keep_geometry && geometry.extent(0) == counts.extent(0) && geometry.extent(1) == neighbors.extent(1); }
 };
 
 namespace detail {
@@ -190,7 +199,9 @@ void reserve_rows(const ExecutionSpace& exec, NeighborList<MemorySpace>& list, i
     list.counts = CountView<MemorySpace>("sph::neighbor_counts", total);
     list.neighbors = Kokkos::View<int**, MemorySpace>();
   }
-  if (static_cast<int>(list.neighbors.extent(0)) == total && static_cast<int>(list.neighbors.extent(1)) == capacity) return;
+  if (static_cast<int>(list.neighbors.extent(0)) == total && static_cast<int>(list.neighbors.extent(1)) == capacity &&
+      (!list.keep_geometry || list.has_geometry()))
+    return;
   Kokkos::View<int**, MemorySpace> grown(Kokkos::view_alloc(Kokkos::WithoutInitializing, "sph::neighbors"), total, capacity);
   const auto old = list.neighbors;
   if (old.extent(0) == static_cast<std::size_t>(total)) {
@@ -202,6 +213,20 @@ void reserve_rows(const ExecutionSpace& exec, NeighborList<MemorySpace>& list, i
   }
   list.neighbors = grown;
   list.capacity = capacity;
+  if (list.keep_geometry) {
+    Kokkos::View<double** [5], MemorySpace> geometry(Kokkos::view_alloc(Kokkos::WithoutInitializing, "sph::pair_geometry"),
+                                                     total, capacity);
+    const auto old_geometry = list.geometry;
+    if (old_geometry.extent(0) == static_cast<std::size_t>(total)) {
+      const int keep = static_cast<int>(old_geometry.extent(1)) < capacity ? static_cast<int>(old_geometry.extent(1)) : capacity;
+      Kokkos::parallel_for(
+          "sph::pair_geometry_regrow", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, total), KOKKOS_LAMBDA(const int g) {
+            for (int q = 0; q < keep; ++q)
+              for (int c = 0; c < 5; ++c) geometry(g, q, c) = old_geometry(g, q, c);
+          });
+    }
+    list.geometry = geometry;
+  }
 }
 }  // namespace detail
 
@@ -264,48 +289,6 @@ void build_neighbor_list(const ExecutionSpace& exec, const Batch<MemorySpace>& b
     list.max_neighbors = max_count;
     if (max_count <= list.capacity) return;
     detail::reserve_rows(exec, list, total, max_count + max_count / 4 + 8);  // rare: grow with room, fill again
-  }
-}
-
-// The exact list of the batch's members: the entries of `stored` within 2h of the current positions, with the
-// member's current box (minimum image), in the stored order.
-template <class Box, class ExecutionSpace, class MemorySpace>
-void filter_neighbor_list(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, const VectorView<MemorySpace>& x,
-                          const NeighborList<MemorySpace>& stored, NeighborList<MemorySpace>& exact) {
-  const int total = static_cast<int>(x.extent(0));
-  exact.half = stored.half;
-  detail::reserve_rows(exec, exact, total, exact.capacity > 0 ? exact.capacity : (stored.half ? 24 : 48));
-  const Batch<MemorySpace> b = batch;
-  const NeighborList<MemorySpace> in = stored;
-  for (;;) {
-    const auto counts = exact.counts;
-    const auto neighbors = exact.neighbors;
-    const int capacity = exact.capacity;
-    int max_count = 0;
-    Kokkos::parallel_reduce(
-        "sph::neighbor_filter", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()),
-        KOKKOS_LAMBDA(const int t, int& m) {
-          const int k = b.member(t), g = b.particle(t);
-          const MemberData md = b.members(k);
-          const Box box = BoxOf<Box>::make(md);
-          const double cut = md.params.cutoff(), cut2 = cut * cut;
-          const double xi = x(g, 0), yi = x(g, 1), zi = x(g, 2);
-          int count = 0;
-          const int stored_count = in.count(g);
-          for (int q = 0; q < stored_count; ++q) {
-            const int j = in.neighbor(g, q);
-            double d[3] = {xi - x(j, 0), yi - x(j, 1), zi - x(j, 2)};
-            box.minimum_image(d);
-            if (count < capacity) neighbors(g, count) = j;
-            count += d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < cut2 ? 1 : 0;
-          }
-          counts(g) = count;
-          if (count > m) m = count;
-        },
-        Kokkos::Max<int>(max_count));
-    exact.max_neighbors = max_count;
-    if (max_count <= exact.capacity) return;
-    detail::reserve_rows(exec, exact, total, max_count + max_count / 4 + 8);
   }
 }
 

@@ -10,17 +10,20 @@ namespace sph {
 struct CubicSpline {
   static constexpr double inv_4pi = 0.079577471545947667884;  // 1 / (4 pi)
 
+  // max(x, 0) as (x + |x|) / 2: the same value for every finite x (2x and the halving are exact), with no
+  // comparison the compiler could turn into a jump. A jump would be mispredicted about every other pair in
+  // the loops below (q > 1 for about half of the pairs, q > 2 for a third of a stored list's entries).
+  KOKKOS_INLINE_FUNCTION static double positive_part(double x) { return 0.5 * (x + math::fabs(x)); }
   // f(q) = [(2-q)^3 - 4(1-q)^3] / (4 pi) on [0, 1], (2-q)^3 / (4 pi) on (1, 2), 0 beyond; written with
-  // a = max(2-q, 0) and b = max(1-q, 0) as one branch-free expression (a pair loop would otherwise
-  // mispredict the q > 1 test about every other pair). Same values as the piecewise form: on (1, 2)
-  // subtracting 4 b^3 = 0 is exact.
+  // a = max(2-q, 0) and b = max(1-q, 0) as one branch-free expression. Same values as the piecewise form:
+  // on (1, 2) subtracting 4 b^3 = 0 is exact.
   KOKKOS_INLINE_FUNCTION static double f(double q) {
-    const double a = math::max(2.0 - q, 0.0), b = math::max(1.0 - q, 0.0);
+    const double a = positive_part(2.0 - q), b = positive_part(1.0 - q);
     return inv_4pi * (a * a * a - 4.0 * b * b * b);
   }
   // df/dq = [-3(2-q)^2 + 12(1-q)^2] / (4 pi) on [0, 1], -3(2-q)^2 / (4 pi) on (1, 2), 0 beyond.
   KOKKOS_INLINE_FUNCTION static double df(double q) {
-    const double a = math::max(2.0 - q, 0.0), b = math::max(1.0 - q, 0.0);
+    const double a = positive_part(2.0 - q), b = positive_part(1.0 - q);
     return inv_4pi * (-3.0 * a * a + 12.0 * b * b);
   }
   KOKKOS_INLINE_FUNCTION static double W(double r, double h) { return W_inv(r, 1.0 / h); }

@@ -1,6 +1,8 @@
 // Density by summation with the self term, rho_i = m sum_j W_ij, the Tait pressure P_i = P(rho_i), and the
-// per-particle factors of the pair loops (P_i / rho_i^2 and 1 / rho_i), for the batch's members. The same
-// launch can form the integrator's predicted velocity v~ = v + a dt/2 (it needs nothing from the neighbours).
+// per-particle factors of the pair loops (P_i / rho_i^2 and 1 / rho_i), for the batch's members, in the same
+// pass over the stored (Verlet) list that filters the exact list out of it (kernels/cell_list.hpp): each
+// stored entry's pair vector is computed once, for both. The same launch can form the integrator's predicted
+// velocity v~ = v + a dt/2 (it needs nothing from the neighbours).
 #pragma once
 
 #include <stdexcept>
@@ -32,72 +34,165 @@ KOKKOS_INLINE_FUNCTION void finish_density(const MemberData& md, const Fields<Me
   }
 }
 
-// W_ij of particles g and j (nearest image), from ih = 1/h.
-template <class Box, class MemorySpace>
-KOKKOS_INLINE_FUNCTION double pair_kernel(const Box& box, const double ih, const VectorView<MemorySpace>& x,
-                                          const int g, const int j) {
-  double d[3] = {x(g, 0) - x(j, 0), x(g, 1) - x(j, 1), x(g, 2) - x(j, 2)};
-  box.minimum_image(d);
-  return CubicSpline::W_inv(math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]), ih);
-}
-
 namespace detail {
-// The pair launch of a half list: sum_j W_ij into i's own sum and W_ij into j's, through the scatter.
-template <bool Atomic, class Box, class ExecutionSpace, class MemorySpace>
-void density_pairs(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const VectorView<MemorySpace>& x,
-                   const NeighborList<MemorySpace>& nl, const PairScatter<ExecutionSpace>& sc) {
-  Kokkos::parallel_for(
-      "sph::density_pairs", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
+// One pass over the stored list of each particle g that filters the exact list out of it (entries within 2h,
+// in the stored order). Without Keep it also sums W_ij over them: W_ij of an entry beyond 2h is multiplied by
+// 0, not branched on (about a third of the stored entries are beyond 2h, unpredictably), so the sum is the
+// same bits as a sum over the exact list alone; a full list (Half = false) finishes the density in the same
+// launch, a half list also adds W_ij to j through the scatter. With Keep the pass stores each entry's pair
+// geometry instead (with r^2 in the place of |d|), and density_from_geometry sums over the exact list: on a
+// CPU that is cheaper than a square root and a kernel value for every stored entry.
+template <bool Half, bool Atomic, bool Keep, class Box, class ExecutionSpace, class MemorySpace>
+int filter_density_pairs(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const Fields<MemorySpace>& f,
+                         const NeighborList<MemorySpace>& in, const NeighborList<MemorySpace>& out_list,
+                         const PairScatter<ExecutionSpace>& sc, const bool predict) {
+  const Fields<MemorySpace> fields = f;
+  const auto x = f.x;
+  const auto counts = out_list.counts;
+  const auto neighbors = out_list.neighbors;
+  const auto geometry = out_list.geometry;
+  const int capacity = out_list.capacity;
+  int max_count = 0;
+  Kokkos::parallel_reduce(
+      Keep ? "sph::neighbor_filter" : (Half ? "sph::filter_density_pairs" : "sph::filter_density"),
+      Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t, int& m) {
         const int k = b.member(t), g = b.particle(t);
         const MemberData md = b.members(k);
         const Box box = BoxOf<Box>::make(md);
+        const double cut = md.params.cutoff(), cut2 = cut * cut;
         const double ih = 1.0 / md.params.h;
-        const int id = sc.acquire();
-        const ScatterRow<Atomic> out = sc.template row<Atomic>(id);
-        double sum = 0.0;
+        const double xi = x(g, 0), yi = x(g, 1), zi = x(g, 2);
+        constexpr bool Scatter = Half && !Keep;
+        int id = 0;
+        ScatterRow<Atomic> out{nullptr};
+        if constexpr (Scatter) {
+          id = sc.acquire();
+          out = sc.template row<Atomic>(id);
+        }
+        double sum = Half ? 0.0 : CubicSpline::W_inv(0.0, ih);
+        int count = 0;
+        const int stored_count = in.count(g);
+        for (int q = 0; q < stored_count; ++q) {
+          const int j = in.neighbor(g, q);
+          double d[3] = {xi - x(j, 0), yi - x(j, 1), zi - x(j, 2)};
+          double shift[3] = {0.0, 0.0, 0.0};
+          box.minimum_image(d, shift);
+          const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+          const int inside = r2 < cut2 ? 1 : 0;
+          if (count < capacity) {  // written either way, kept only when inside (no branch on the distance)
+            neighbors(g, count) = j;
+            if constexpr (Keep) {
+              geometry(g, count, 0) = d[0];
+              geometry(g, count, 1) = d[1];
+              geometry(g, count, 2) = d[2];
+              geometry(g, count, 3) = r2;
+              geometry(g, count, 4) = shift[2];
+            }
+          }
+          count += inside;
+          if constexpr (!Keep) {
+            const double w = CubicSpline::W_inv(math::sqrt(r2), ih) * static_cast<double>(inside);
+            sum += w;
+            if constexpr (Scatter) out.add(j, w);
+          }
+        }
+        counts(g) = count;
+        if (count > m) m = count;
+        if constexpr (Scatter) {
+          out.add(g, sum);
+          sc.release(id);
+        } else if constexpr (!Keep) {
+          finish_density(md, fields, g, sum, predict);
+        }
+      },
+      Kokkos::Max<int>(max_count));
+  return max_count;
+}
+
+// The density pass over an exact list with kept geometry: |d| = sqrt(r^2) replaces r^2 in the geometry (for
+// the force launch), and sum_j W_ij is finished (full list) or also scattered to j (half list).
+template <bool Half, bool Atomic, class ExecutionSpace, class MemorySpace>
+void density_from_geometry(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const Fields<MemorySpace>& f,
+                           const NeighborList<MemorySpace>& nl, const PairScatter<ExecutionSpace>& sc,
+                           const bool predict) {
+  const Fields<MemorySpace> fields = f;
+  const auto geometry = nl.geometry;
+  Kokkos::parallel_for(
+      Half ? "sph::density_pairs" : "sph::density", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()),
+      KOKKOS_LAMBDA(const int t) {
+        const int k = b.member(t), g = b.particle(t);
+        const MemberData md = b.members(k);
+        const double ih = 1.0 / md.params.h;
+        int id = 0;
+        ScatterRow<Atomic> out{nullptr};
+        if constexpr (Half) {
+          id = sc.acquire();
+          out = sc.template row<Atomic>(id);
+        }
+        double sum = Half ? 0.0 : CubicSpline::W_inv(0.0, ih);
         const int count = nl.count(g);
         for (int q = 0; q < count; ++q) {
-          const int j = nl.neighbor(g, q);
-          const double w = pair_kernel(box, ih, x, g, j);
+          const double r = math::sqrt(geometry(g, q, 3));
+          geometry(g, q, 3) = r;
+          const double w = CubicSpline::W_inv(r, ih);
           sum += w;
-          out.add(j, w);
+          if constexpr (Half) out.add(nl.neighbor(g, q), w);
         }
-        out.add(g, sum);
-        sc.release(id);
+        if constexpr (Half) {
+          out.add(g, sum);
+          sc.release(id);
+        } else {
+          finish_density(md, fields, g, sum, predict);
+        }
       });
 }
 }  // namespace detail
 
-// With a full list: one launch, each particle sums over all its neighbours. With a half list (list.half):
-// a pair launch that adds W_ij to both particles through `scatter` (at least K n entries), then a launch
-// that reads the sums.
+// The exact list `exact` of the batch's members (the entries of `stored` within 2h of the current positions,
+// with each member's current box, in the stored order; the stored kind, full or half; the pair geometry when
+// exact.keep_geometry), then density, pressure, P/rho^2, 1/rho and, with predict, the predictor. Launches
+// without kept geometry (GPUs): one with a full list; with a half list one pair launch that adds W_ij to both
+// particles through `scatter` (at least K n entries) and one that reads the sums. With kept geometry (host
+// backends) the filter is a launch of its own before those. A row that overflows the exact list's capacity
+// makes it grow and the filter run again (the scatter is cleared first).
 template <class Box, class ExecutionSpace, class MemorySpace>
-void compute_density(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, const Fields<MemorySpace>& f,
-                     const NeighborList<MemorySpace>& list, bool predict, const PairScatter<ExecutionSpace>& scatter) {
+void filter_and_density(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, const Fields<MemorySpace>& f,
+                        const NeighborList<MemorySpace>& stored, NeighborList<MemorySpace>& exact, bool predict,
+                        const PairScatter<ExecutionSpace>& scatter) {
   const Batch<MemorySpace> b = batch;
-  const NeighborList<MemorySpace> nl = list;
-  const Fields<MemorySpace> fields = f;
-  const auto x = f.x;
-  if (!nl.half) {
-    Kokkos::parallel_for(
-        "sph::density", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
-          const int k = b.member(t), g = b.particle(t);
-          const MemberData md = b.members(k);
-          const Box box = BoxOf<Box>::make(md);
-          const double ih = 1.0 / md.params.h;
-          double sum = CubicSpline::W_inv(0.0, ih);
-          const int count = nl.count(g);
-          for (int q = 0; q < count; ++q) sum += pair_kernel(box, ih, x, g, nl.neighbor(g, q));
-          finish_density(md, fields, g, sum, predict);
-        });
-    return;
+  const int total = static_cast<int>(f.x.extent(0));
+  exact.half = stored.half;
+  if (exact.half && scatter.entries() < total)
+    throw std::logic_error("filter_and_density: the half list's scatter has fewer entries than particles");
+  detail::reserve_rows(exec, exact, total, exact.capacity > 0 ? exact.capacity : (stored.half ? 24 : 48));
+  for (;;) {
+    int max_count = 0;
+    const bool keep = exact.keep_geometry;
+    if (!exact.half) {
+      max_count = keep ? detail::filter_density_pairs<false, false, true, Box>(exec, b, f, stored, exact, scatter, predict)
+                       : detail::filter_density_pairs<false, false, false, Box>(exec, b, f, stored, exact, scatter, predict);
+    } else if (scatter.atomic) {
+      max_count = keep ? detail::filter_density_pairs<true, true, true, Box>(exec, b, f, stored, exact, scatter, predict)
+                       : detail::filter_density_pairs<true, true, false, Box>(exec, b, f, stored, exact, scatter, predict);
+    } else {
+      max_count = keep ? detail::filter_density_pairs<true, false, true, Box>(exec, b, f, stored, exact, scatter, predict)
+                       : detail::filter_density_pairs<true, false, false, Box>(exec, b, f, stored, exact, scatter, predict);
+    }
+    exact.max_neighbors = max_count;
+    if (max_count <= exact.capacity) break;
+    detail::reserve_rows(exec, exact, total, max_count + max_count / 4 + 8);  // rare: grow with room, run again
+    if (exact.half && !keep) Kokkos::deep_copy(exec, scatter.copies, 0.0);
   }
-  if (scatter.entries() < static_cast<int>(x.extent(0)))
-    throw std::logic_error("compute_density: the half list's scatter has fewer entries than particles");
-  if (scatter.atomic)
-    detail::density_pairs<true, Box>(exec, b, x, nl, scatter);
-  else
-    detail::density_pairs<false, Box>(exec, b, x, nl, scatter);
+  if (exact.keep_geometry) {
+    if (!exact.half)
+      detail::density_from_geometry<false, false>(exec, b, f, exact, scatter, predict);
+    else if (scatter.atomic)
+      detail::density_from_geometry<true, true>(exec, b, f, exact, scatter, predict);
+    else
+      detail::density_from_geometry<true, false>(exec, b, f, exact, scatter, predict);
+  }
+  if (!exact.half) return;
+  const Fields<MemorySpace> fields = f;
   const PairScatter<ExecutionSpace> sc = scatter;
   Kokkos::parallel_for(
       "sph::density", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
@@ -107,7 +202,8 @@ void compute_density(const ExecutionSpace& exec, const Batch<MemorySpace>& batch
       });
 }
 
-// One cell, no batch (tests, benchmarks): density and pressure from `list` (full or half).
+// One cell, no batch (tests, benchmarks): density and pressure from `list` (full or half, entries within 2h),
+// through the same pass (filtering such a list leaves it as it is).
 template <class ExecutionSpace, class MemorySpace, class Box>
 void compute_density(const ExecutionSpace& exec, const Box& box, const SPHParams& params, const Fields<MemorySpace>& f,
                      const NeighborList<MemorySpace>& list) {
@@ -116,7 +212,8 @@ void compute_density(const ExecutionSpace& exec, const Box& box, const SPHParams
   const int total = static_cast<int>(f.x.extent(0));
   const PairScatter<ExecutionSpace> scatter =
       list.half ? PairScatter<ExecutionSpace>(exec, total, "sph::density_scatter") : PairScatter<ExecutionSpace>();
-  compute_density<Box>(exec, single_member_batch<MemorySpace>(m, total), f, list, false, scatter);
+  NeighborList<MemorySpace> exact;
+  filter_and_density<Box>(exec, single_member_batch<MemorySpace>(m, total), f, list, exact, false, scatter);
 }
 
 }  // namespace sph

@@ -47,10 +47,10 @@ KOKKOS_INLINE_FUNCTION PairConstants pair_constants(const SPHParams& p) {
 }
 
 // One division per pair: with c = 1 / (r (r^2 + eps h^2)), 1/r = c (r^2 + eps h^2) and 1/(r^2 + eps h^2) = c r.
-KOKKOS_INLINE_FUNCTION PairTerms pair_terms(const PairConstants& k, const double d[3], const double dv[3],
+// r = |d| comes from the caller (computed, or kept from the filter pass).
+KOKKOS_INLINE_FUNCTION PairTerms pair_terms(const PairConstants& k, const double d[3], const double r, const double dv[3],
                                             double p_rho2_i, double p_rho2_j, double inv_rho_i, double inv_rho_j) {
   const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-  const double r = math::sqrt(r2);
   const double reg = r2 + k.eps_h2;
   const double c = 1.0 / (r * reg);
   const double g = CubicSpline::df(r * k.ih) * (c * reg) * k.ih2 * k.ih2;  // grad W_ij = g d
@@ -60,16 +60,48 @@ KOKKOS_INLINE_FUNCTION PairTerms pair_terms(const PairConstants& k, const double
   t.diss = k.visc * inv_rho_i * inv_rho_j * vr * (c * r) * g;
   return t;
 }
+KOKKOS_INLINE_FUNCTION PairTerms pair_terms(const PairConstants& k, const double d[3], const double dv[3],
+                                            double p_rho2_i, double p_rho2_j, double inv_rho_i, double inv_rho_j) {
+  const double r = math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+  return pair_terms(k, d, r, dv, p_rho2_i, p_rho2_j, inv_rho_i, inv_rho_j);
+}
 KOKKOS_INLINE_FUNCTION PairTerms pair_terms(const SPHParams& p, const double d[3], const double dv[3], double p_rho2_i,
                                             double p_rho2_j, double inv_rho_i, double inv_rho_j) {
   return pair_terms(pair_constants(p), d, dv, p_rho2_i, p_rho2_j, inv_rho_i, inv_rho_j);
+}
+
+// The pair vector d, velocity difference dv (nearest image, Lees–Edwards applied) and |d| of entry q of row g
+// (partner j), with xi and vi the coordinates of g: read from the list's kept geometry (Cached) or computed.
+// The same bits either way: the filter pass computed them with the same expressions.
+template <bool Cached, class Box, class MemorySpace>
+KOKKOS_INLINE_FUNCTION double pair_vectors(const Box& box, const VectorView<MemorySpace>& x,
+                                           const VectorView<MemorySpace>& vel, const NeighborList<MemorySpace>& nl,
+                                           const double xi[3], const double vi[3], const int g, const int q, const int j,
+                                           double d[3], double dv[3]) {
+  if constexpr (Cached) {
+    for (int a = 0; a < 3; ++a) {
+      d[a] = nl.geometry(g, q, a);
+      dv[a] = vi[a] - vel(j, a);
+    }
+    dv[2] += nl.geometry(g, q, 4);
+    return nl.geometry(g, q, 3);
+  } else {
+    for (int a = 0; a < 3; ++a) {
+      d[a] = xi[a] - x(j, a);
+      dv[a] = vi[a] - vel(j, a);
+    }
+    box.minimum_image(d, dv);
+    return math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+  }
 }
 
 // a_i = (1/m) sum_j (f_ij^pot + f_ij^diss) with velocities `vel` (the predicted velocity in the integrator);
 // with `kick`, also v_i += a_i dt/2 (v holds the half-step velocity then; no other particle reads it here).
 // With a full list one launch gathers every pair twice. With a half list (list.half) a pair launch adds f_ij
 // to i and f_ji = -f_ij to j through `scatter` (at least 3 K n entries), then a launch reads the sums: the pair
-// coefficient is symmetric in (i, j) bit for bit, so Newton's third law holds exactly.
+// coefficient is symmetric in (i, j) bit for bit, so Newton's third law holds exactly. A list that kept its
+// pair geometry (NeighborList::has_geometry, from filter_and_density at these positions) is read instead of
+// recomputing the pair vectors.
 template <class MemorySpace>
 KOKKOS_INLINE_FUNCTION void finish_acceleration(const MemberData& md, const Fields<MemorySpace>& f, const int g,
                                                 const double sum[3], const bool kick) {
@@ -83,8 +115,9 @@ KOKKOS_INLINE_FUNCTION void finish_acceleration(const MemberData& md, const Fiel
 
 namespace detail {
 // The pair launch of a half list: f_ij into i's own sum and f_ji = -f_ij into j's, through the scatter.
-// Scalar accumulators (not an array) keep the sums in registers.
-template <bool Atomic, class Box, class ExecutionSpace, class MemorySpace>
+// Scalar accumulators (not an array) keep the sums in registers; the coordinates of g are read once (the
+// scatter's stores could alias them for all the compiler knows).
+template <bool Atomic, bool Cached, class Box, class ExecutionSpace, class MemorySpace>
 void force_pairs(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const Fields<MemorySpace>& f,
                  const VectorView<MemorySpace>& vel, const NeighborList<MemorySpace>& nl,
                  const PairScatter<ExecutionSpace>& sc) {
@@ -99,14 +132,14 @@ void force_pairs(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const 
         const ScatterRow<Atomic> out = sc.template row<Atomic>(id);
         double sx = 0.0, sy = 0.0, sz = 0.0;
         const double pr_i = p_over_rho2(g), ir_i = inv_rho(g);
+        const double xi[3] = {x(g, 0), x(g, 1), x(g, 2)}, vi[3] = {vel(g, 0), vel(g, 1), vel(g, 2)};
         const PairConstants pc = pair_constants(md.params);
         const int count = nl.count(g);
         for (int q = 0; q < count; ++q) {
           const int j = nl.neighbor(g, q);
-          double d[3] = {x(g, 0) - x(j, 0), x(g, 1) - x(j, 1), x(g, 2) - x(j, 2)};
-          double dv[3] = {vel(g, 0) - vel(j, 0), vel(g, 1) - vel(j, 1), vel(g, 2) - vel(j, 2)};
-          box.minimum_image(d, dv);
-          const PairTerms pt = pair_terms(pc, d, dv, pr_i, p_over_rho2(j), ir_i, inv_rho(j));
+          double d[3], dv[3];
+          const double r = pair_vectors<Cached>(box, x, vel, nl, xi, vi, g, q, j, d, dv);
+          const PairTerms pt = pair_terms(pc, d, r, dv, pr_i, p_over_rho2(j), ir_i, inv_rho(j));
           const double c = pt.pot + pt.diss;
           const double fx = c * d[0], fy = c * d[1], fz = c * d[2];
           sx += fx;
@@ -122,6 +155,38 @@ void force_pairs(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const 
         sc.release(id);
       });
 }
+
+// The launch of a full list: every pair of g gathered (twice in all), then the final kick.
+template <bool Cached, class Box, class ExecutionSpace, class MemorySpace>
+void force_gather(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const Fields<MemorySpace>& f,
+                  const VectorView<MemorySpace>& vel, const NeighborList<MemorySpace>& nl, const bool kick) {
+  const Fields<MemorySpace> fields = f;
+  const auto x = f.x;
+  const auto p_over_rho2 = f.p_over_rho2, inv_rho = f.inv_rho;
+  Kokkos::parallel_for(
+      "sph::forces", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
+        const int k = b.member(t), g = b.particle(t);
+        const MemberData md = b.members(k);
+        const Box box = BoxOf<Box>::make(md);
+        double sx = 0.0, sy = 0.0, sz = 0.0;  // scalars, so that the sums stay in registers
+        const double pr_i = p_over_rho2(g), ir_i = inv_rho(g);
+        const double xi[3] = {x(g, 0), x(g, 1), x(g, 2)}, vi[3] = {vel(g, 0), vel(g, 1), vel(g, 2)};
+        const PairConstants pc = pair_constants(md.params);
+        const int count = nl.count(g);
+        for (int q = 0; q < count; ++q) {
+          const int j = nl.neighbor(g, q);
+          double d[3], dv[3];
+          const double r = pair_vectors<Cached>(box, x, vel, nl, xi, vi, g, q, j, d, dv);
+          const PairTerms pt = pair_terms(pc, d, r, dv, pr_i, p_over_rho2(j), ir_i, inv_rho(j));
+          const double c = pt.pot + pt.diss;
+          sx += c * d[0];
+          sy += c * d[1];
+          sz += c * d[2];
+        }
+        const double sum[3] = {sx, sy, sz};
+        finish_acceleration(md, fields, g, sum, kick);
+      });
+}
 }  // namespace detail
 
 template <class Box, class ExecutionSpace, class MemorySpace>
@@ -129,42 +194,25 @@ void compute_accelerations(const ExecutionSpace& exec, const Batch<MemorySpace>&
                            const VectorView<MemorySpace>& vel, const NeighborList<MemorySpace>& list, bool kick,
                            const PairScatter<ExecutionSpace>& scatter) {
   const Batch<MemorySpace> b = batch;
-  const NeighborList<MemorySpace> nl = list;
   const Fields<MemorySpace> fields = f;
-  const auto x = f.x;
-  const auto p_over_rho2 = f.p_over_rho2, inv_rho = f.inv_rho;
-  if (!nl.half) {
-    Kokkos::parallel_for(
-        "sph::forces", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
-          const int k = b.member(t), g = b.particle(t);
-          const MemberData md = b.members(k);
-          const Box box = BoxOf<Box>::make(md);
-          double sx = 0.0, sy = 0.0, sz = 0.0;  // scalars, so that the sums stay in registers
-          const double pr_i = p_over_rho2(g), ir_i = inv_rho(g);
-          const PairConstants pc = pair_constants(md.params);
-          const int count = nl.count(g);
-          for (int q = 0; q < count; ++q) {
-            const int j = nl.neighbor(g, q);
-            double d[3] = {x(g, 0) - x(j, 0), x(g, 1) - x(j, 1), x(g, 2) - x(j, 2)};
-            double dv[3] = {vel(g, 0) - vel(j, 0), vel(g, 1) - vel(j, 1), vel(g, 2) - vel(j, 2)};
-            box.minimum_image(d, dv);
-            const PairTerms pt = pair_terms(pc, d, dv, pr_i, p_over_rho2(j), ir_i, inv_rho(j));
-            const double c = pt.pot + pt.diss;
-            sx += c * d[0];
-            sy += c * d[1];
-            sz += c * d[2];
-          }
-          const double sum[3] = {sx, sy, sz};
-          finish_acceleration(md, fields, g, sum, kick);
-        });
+  const bool cached = list.has_geometry();
+  if (!list.half) {
+    if (cached)
+      detail::force_gather<true, Box>(exec, b, f, vel, list, kick);
+    else
+      detail::force_gather<false, Box>(exec, b, f, vel, list, kick);
     return;
   }
-  if (scatter.entries() < 3 * static_cast<int>(x.extent(0)))
+  if (scatter.entries() < 3 * static_cast<int>(f.x.extent(0)))
     throw std::logic_error("compute_accelerations: the half list's scatter has fewer than 3 entries per particle");
-  if (scatter.atomic)
-    detail::force_pairs<true, Box>(exec, b, f, vel, nl, scatter);
+  if (scatter.atomic && cached)
+    detail::force_pairs<true, true, Box>(exec, b, f, vel, list, scatter);
+  else if (scatter.atomic)
+    detail::force_pairs<true, false, Box>(exec, b, f, vel, list, scatter);
+  else if (cached)
+    detail::force_pairs<false, true, Box>(exec, b, f, vel, list, scatter);
   else
-    detail::force_pairs<false, Box>(exec, b, f, vel, nl, scatter);
+    detail::force_pairs<false, false, Box>(exec, b, f, vel, list, scatter);
   const PairScatter<ExecutionSpace> sc = scatter;
   Kokkos::parallel_for(
       "sph::forces", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {

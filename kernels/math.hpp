@@ -15,6 +15,8 @@ KOKKOS_INLINE_FUNCTION double sqrt(double x) { return SPHSHEAR_KOKKOS_MATH::sqrt
 KOKKOS_INLINE_FUNCTION double pow(double x, double y) { return SPHSHEAR_KOKKOS_MATH::pow(x, y); }
 KOKKOS_INLINE_FUNCTION double fabs(double x) { return SPHSHEAR_KOKKOS_MATH::fabs(x); }
 KOKKOS_INLINE_FUNCTION double log(double x) { return SPHSHEAR_KOKKOS_MATH::log(x); }
+KOKKOS_INLINE_FUNCTION double log1p(double x) { return SPHSHEAR_KOKKOS_MATH::log1p(x); }
+KOKKOS_INLINE_FUNCTION double expm1(double x) { return SPHSHEAR_KOKKOS_MATH::expm1(x); }
 KOKKOS_INLINE_FUNCTION double floor(double x) { return SPHSHEAR_KOKKOS_MATH::floor(x); }
 // Round to nearest, ties to even (the default rounding mode): the minimum-image shift of a pair vector.
 KOKKOS_INLINE_FUNCTION double rint(double x) { return SPHSHEAR_KOKKOS_MATH::nearbyint(x); }

@@ -5,18 +5,21 @@
 //
 //   cell_list        build_cell_list of range (2 + skin) h, skin = run.neighbor_skin of the default input (0.3)
 //   neighbor_list    build_neighbor_list: the stored (Verlet) list within (2 + skin) h, from that cell list
-//   neighbor_filter  filter_neighbor_list: the exact list within 2h, filtered from that stored list
-//   density          compute_density (summation density, Tait pressure, P/rho^2 and 1/rho; no predictor)
-//   forces           compute_accelerations (pressure + Cleary viscous pair forces; no kick)
+//   density          filter_and_density: one pass over that stored list that filters the exact list within
+//                    2h out of it (with the pair geometry the force launch reads, on host backends) and sums
+//                    the density; Tait pressure, P/rho^2 and 1/rho (no predictor)
+//   forces           compute_accelerations (pressure + Cleary viscous pair forces; no kick), from the exact
+//                    list's kept geometry on host backends (as step() runs it)
+//   forces_recompute the same, computing the pair vectors from the positions (as on GPUs)
 //   stress           reduce_states (the per-sample stress and energy sums; not part of step())
 //   kick_drift       kick_drift: half kick, drift and Lees–Edwards remap
-//   *_half           neighbor_list, neighbor_filter, density, forces and stress with half lists (each pair
+//   *_half           neighbor_list, density, forces, forces_recompute and stress with half lists (each pair
 //                    once, the partner's share scattered: run.pair_list = "half", the default on the host)
 //
 // Each iteration is timed by hand around the kernel and a fence of the execution space (manual time).
 // Counters: items_per_second = particles per second, pairs_per_second = entries of the list the kernel
 // walks per second (directed pairs: the full list holds each pair twice, and each kernel pass visits both;
-// the stored list for neighbor_list and neighbor_filter, the exact list otherwise), flop_per_second =
+// the stored list for neighbor_list and density, the exact list otherwise), flop_per_second =
 // the operation counts of bench_common.hpp per second. reference_triad is a STREAM-like triad
 // a = b + s c over 1e7 doubles (bytes_per_second counts 24 bytes per element), the memory bandwidth that
 // docs/performance.md compares the kernels with; reference_divsd and reference_sqrtsd the issue rate of one
@@ -110,14 +113,18 @@ KernelState& state_for(int n_particles) {
   Exec exec;
   sph::build_cell_list(exec, s->batch, 1, s->nc, s->f.x, s->cells);
   sph::build_neighbor_list<Box>(exec, s->batch, s->f.x, s->cells, s->stored, s->f.x_ref);
-  sph::filter_neighbor_list<Box>(exec, s->batch, s->f.x, s->stored, s->list);
-  sph::compute_density<Box>(exec, s->batch, s->f, s->list, false, sph::PairScatter<Exec>());  // rho, P, P/rho^2, 1/rho
+  s->list.keep_geometry = s->list_half.keep_geometry = kHostExec;  // as the ensemble engine does
+  // rho, P, P/rho^2, 1/rho and the exact list
+  sph::filter_and_density<Box>(exec, s->batch, s->f, s->stored, s->list, false, sph::PairScatter<Exec>());
   exec.fence();
   s->stored_half.half = true;
-  sph::build_neighbor_list<Box>(exec, s->batch, s->f.x, s->cells, s->stored_half, s->f.x_ref);
-  sph::filter_neighbor_list<Box>(exec, s->batch, s->f.x, s->stored_half, s->list_half);
   s->density_scatter = sph::PairScatter<Exec>(exec, s->n, "sphbench::density_scatter");
   s->force_scatter = sph::PairScatter<Exec>(exec, 3 * s->n, "sphbench::force_scatter");
+  sph::build_neighbor_list<Box>(exec, s->batch, s->f.x, s->cells, s->stored_half, s->f.x_ref);
+  // The half list's densities equal the full list's to round-off; the full list's are kept.
+  sph::Fields<Mem> scratch = sph::make_fields<Mem>(s->n);
+  Kokkos::deep_copy(scratch.x, s->f.x);
+  sph::filter_and_density<Box>(exec, s->batch, scratch, s->stored_half, s->list_half, false, s->density_scatter);
   exec.fence();
   s->pairs = count_pairs(s->list);
   s->stored_pairs = count_pairs(s->stored);
@@ -178,25 +185,34 @@ void bm_neighbor_list(benchmark::State& st, int n) {
       benchmark::Counter(static_cast<double>(st.iterations()) * static_cast<double>(s.candidates), benchmark::Counter::kIsRate);
 }
 
-void bm_neighbor_filter(benchmark::State& st, int n) {
-  KernelState& s = state_for(n);
-  const Exec exec;
-  timed_loop(st, [&] { sph::filter_neighbor_list<Box>(exec, s.batch, s.f.x, s.stored, s.list); });
-  set_counters(st, s, s.stored_pairs, 0.0);  // pairs: the stored entries tested
-  st.counters["exact_pairs_per_particle"] = static_cast<double>(s.pairs) / s.n;
-}
-
+// pairs_per_second: the stored entries walked; flop_per_second: the useful work of the exact pairs.
 void bm_density(benchmark::State& st, int n) {
   KernelState& s = state_for(n);
   const Exec exec;
-  timed_loop(st, [&] { sph::compute_density<Box>(exec, s.batch, s.f, s.list, false, s.density_scatter); });
-  set_counters(st, s, s.pairs, static_cast<double>(s.pairs) * kFlopDensityPair + s.n * kFlopDensityParticle);
+  timed_loop(st, [&] { sph::filter_and_density<Box>(exec, s.batch, s.f, s.stored, s.list, false, s.density_scatter); });
+  set_counters(st, s, s.stored_pairs, static_cast<double>(s.pairs) * kFlopDensityPair + s.n * kFlopDensityParticle);
+  st.counters["exact_pairs_per_particle"] = static_cast<double>(s.pairs) / s.n;
 }
 
 void bm_forces(benchmark::State& st, int n) {
   KernelState& s = state_for(n);
   const Exec exec;
   timed_loop(st, [&] { sph::compute_accelerations<Box>(exec, s.batch, s.f, s.f.v, s.list, false, s.force_scatter); });
+  set_counters(st, s, s.pairs, static_cast<double>(s.pairs) * kFlopForcePair + s.n * kFlopForceParticle);
+}
+
+// A copy of an exact list without its kept geometry (the force launch then recomputes the pair vectors).
+sph::NeighborList<Mem> without_geometry(const sph::NeighborList<Mem>& list) {
+  sph::NeighborList<Mem> out = list;
+  out.keep_geometry = false;
+  return out;
+}
+
+void bm_forces_recompute(benchmark::State& st, int n) {
+  KernelState& s = state_for(n);
+  const Exec exec;
+  const sph::NeighborList<Mem> list = without_geometry(s.list);
+  timed_loop(st, [&] { sph::compute_accelerations<Box>(exec, s.batch, s.f, s.f.v, list, false, s.force_scatter); });
   set_counters(st, s, s.pairs, static_cast<double>(s.pairs) * kFlopForcePair + s.n * kFlopForceParticle);
 }
 
@@ -216,24 +232,26 @@ void bm_neighbor_list_half(benchmark::State& st, int n) {
   set_counters(st, s, s.stored_half_pairs, 0.0);
 }
 
-void bm_neighbor_filter_half(benchmark::State& st, int n) {
-  KernelState& s = state_for(n);
-  const Exec exec;
-  timed_loop(st, [&] { sph::filter_neighbor_list<Box>(exec, s.batch, s.f.x, s.stored_half, s.list_half); });
-  set_counters(st, s, s.stored_half_pairs, 0.0);
-}
-
 void bm_density_half(benchmark::State& st, int n) {
   KernelState& s = state_for(n);
   const Exec exec;
-  timed_loop(st, [&] { sph::compute_density<Box>(exec, s.batch, s.f, s.list_half, false, s.density_scatter); });
-  set_counters(st, s, s.half_pairs, static_cast<double>(s.half_pairs) * kFlopDensityHalfPair + s.n * kFlopDensityParticle);
+  timed_loop(st, [&] { sph::filter_and_density<Box>(exec, s.batch, s.f, s.stored_half, s.list_half, false, s.density_scatter); });
+  set_counters(st, s, s.stored_half_pairs,
+               static_cast<double>(s.half_pairs) * kFlopDensityHalfPair + s.n * kFlopDensityParticle);
 }
 
 void bm_forces_half(benchmark::State& st, int n) {
   KernelState& s = state_for(n);
   const Exec exec;
   timed_loop(st, [&] { sph::compute_accelerations<Box>(exec, s.batch, s.f, s.f.v, s.list_half, false, s.force_scatter); });
+  set_counters(st, s, s.half_pairs, static_cast<double>(s.half_pairs) * kFlopForceHalfPair + s.n * kFlopForceParticle);
+}
+
+void bm_forces_half_recompute(benchmark::State& st, int n) {
+  KernelState& s = state_for(n);
+  const Exec exec;
+  const sph::NeighborList<Mem> list = without_geometry(s.list_half);
+  timed_loop(st, [&] { sph::compute_accelerations<Box>(exec, s.batch, s.f, s.f.v, list, false, s.force_scatter); });
   set_counters(st, s, s.half_pairs, static_cast<double>(s.half_pairs) * kFlopForceHalfPair + s.n * kFlopForceParticle);
 }
 
@@ -303,11 +321,18 @@ void bm_scalar_unit(benchmark::State& st) {
 void register_all() {
   using Fn = void (*)(benchmark::State&, int);
   const std::pair<const char*, Fn> kernels[] = {
-      {"cell_list", bm_cell_list}, {"neighbor_list", bm_neighbor_list}, {"neighbor_filter", bm_neighbor_filter},
-      {"density", bm_density},     {"forces", bm_forces},
-      {"stress", bm_stress},       {"kick_drift", bm_kick_drift},
-      {"neighbor_list_half", bm_neighbor_list_half}, {"neighbor_filter_half", bm_neighbor_filter_half},
-      {"density_half", bm_density_half}, {"forces_half", bm_forces_half}, {"stress_half", bm_stress_half}};
+      {"cell_list", bm_cell_list},
+      {"neighbor_list", bm_neighbor_list},
+      {"density", bm_density},
+      {"forces", bm_forces},
+      {"forces_recompute", bm_forces_recompute},
+      {"stress", bm_stress},
+      {"kick_drift", bm_kick_drift},
+      {"neighbor_list_half", bm_neighbor_list_half},
+      {"density_half", bm_density_half},
+      {"forces_half", bm_forces_half},
+      {"forces_half_recompute", bm_forces_half_recompute},
+      {"stress_half", bm_stress_half}};
   const int sizes[] = {1000, 125000, 1000000};
   for (const auto& [name, fn] : kernels)
     for (const int n : sizes)

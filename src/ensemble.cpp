@@ -108,6 +108,7 @@ Ensemble<E>::Ensemble(const std::vector<Config>& configs, Boundary boundary, con
   displacement_ = ScalarView<memory_space>("sph::displacement", K);
   sums_ = Kokkos::View<StateSums*, memory_space>("sph::state_sums", K);
   stored_.half = half_;
+  exact_.keep_geometry = is_host_backend<E>();  // the force launch reads the filter's pair vectors (cell_list.hpp)
   if (half_) {
     density_scatter_ = PairScatter<E>(exec_, K * n_, "sph::density_scatter");
     force_scatter_ = PairScatter<E>(exec_, 3 * K * n_, "sph::force_scatter");
@@ -229,16 +230,13 @@ void Ensemble<E>::update_lists(const std::vector<int>& members, const Batch<memo
   timed(exec_, timer_ ? &timer_->rebuild : nullptr, [&] { rebuild_lists(rebuild); });
 }
 
-// The exact lists from the stored ones, then density, pressure and (with predict) the predictor. Two
-// launches: one fused pass measured 1.45x slower than the two (bench_kernels, 1 thread, N = 1000).
+// The exact lists from the stored ones, density, pressure and (with predict) the predictor, in one pass over
+// the stored lists (kernels/density.hpp); with half lists a second launch reads the scattered sums.
 template <class E>
 void Ensemble<E>::exact_lists_and_density(const Batch<memory_space>& b, bool predict) {
   with_box([&](auto box) {
-    using Box = decltype(box);
-    timed(exec_, timer_ ? &timer_->filter : nullptr,
-          [&] { filter_neighbor_list<Box>(exec_, b, f_.x, stored_, exact_); });
     timed(exec_, timer_ ? &timer_->density : nullptr,
-          [&] { compute_density<Box>(exec_, b, f_, exact_, predict, density_scatter_); });
+          [&] { filter_and_density<decltype(box)>(exec_, b, f_, stored_, exact_, predict, density_scatter_); });
   });
 }
 

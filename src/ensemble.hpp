@@ -4,9 +4,10 @@
 // switched off (a finished run drops out of the launches). A single run is an ensemble of one member
 // (src/simulation.hpp), so both go through exactly the same code.
 //
-// Launches per step: kick_drift, displacement (skipped with skin 0), neighbor_filter (exact list), density
-// (with pressure and predictor), forces (with the final kick): 5 on the usual step with full lists, 7 with
-// half lists (run.pair_list; density and forces each split into a pair launch and a per-particle launch),
+// Launches per step: kick_drift, displacement (skipped with skin 0), filter_density (the exact list filtered
+// from the stored one, density, pressure and predictor in one pass), forces (with the final kick): 4 on the
+// usual step with full lists, 6 with half lists (run.pair_list; density and forces each split into a pair
+// launch and a per-particle launch),
 // independent of K, plus the list rebuild when a member needs it (bin_count, bin_offsets, bin_fill, bin_sort,
 // neighbor_list and two fills). A sample adds one (stress).
 #pragma once
@@ -40,11 +41,10 @@ Tensor to_tensor(const Tensor3& t, double inv_volume);
 // Optional per-phase wall times of step() (benchmarks): each phase is fenced and timed when a timer is set.
 struct StepTimer {
   double kick_drift = 0.0, displacement = 0.0, rebuild = 0.0;
-  double filter = 0.0;   // neighbor_filter: the exact list from the stored one
-  double density = 0.0;  // density, pressure, predictor
+  double density = 0.0;  // the exact list filtered from the stored one, density, pressure, predictor
   double forces = 0.0;   // forces and the final kick
   std::int64_t steps = 0, rebuilds = 0;
-  double total() const { return kick_drift + displacement + rebuild + filter + density + forces; }
+  double total() const { return kick_drift + displacement + rebuild + density + forces; }
 };
 
 template <class ExecutionSpace>

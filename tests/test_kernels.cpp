@@ -65,6 +65,36 @@ TEST(Kernel, DerivativeMatchesFiniteDifferences) {
   }
 }
 
+// The pressure against a long-double reference sum_k C(n, k) delta^k of (1 + delta)^n - 1 (no cancellation),
+// for the whole exponents the input allows and a fractional one (against expm1l(gamma log1pl(delta))), from
+// delta = 1e-12 (where pow(rho/rho0, n) - 1 would keep about 4 digits) to 0.3 on both sides of rho0.
+TEST(EOS, TaitPressureAccurateNearRestDensity) {
+  const double rho0 = 1000.0, B = 400.0;
+  for (int n = 1; n <= 15; ++n) {
+    const sph::TaitEOS eos{rho0, B, static_cast<double>(n)};
+    for (double delta : {1e-12, -1e-12, 3e-9, -3e-9, 1e-6, -1e-6, 2e-3, -2e-3, 0.05, -0.05, 0.3, -0.3}) {
+      const double rho = rho0 * (1.0 + delta);
+      const long double d = (static_cast<long double>(rho) - rho0) / rho0;  // the delta the code sees
+      long double sum = 0.0L, binom = 1.0L, power = 1.0L;
+      for (int k = 1; k <= n; ++k) {
+        binom = binom * (n - k + 1) / k;
+        power *= d;
+        sum += binom * power;
+      }
+      const double reference = static_cast<double>(B * sum);
+      EXPECT_NEAR(eos.pressure(rho), reference, 8e-16 * n * std::fabs(reference)) << "n = " << n << ", delta = " << delta;
+    }
+  }
+  const sph::TaitEOS frac{rho0, B, 7.5};
+  for (double delta : {1e-12, -1e-9, 1e-4, -0.2, 0.3}) {
+    const double rho = rho0 * (1.0 + delta);
+    const long double d = (static_cast<long double>(rho) - rho0) / rho0;
+    const double reference = static_cast<double>(B * std::expm1(7.5L * std::log1p(d)));
+    EXPECT_NEAR(frac.pressure(rho), reference, 2e-15 * std::fabs(reference)) << "delta = " << delta;
+  }
+  EXPECT_EQ(frac.pressure(rho0), 0.0);
+}
+
 TEST(EOS, TaitPressureAndEnergy) {
   const sph::TaitEOS eos{1000.0, 400.0, 7.0};
   EXPECT_EQ(eos.pressure(1000.0), 0.0);

@@ -1,6 +1,7 @@
 // The cell list with Lees–Edwards windows against a brute-force O(N^2) minimum image: same neighbour sets,
 // same pair vectors and velocity differences (with the jump), for random positions, particles on cell faces,
-// and offsets 0, just below a cell width, 0.37 L and just below L.
+// and offsets 0, just below a cell width, 0.37 L and just below L. The exact list that the density pass
+// filters from a stored list, with its kept pair geometry, against the same brute force.
 #include <algorithm>
 #include <cmath>
 #include <random>
@@ -10,6 +11,9 @@
 
 #include "backends.hpp"
 #include "cell_list.hpp"
+#include "cubic_spline.hpp"
+#include "density.hpp"
+#include "forces.hpp"
 #include "pair_geometry.hpp"
 
 namespace {
@@ -148,5 +152,136 @@ TYPED_TEST(Neighbors, DeterministicOrder) {
     for (std::size_t k = 0; k < a[i].size(); ++k) ASSERT_EQ(a[i][k].j, b[i][k].j);
   }
 }
+
+template <class View>
+std::vector<typename View::non_const_value_type> to_host(const View& v) {
+  auto h = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), v);
+  return std::vector<typename View::non_const_value_type>(h.data(), h.data() + h.extent(0));
+}
+
+// The one pass of filter_and_density (kernels/density.hpp) over a stored list of range 2.3h: the exact list
+// it filters, the pair geometry it keeps and the densities it sums, against the brute force; the force
+// launch gives the same bits from the kept geometry as from recomputed pair vectors; and a pass that has to
+// grow the exact list (capacity 2 to start with) gives the same bits as one that does not.
+template <class E>
+void expect_exact_list_with_geometry(const bool half) {
+  using M = typename E::memory_space;
+  using Box = sph::LeesEdwardsBox;
+  std::mt19937_64 gen(half ? 99 : 98);
+  std::uniform_real_distribution<double> u(-0.5, 0.5);
+  const double L = 10.0, h = 1.0, range = 2.3 * h, delta = 0.37 * L, jump = 2.5;
+  const int n = 700;
+  std::vector<double> x(3 * n), v(3 * n);
+  for (double& xa : x) xa = L * u(gen);
+  for (double& va : v) va = u(gen);
+  sph::SPHParams params;
+  params.mass = 1.0;
+  params.h = h;
+  params.eta0 = 0.3;
+  params.xi = 5.0;
+  params.epsilon = 0.01;
+  params.eos = sph::TaitEOS{0.7, 2.0, 7.0};
+  const Box box{L, delta, jump};
+  sph::MemberData md = sph::member_geometry(box, range);
+  md.params = params;
+  const sph::Batch<M> batch = sph::single_member_batch<M>(md, n);
+  sph::Fields<M> f = sph::make_fields<M>(n);
+  {
+    auto xh = Kokkos::create_mirror_view(f.x);
+    auto vh = Kokkos::create_mirror_view(f.v);
+    for (int i = 0; i < n; ++i)
+      for (int a = 0; a < 3; ++a) {
+        xh(i, a) = x[3 * i + a];
+        vh(i, a) = v[3 * i + a];
+      }
+    Kokkos::deep_copy(f.x, xh);
+    Kokkos::deep_copy(f.v, vh);
+  }
+  E exec;
+  sph::CellList<M> cells;
+  sph::NeighborList<M> stored, exact;
+  stored.half = half;
+  sph::build_cell_list(exec, batch, 1, sph::cells_per_side(L, range), f.x, cells);
+  sph::build_neighbor_list<Box>(exec, batch, f.x, cells, stored, f.x_ref);
+  const sph::PairScatter<E> density_scatter = half ? sph::PairScatter<E>(exec, n, "d") : sph::PairScatter<E>();
+  const sph::PairScatter<E> force_scatter = half ? sph::PairScatter<E>(exec, 3 * n, "f") : sph::PairScatter<E>();
+  exact.keep_geometry = true;
+  sph::filter_and_density<Box>(exec, batch, f, stored, exact, false, density_scatter);
+  exec.fence();
+  ASSERT_TRUE(exact.has_geometry());
+  EXPECT_EQ(exact.half, half);
+
+  // Exact list and geometry against the brute force within 2h.
+  const auto brute = brute_force(x, v, L, delta, jump, params.cutoff());
+  auto counts = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), exact.counts);
+  auto nb = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), exact.neighbors);
+  auto geo = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), exact.geometry);
+  std::vector<std::vector<int>> sets(n);
+  long entries = 0;
+  for (int i = 0; i < n; ++i)
+    for (int q = 0; q < counts(i); ++q) {
+      const int j = nb(i, q);
+      sets[i].push_back(j);
+      if (half) sets[j].push_back(i);
+      ++entries;
+      const auto it = std::find_if(brute[i].begin(), brute[i].end(), [&](const Pair& p) { return p.j == j; });
+      ASSERT_NE(it, brute[i].end()) << "pair " << i << "," << j << " is not within 2h";
+      for (int a = 0; a < 3; ++a) ASSERT_NEAR(geo(i, q, a), it->d[a], 1e-12 * L) << "pair " << i << "," << j;
+      EXPECT_EQ(geo(i, q, 3), std::sqrt(geo(i, q, 0) * geo(i, q, 0) + geo(i, q, 1) * geo(i, q, 1) + geo(i, q, 2) * geo(i, q, 2)));
+      // The velocity shift of the image: v_i - v_j + shift = v_ij.
+      ASSERT_NEAR(v[3 * i + 2] - v[3 * j + 2] + geo(i, q, 4), it->dv[2], 1e-12) << "pair " << i << "," << j;
+    }
+  EXPECT_GT(entries, 10 * n / (half ? 2 : 1));
+  for (int i = 0; i < n; ++i) {
+    std::sort(sets[i].begin(), sets[i].end());
+    ASSERT_EQ(sets[i].size(), brute[i].size()) << "particle " << i;
+    for (std::size_t k = 0; k < sets[i].size(); ++k) ASSERT_EQ(sets[i][k], brute[i][k].j) << "particle " << i;
+  }
+
+  // Densities against the brute-force sum m (W(0) + sum_j W_ij).
+  const std::vector<double> rho = to_host(f.rho);
+  for (int i = 0; i < n; ++i) {
+    double sum = sph::CubicSpline::W(0.0, h);
+    for (const Pair& p : brute[i]) sum += sph::CubicSpline::W(std::sqrt(p.d[0] * p.d[0] + p.d[1] * p.d[1] + p.d[2] * p.d[2]), h);
+    ASSERT_NEAR(rho[i], params.mass * sum, 1e-13 * rho[i]) << "particle " << i;
+  }
+
+  // Forces from the kept geometry and recomputed: the same bits.
+  sph::compute_accelerations<Box>(exec, batch, f, f.v, exact, false, force_scatter);
+  exec.fence();
+  auto a_kept = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), f.a);
+  sph::NeighborList<M> recompute = exact;
+  recompute.keep_geometry = false;
+  ASSERT_FALSE(recompute.has_geometry());
+  sph::compute_accelerations<Box>(exec, batch, f, f.v, recompute, false, force_scatter);
+  exec.fence();
+  auto a_new = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), f.a);
+  double largest = 0.0;
+  for (int i = 0; i < n; ++i)
+    for (int a = 0; a < 3; ++a) {
+      ASSERT_EQ(a_kept(i, a), a_new(i, a)) << "particle " << i << ", component " << a;
+      largest = std::max(largest, std::fabs(a_kept(i, a)));
+    }
+  EXPECT_GT(largest, 0.0);
+
+  // A pass that overflows the exact list (capacity 2) grows it, runs again and gives the same bits.
+  sph::Fields<M> g = sph::make_fields<M>(n);
+  Kokkos::deep_copy(g.x, f.x);
+  sph::NeighborList<M> small;
+  small.keep_geometry = true;
+  sph::detail::reserve_rows(exec, small, n, 2);
+  sph::filter_and_density<Box>(exec, batch, g, stored, small, false, density_scatter);
+  exec.fence();
+  EXPECT_GT(small.capacity, 2);
+  const std::vector<double> rho_small = to_host(g.rho);
+  const std::vector<int> counts_small = to_host(small.counts);
+  for (int i = 0; i < n; ++i) {
+    ASSERT_EQ(rho_small[i], rho[i]) << "particle " << i;
+    ASSERT_EQ(counts_small[i], counts(i)) << "particle " << i;
+  }
+}
+
+TYPED_TEST(Neighbors, ExactListKeepsPairGeometryFullList) { expect_exact_list_with_geometry<TypeParam>(false); }
+TYPED_TEST(Neighbors, ExactListKeepsPairGeometryHalfList) { expect_exact_list_with_geometry<TypeParam>(true); }
 
 }  // namespace
