@@ -13,7 +13,7 @@
 //
 // Stored list and exact list (docs/physics.md, "Neighbour lists"): the stored list holds the pairs within
 // range = 2h + skin when it is built; every step the exact list keeps the entries within 2h of the current
-// positions, with the current Lees–Edwards offset (filtered in the density pass, kernels/density.hpp). The stored list is rebuilt before any pair within 2h can
+// positions, with the current Lees–Edwards offset (filter_and_density, kernels/density.hpp). The stored list is rebuilt before any pair within 2h can
 // be missing from it (see needs_rebuild); with skin = 0 it is rebuilt every step.
 #pragma once
 
@@ -181,8 +181,8 @@ struct NeighborList {
   // keep_geometry before filtering): geometry(g, q, 0..2) = d = r_g - r_j of the nearest image, (g, q, 3) =
   // |d|, (g, q, 4) = the velocity shift of that image, -n jump (0 for plain periodic boxes), so that
   // v_g - v_j + shift is v_ij (kernels/pair_geometry.hpp). The force launch of the same positions then reads
-  // them instead of recomputing. Host backends keep it (it replaces the costliest part of a force pair);
-  // GPUs recompute, which is cheaper than the memory traffic of 40 bytes per pair.
+  // them instead of recomputing. Whether it pays depends on where the 40 bytes per pair live: the engine
+  // keeps it on host backends while it fits in about a cache (src/ensemble.hpp, PairGeometry).
   bool keep_geometry = false;
   Kokkos::View<double** [5], MemorySpace> geometry;  // K n x capacity x 5 when kept, else empty
 

@@ -35,41 +35,24 @@ KOKKOS_INLINE_FUNCTION void finish_density(const MemberData& md, const Fields<Me
 }
 
 namespace detail {
-// One pass over the stored list of each particle g that filters the exact list out of it (entries within 2h,
-// in the stored order). Without Keep it also sums W_ij over them: W_ij of an entry beyond 2h is multiplied by
-// 0, not branched on (about a third of the stored entries are beyond 2h, unpredictably), so the sum is the
-// same bits as a sum over the exact list alone; a full list (Half = false) finishes the density in the same
-// launch, a half list also adds W_ij to j through the scatter. With Keep the pass stores each entry's pair
-// geometry instead (with r^2 in the place of |d|), and density_from_geometry sums over the exact list: on a
-// CPU that is cheaper than a square root and a kernel value for every stored entry.
-template <bool Half, bool Atomic, bool Keep, class Box, class ExecutionSpace, class MemorySpace>
-int filter_density_pairs(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const Fields<MemorySpace>& f,
-                         const NeighborList<MemorySpace>& in, const NeighborList<MemorySpace>& out_list,
-                         const PairScatter<ExecutionSpace>& sc, const bool predict) {
-  const Fields<MemorySpace> fields = f;
-  const auto x = f.x;
+// The filter: one pass over the stored list of each particle g that keeps the entries within 2h, in the
+// stored order, and with Keep also stores each kept entry's pair geometry (with r^2 in the place of |d|,
+// until the density pass replaces it). Returns the largest count.
+template <bool Keep, class Box, class ExecutionSpace, class MemorySpace>
+int filter_pass(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const VectorView<MemorySpace>& x,
+                const NeighborList<MemorySpace>& in, const NeighborList<MemorySpace>& out_list) {
   const auto counts = out_list.counts;
   const auto neighbors = out_list.neighbors;
   const auto geometry = out_list.geometry;
   const int capacity = out_list.capacity;
   int max_count = 0;
   Kokkos::parallel_reduce(
-      Keep ? "sph::neighbor_filter" : (Half ? "sph::filter_density_pairs" : "sph::filter_density"),
-      Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t, int& m) {
+      "sph::neighbor_filter", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t, int& m) {
         const int k = b.member(t), g = b.particle(t);
         const MemberData md = b.members(k);
         const Box box = BoxOf<Box>::make(md);
         const double cut = md.params.cutoff(), cut2 = cut * cut;
-        const double ih = 1.0 / md.params.h;
         const double xi = x(g, 0), yi = x(g, 1), zi = x(g, 2);
-        constexpr bool Scatter = Half && !Keep;
-        int id = 0;
-        ScatterRow<Atomic> out{nullptr};
-        if constexpr (Scatter) {
-          id = sc.acquire();
-          out = sc.template row<Atomic>(id);
-        }
-        double sum = Half ? 0.0 : CubicSpline::W_inv(0.0, ih);
         int count = 0;
         const int stored_count = in.count(g);
         for (int q = 0; q < stored_count; ++q) {
@@ -78,7 +61,6 @@ int filter_density_pairs(const ExecutionSpace& exec, const Batch<MemorySpace>& b
           double shift[3] = {0.0, 0.0, 0.0};
           box.minimum_image(d, shift);
           const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-          const int inside = r2 < cut2 ? 1 : 0;
           if (count < capacity) {  // written either way, kept only when inside (no branch on the distance)
             neighbors(g, count) = j;
             if constexpr (Keep) {
@@ -89,40 +71,32 @@ int filter_density_pairs(const ExecutionSpace& exec, const Batch<MemorySpace>& b
               geometry(g, count, 4) = shift[2];
             }
           }
-          count += inside;
-          if constexpr (!Keep) {
-            const double w = CubicSpline::W_inv(math::sqrt(r2), ih) * static_cast<double>(inside);
-            sum += w;
-            if constexpr (Scatter) out.add(j, w);
-          }
+          count += r2 < cut2 ? 1 : 0;
         }
         counts(g) = count;
         if (count > m) m = count;
-        if constexpr (Scatter) {
-          out.add(g, sum);
-          sc.release(id);
-        } else if constexpr (!Keep) {
-          finish_density(md, fields, g, sum, predict);
-        }
       },
       Kokkos::Max<int>(max_count));
   return max_count;
 }
 
-// The density pass over an exact list with kept geometry: |d| = sqrt(r^2) replaces r^2 in the geometry (for
-// the force launch), and sum_j W_ij is finished (full list) or also scattered to j (half list).
-template <bool Half, bool Atomic, class ExecutionSpace, class MemorySpace>
-void density_from_geometry(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const Fields<MemorySpace>& f,
-                           const NeighborList<MemorySpace>& nl, const PairScatter<ExecutionSpace>& sc,
-                           const bool predict) {
+// The density pass over the exact list: sum_j W_ij, finished in the same launch (full list) or also added
+// to j through the scatter (half list). From the kept geometry (Cached; |d| = sqrt(r^2) then replaces r^2
+// there, for the force launch) or from the positions.
+template <bool Half, bool Atomic, bool Cached, class Box, class ExecutionSpace, class MemorySpace>
+void density_pass(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const Fields<MemorySpace>& f,
+                  const NeighborList<MemorySpace>& nl, const PairScatter<ExecutionSpace>& sc, const bool predict) {
   const Fields<MemorySpace> fields = f;
+  const auto x = f.x;
   const auto geometry = nl.geometry;
   Kokkos::parallel_for(
       Half ? "sph::density_pairs" : "sph::density", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()),
       KOKKOS_LAMBDA(const int t) {
         const int k = b.member(t), g = b.particle(t);
         const MemberData md = b.members(k);
+        const Box box = BoxOf<Box>::make(md);
         const double ih = 1.0 / md.params.h;
+        const double xi[3] = {x(g, 0), x(g, 1), x(g, 2)};
         int id = 0;
         ScatterRow<Atomic> out{nullptr};
         if constexpr (Half) {
@@ -132,11 +106,19 @@ void density_from_geometry(const ExecutionSpace& exec, const Batch<MemorySpace>&
         double sum = Half ? 0.0 : CubicSpline::W_inv(0.0, ih);
         const int count = nl.count(g);
         for (int q = 0; q < count; ++q) {
-          const double r = math::sqrt(geometry(g, q, 3));
-          geometry(g, q, 3) = r;
+          const int j = nl.neighbor(g, q);
+          double r;
+          if constexpr (Cached) {
+            r = math::sqrt(geometry(g, q, 3));
+            geometry(g, q, 3) = r;
+          } else {
+            double d[3] = {xi[0] - x(j, 0), xi[1] - x(j, 1), xi[2] - x(j, 2)};
+            box.minimum_image(d);
+            r = math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+          }
           const double w = CubicSpline::W_inv(r, ih);
           sum += w;
-          if constexpr (Half) out.add(nl.neighbor(g, q), w);
+          if constexpr (Half) out.add(j, w);
         }
         if constexpr (Half) {
           out.add(g, sum);
@@ -146,15 +128,25 @@ void density_from_geometry(const ExecutionSpace& exec, const Batch<MemorySpace>&
         }
       });
 }
+
+template <bool Cached, class Box, class ExecutionSpace, class MemorySpace>
+void density_pass(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const Fields<MemorySpace>& f,
+                  const NeighborList<MemorySpace>& nl, const PairScatter<ExecutionSpace>& sc, const bool predict) {
+  if (!nl.half)
+    density_pass<false, false, Cached, Box>(exec, b, f, nl, sc, predict);
+  else if (sc.atomic)
+    density_pass<true, true, Cached, Box>(exec, b, f, nl, sc, predict);
+  else
+    density_pass<true, false, Cached, Box>(exec, b, f, nl, sc, predict);
+}
 }  // namespace detail
 
 // The exact list `exact` of the batch's members (the entries of `stored` within 2h of the current positions,
 // with each member's current box, in the stored order; the stored kind, full or half; the pair geometry when
-// exact.keep_geometry), then density, pressure, P/rho^2, 1/rho and, with predict, the predictor. Launches
-// without kept geometry (GPUs): one with a full list; with a half list one pair launch that adds W_ij to both
-// particles through `scatter` (at least K n entries) and one that reads the sums. With kept geometry (host
-// backends) the filter is a launch of its own before those. A row that overflows the exact list's capacity
-// makes it grow and the filter run again (the scatter is cleared first).
+// exact.keep_geometry), then density, pressure, P/rho^2, 1/rho and, with predict, the predictor. Launches:
+// the filter, then the density pass (full list), or a density pair launch that adds W_ij to both particles
+// through `scatter` (at least K n entries) and one that reads the sums (half list). A row that overflows
+// the exact list's capacity makes it grow and the filter run again.
 template <class Box, class ExecutionSpace, class MemorySpace>
 void filter_and_density(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, const Fields<MemorySpace>& f,
                         const NeighborList<MemorySpace>& stored, NeighborList<MemorySpace>& exact, bool predict,
@@ -166,31 +158,16 @@ void filter_and_density(const ExecutionSpace& exec, const Batch<MemorySpace>& ba
     throw std::logic_error("filter_and_density: the half list's scatter has fewer entries than particles");
   detail::reserve_rows(exec, exact, total, exact.capacity > 0 ? exact.capacity : (stored.half ? 24 : 48));
   for (;;) {
-    int max_count = 0;
-    const bool keep = exact.keep_geometry;
-    if (!exact.half) {
-      max_count = keep ? detail::filter_density_pairs<false, false, true, Box>(exec, b, f, stored, exact, scatter, predict)
-                       : detail::filter_density_pairs<false, false, false, Box>(exec, b, f, stored, exact, scatter, predict);
-    } else if (scatter.atomic) {
-      max_count = keep ? detail::filter_density_pairs<true, true, true, Box>(exec, b, f, stored, exact, scatter, predict)
-                       : detail::filter_density_pairs<true, true, false, Box>(exec, b, f, stored, exact, scatter, predict);
-    } else {
-      max_count = keep ? detail::filter_density_pairs<true, false, true, Box>(exec, b, f, stored, exact, scatter, predict)
-                       : detail::filter_density_pairs<true, false, false, Box>(exec, b, f, stored, exact, scatter, predict);
-    }
+    const int max_count = exact.keep_geometry ? detail::filter_pass<true, Box>(exec, b, f.x, stored, exact)
+                                              : detail::filter_pass<false, Box>(exec, b, f.x, stored, exact);
     exact.max_neighbors = max_count;
     if (max_count <= exact.capacity) break;
     detail::reserve_rows(exec, exact, total, max_count + max_count / 4 + 8);  // rare: grow with room, run again
-    if (exact.half && !keep) Kokkos::deep_copy(exec, scatter.copies, 0.0);
   }
-  if (exact.keep_geometry) {
-    if (!exact.half)
-      detail::density_from_geometry<false, false>(exec, b, f, exact, scatter, predict);
-    else if (scatter.atomic)
-      detail::density_from_geometry<true, true>(exec, b, f, exact, scatter, predict);
-    else
-      detail::density_from_geometry<true, false>(exec, b, f, exact, scatter, predict);
-  }
+  if (exact.has_geometry())
+    detail::density_pass<true, Box>(exec, b, f, exact, scatter, predict);
+  else
+    detail::density_pass<false, Box>(exec, b, f, exact, scatter, predict);
   if (!exact.half) return;
   const Fields<MemorySpace> fields = f;
   const PairScatter<ExecutionSpace> sc = scatter;

@@ -100,6 +100,7 @@ struct CaseResult {
   double skin = 0;   // run.neighbor_skin as configured
   double effective_skin = 0;
   bool half = false;  // run.pair_list as resolved: half list (each pair once) or full
+  bool geometry = false;  // the exact list keeps the pair geometry (SPHSHEAR_PAIR_GEOMETRY, Ensemble)
   int n_per_side = 0;
   int n = 0;
   std::int64_t steps = 0;  // plain loop
@@ -128,6 +129,7 @@ struct EnsembleResult {
   int members = 0;
   int n = 0;  // particles per member
   double skin = 0;
+  bool geometry = false;
   std::int64_t steps = 0;
   double us_per_step = 0, us_per_step_median = 0;  // per ensemble step (all K members)
   double member_steps_per_second = 0, particle_steps_per_second = 0;
@@ -303,6 +305,7 @@ CaseResult run_case(int n_per_side, double skin, const std::string& pair_list, c
   r.timed_us_per_step = 1e6 * timed_total / static_cast<double>(timer.steps);
   r.kernels = KernelTimes::from(timer);
   r.rebuilds = timer.rebuilds;
+  r.geometry = sim.keeps_pair_geometry();
 
   const sph::LeesEdwardsBox box{sim.derived().L, sim.offset(), sim.config().shear.shear_rate * sim.derived().L};
   r.pairs = exact_pairs(sim.positions(), box, sim.params().cutoff());
@@ -328,6 +331,7 @@ EnsembleResult run_ensemble(int members, double skin, const Options& opt) {
   }
   ens.prepare();
   r.n = ens.particles_per_member();
+  r.geometry = ens.keeps_pair_geometry();
   const Budget bud = budget_for(r.n, sph::effective_neighbor_skin(config), opt);
   for (int k = 0; k < bud.warmup; ++k) ens.step();
   auto builds = [&] {
@@ -428,6 +432,10 @@ int main(int argc, char** argv) {
                 static_cast<long long>(r.steps), r.us_per_step, r.us_per_step_median, r.steps_per_second,
                 r.particle_steps_per_second, static_cast<long long>(r.pairs), r.rebuilds_per_100_steps(), r.gflops,
                 peak_threads > 0 ? 100.0 * r.gflops / peak_threads : 0.0, 100.0 * r.others_cpu);
+  const char* geometry_env = std::getenv("SPHSHEAR_PAIR_GEOMETRY");
+  std::printf("pair geometry kept by the exact list (SPHSHEAR_PAIR_GEOMETRY=%s):", geometry_env ? geometry_env : "auto");
+  for (const auto& r : results) std::printf(" %s %s;", r.label().c_str(), r.geometry ? "yes" : "no");
+  std::printf("\n");
   std::printf("(skin: run.neighbor_skin in h, 0 = list rebuilt every step; rebuild%%: rebuilds of the stored list per 100 "
               "steps; pairs/step: exact list within 2h;\n others%%: share of the machine used by other processes while "
               "the case ran; above a few %% the figures are low)\n");
@@ -475,20 +483,20 @@ int main(int argc, char** argv) {
                 "seed %llu + k)\n",
                 Exec::name(), ensembles.front().n, skin_string(ensembles.front().skin).c_str(),
                 static_cast<unsigned long long>(kSeed));
-    std::printf("%4s %6s %12s %10s %15s %16s %10s %9s %8s\n", "K", "steps", "us/ens.step", "median", "member-steps/s",
-                "particle-steps/s", "vs K=1", "rebuild%", "others%");
+    std::printf("%4s %6s %12s %10s %15s %16s %10s %9s %8s %5s\n", "K", "steps", "us/ens.step", "median", "member-steps/s",
+                "particle-steps/s", "vs K=1", "rebuild%", "others%", "geom");
     double base = 0.0;
     for (const auto& e : ensembles)
       if (e.members == 1) base = e.particle_steps_per_second;
     for (const auto& e : ensembles) {
       char rel[16] = "-";
       if (base > 0) std::snprintf(rel, sizeof rel, "%.2fx", e.particle_steps_per_second / base);
-      std::printf("%4d %6lld %12.1f %10.1f %15.4g %16.4g %10s %9.1f %8.1f\n", e.members, static_cast<long long>(e.steps),
+      std::printf("%4d %6lld %12.1f %10.1f %15.4g %16.4g %10s %9.1f %8.1f %5s\n", e.members, static_cast<long long>(e.steps),
                   e.us_per_step, e.us_per_step_median, e.member_steps_per_second, e.particle_steps_per_second, rel,
-                  e.rebuilds_per_100_member_steps(), 100.0 * e.others_cpu);
+                  e.rebuilds_per_100_member_steps(), 100.0 * e.others_cpu, e.geometry ? "yes" : "no");
     }
     std::printf("(us/ens.step: one Ensemble::step() advancing all K members; rebuild%%: member list builds per 100 "
-                "member-steps)\n");
+                "member-steps; geom: the exact lists keep the pair geometry)\n");
   }
 
   int status = 0;
@@ -538,6 +546,7 @@ int main(int argc, char** argv) {
       const auto& r = results[c];
       out << "    {\"name\": " << json_string(r.name) << ", \"label\": " << json_string(r.label())
           << ", \"pair_list\": " << json_string(r.half ? "half" : "full")
+          << ", \"pair_geometry_kept\": " << (r.geometry ? "true" : "false")
           << ", \"skin\": " << json_number(r.skin) << ", \"effective_skin\": " << json_number(r.effective_skin)
           << ", \"n_per_side\": " << r.n_per_side << ", \"n_particles\": " << r.n
           << ", \"steps\": " << r.steps << ", \"us_per_step\": " << json_number(r.us_per_step)
@@ -563,7 +572,8 @@ int main(int argc, char** argv) {
     for (std::size_t c = 0; c < ensembles.size(); ++c) {
       const auto& e = ensembles[c];
       out << "    {\"members\": " << e.members << ", \"n_particles_per_member\": " << e.n
-          << ", \"skin\": " << json_number(e.skin) << ", \"steps\": " << e.steps
+          << ", \"skin\": " << json_number(e.skin) << ", \"pair_geometry_kept\": " << (e.geometry ? "true" : "false")
+          << ", \"steps\": " << e.steps
           << ", \"us_per_step\": " << json_number(e.us_per_step)
           << ", \"us_per_step_median\": " << json_number(e.us_per_step_median)
           << ", \"member_steps_per_second\": " << json_number(e.member_steps_per_second)

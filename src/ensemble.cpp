@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdlib>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -15,6 +16,15 @@
 #include "pair_geometry.hpp"
 
 namespace sph {
+
+PairGeometry pair_geometry_from_environment() {
+  const char* value = std::getenv("SPHSHEAR_PAIR_GEOMETRY");
+  if (!value || std::string(value).empty() || std::string(value) == "auto") return PairGeometry::Auto;
+  if (std::string(value) == "keep") return PairGeometry::Keep;
+  if (std::string(value) == "recompute") return PairGeometry::Recompute;
+  throw std::invalid_argument(fmt::format(
+      "SPHSHEAR_PAIR_GEOMETRY = '{}' is not allowed: use auto, keep or recompute (or leave it unset)", value));
+}
 
 Tensor to_tensor(const Tensor3& t, double inv_volume) {
   Tensor out;
@@ -108,7 +118,8 @@ Ensemble<E>::Ensemble(const std::vector<Config>& configs, Boundary boundary, con
   displacement_ = ScalarView<memory_space>("sph::displacement", K);
   sums_ = Kokkos::View<StateSums*, memory_space>("sph::state_sums", K);
   stored_.half = half_;
-  exact_.keep_geometry = is_host_backend<E>();  // the force launch reads the filter's pair vectors (cell_list.hpp)
+  geometry_mode_ = pair_geometry_from_environment();
+  exact_.keep_geometry = geometry_mode_ == PairGeometry::Keep;  // Auto decides in prepare()
   if (half_) {
     density_scatter_ = PairScatter<E>(exec_, K * n_, "sph::density_scatter");
     force_scatter_ = PairScatter<E>(exec_, 3 * K * n_, "sph::force_scatter");
@@ -230,8 +241,8 @@ void Ensemble<E>::update_lists(const std::vector<int>& members, const Batch<memo
   timed(exec_, timer_ ? &timer_->rebuild : nullptr, [&] { rebuild_lists(rebuild); });
 }
 
-// The exact lists from the stored ones, density, pressure and (with predict) the predictor, in one pass over
-// the stored lists (kernels/density.hpp); with half lists a second launch reads the scattered sums.
+// The exact lists from the stored ones (with the pair geometry when kept), then density, pressure and (with
+// predict) the predictor (kernels/density.hpp, filter_and_density).
 template <class E>
 void Ensemble<E>::exact_lists_and_density(const Batch<memory_space>& b, bool predict) {
   with_box([&](auto box) {
@@ -247,6 +258,11 @@ void Ensemble<E>::prepare() {
   const Batch<memory_space> b = batch_of(all, task_storage_);
   update_lists(all, b, true);
   exact_lists_and_density(b, false);
+  if (geometry_mode_ == PairGeometry::Auto) {
+    // The size the exact lists have now that they are filled (the next filter pass allocates it).
+    const double bytes = 40.0 * static_cast<double>(exact_.counts.extent(0)) * exact_.capacity;
+    exact_.keep_geometry = is_host_backend<E>() && bytes <= kGeometryBytesPerThread * exec_.concurrency();
+  }
   with_box([&](auto box) { compute_accelerations<decltype(box)>(exec_, b, f_, f_.v, exact_, false, force_scatter_); });
   exec_.fence();
 }

@@ -4,9 +4,9 @@
 // switched off (a finished run drops out of the launches). A single run is an ensemble of one member
 // (src/simulation.hpp), so both go through exactly the same code.
 //
-// Launches per step: kick_drift, displacement (skipped with skin 0), filter_density (the exact list filtered
-// from the stored one, density, pressure and predictor in one pass), forces (with the final kick): 4 on the
-// usual step with full lists, 6 with half lists (run.pair_list; density and forces each split into a pair
+// Launches per step: kick_drift, displacement (skipped with skin 0), neighbor_filter (the exact list, with the
+// pair geometry when kept), density (with pressure and predictor), forces (with the final kick): 5 on the
+// usual step with full lists, 7 with half lists (run.pair_list; density and forces each split into a pair
 // launch and a per-particle launch),
 // independent of K, plus the list rebuild when a member needs it (bin_count, bin_offsets, bin_fill, bin_sort,
 // neighbor_list and two fills). A sample adds one (stress).
@@ -39,9 +39,19 @@ std::vector<double> lattice_positions(const Config& config);
 Tensor to_tensor(const Tensor3& t, double inv_volume);
 
 // Optional per-phase wall times of step() (benchmarks): each phase is fenced and timed when a timer is set.
+// Whether the exact neighbour lists keep each entry's pair vector for the force launch (kernels/cell_list.hpp,
+// NeighborList::geometry), which saves the force pair its gathers, minimum image and square root but costs
+// 40 bytes per pair of memory traffic. Keep and Recompute give the same bits. Auto keeps it on host backends
+// while the exact lists' geometry fits in kGeometryBytesPerThread per thread (about a cache's worth: beyond
+// it the traffic costs more than it saves, 2x slower for N = 125 000 here), and never on GPUs.
+// The environment variable SPHSHEAR_PAIR_GEOMETRY = auto | keep | recompute chooses (default auto).
+enum class PairGeometry { Auto, Keep, Recompute };
+PairGeometry pair_geometry_from_environment();  // throws std::invalid_argument for another value
+constexpr double kGeometryBytesPerThread = 4.0 * 1024 * 1024;
+
 struct StepTimer {
   double kick_drift = 0.0, displacement = 0.0, rebuild = 0.0;
-  double density = 0.0;  // the exact list filtered from the stored one, density, pressure, predictor
+  double density = 0.0;  // filter_and_density: the exact list from the stored one, density, pressure, predictor
   double forces = 0.0;   // forces and the final kick
   std::int64_t steps = 0, rebuilds = 0;
   double total() const { return kick_drift + displacement + rebuild + density + forces; }
@@ -111,6 +121,9 @@ class Ensemble {
   std::vector<std::vector<int>> neighbor_sets(int k);
   // The exact list in use (as the last step or prepare() left it), as sorted local index lists.
   std::vector<std::vector<int>> current_neighbor_sets(int k) const;
+  // Whether the exact lists keep each entry's pair geometry for the force launch (PairGeometry; decided in
+  // prepare() for PairGeometry::Auto).
+  bool keeps_pair_geometry() const { return exact_.keep_geometry; }
 
  private:
   struct Member {
@@ -142,6 +155,7 @@ class Ensemble {
   int nc_ = 1;
   double skin_ = 0.0;  // in units of h
   bool half_ = false;  // half neighbour lists (run.pair_list, uses_half_list)
+  PairGeometry geometry_mode_ = PairGeometry::Auto;
   StepTimer* timer_ = nullptr;
 
   Fields<memory_space> f_;

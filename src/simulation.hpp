@@ -53,6 +53,7 @@ class Simulation {
   // any set_* call.
   void prepare() { ens_.prepare(); }
   void step() { ens_.step(); }
+  bool keeps_pair_geometry() const { return ens_.keeps_pair_geometry(); }
   std::int64_t step_count() const { return ens_.step_count(0); }
   double time() const { return ens_.time(0); }
   double strain() const { return ens_.strain(0); }

@@ -5,10 +5,12 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <limits>
 #include <sstream>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include <sys/wait.h>
@@ -147,6 +149,75 @@ TYPED_TEST(EnsembleEngine, HalfListEqualsFullList) {
   // Momentum: the half list applies f_ji = -f_ij exactly, so the peculiar momentum stays at round-off.
   const double p_scale = d.mass * c.shear.shear_rate * d.L * d.n_particles;
   for (int a2 = 0; a2 < 3; ++a2) EXPECT_LE(std::fabs(a.momentum_peculiar[a2] - b.momentum_peculiar[a2]), 1e-12 * p_scale);
+}
+
+// Sets an environment variable for the lifetime of the object (and restores it).
+class ScopedEnv {
+ public:
+  ScopedEnv(const char* name, const char* value) : name_(name) {
+    const char* old = std::getenv(name);
+    had_ = old != nullptr;
+    if (had_) old_ = old;
+    ::setenv(name, value, 1);
+  }
+  ~ScopedEnv() {
+    if (had_)
+      ::setenv(name_.c_str(), old_.c_str(), 1);
+    else
+      ::unsetenv(name_.c_str());
+  }
+
+ private:
+  std::string name_, old_;
+  bool had_ = false;
+};
+
+// Kept pair geometry (SPHSHEAR_PAIR_GEOMETRY = keep) against recomputed (recompute), for both list kinds:
+// the same bits after 100 steps with rebuilds; auto keeps it for a small cell on the host; other values are
+// refused with the variable's name.
+template <class E>
+void expect_kept_geometry_equals_recomputed(const std::string& pair_list) {
+  sph::Config c = three_members()[1];
+  c.run.pair_list = pair_list;
+  std::vector<double> x[2], v[2], rho[2];
+  std::int64_t builds[2] = {0, 0};
+  const char* modes[2] = {"keep", "recompute"};
+  for (int m = 0; m < 2; ++m) {
+    const ScopedEnv env("SPHSHEAR_PAIR_GEOMETRY", modes[m]);
+    sph::Simulation<E> sim = start<E>(c, 11);
+    EXPECT_EQ(sim.keeps_pair_geometry(), m == 0);
+    for (int step = 0; step < 100; ++step) sim.step();
+    x[m] = sim.positions();
+    v[m] = sim.velocities();
+    rho[m] = sim.densities();
+    builds[m] = sim.list_builds();
+  }
+  EXPECT_GT(builds[0], 1);
+  EXPECT_EQ(builds[0], builds[1]);
+  EXPECT_EQ(x[0], x[1]);
+  EXPECT_EQ(v[0], v[1]);
+  EXPECT_EQ(rho[0], rho[1]);
+  EXPECT_GT(max_abs_diff(v[0], std::vector<double>(v[0].size(), 0.0)), 0.0);
+}
+
+TYPED_TEST(EnsembleEngine, KeptPairGeometryEqualsRecomputedHalfList) { expect_kept_geometry_equals_recomputed<TypeParam>("half"); }
+TYPED_TEST(EnsembleEngine, KeptPairGeometryEqualsRecomputedFullList) { expect_kept_geometry_equals_recomputed<TypeParam>("full"); }
+
+TYPED_TEST(EnsembleEngine, PairGeometryFromTheEnvironment) {
+  const sph::Config c = sph::default_config();
+  {
+    const ScopedEnv env("SPHSHEAR_PAIR_GEOMETRY", "auto");
+    const bool host = std::is_same<typename TypeParam::memory_space, Kokkos::HostSpace>::value;
+    EXPECT_EQ(start<TypeParam>(c, 3).keeps_pair_geometry(), host);  // 1000 particles: about 1 MB of geometry
+  }
+  const ScopedEnv env("SPHSHEAR_PAIR_GEOMETRY", "sometimes");
+  try {
+    sph::Simulation<TypeParam> sim(c);
+    ADD_FAILURE() << "SPHSHEAR_PAIR_GEOMETRY = sometimes was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("SPHSHEAR_PAIR_GEOMETRY"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("recompute"), std::string::npos) << e.what();
+  }
 }
 
 TYPED_TEST(EnsembleEngine, MembersMustShareParticleCountAndCells) {
