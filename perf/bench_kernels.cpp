@@ -9,8 +9,9 @@
 //                    2h out of it (with the pair geometry the force launch reads, on host backends) and sums
 //                    the density; Tait pressure, P/rho^2 and 1/rho (no predictor)
 //   forces           compute_accelerations (pressure + Cleary viscous pair forces; no kick), from the exact
-//                    list's kept geometry on host backends (as step() runs it)
-//   forces_recompute the same, computing the pair vectors from the positions (as on GPUs)
+//                    list's kept geometry where the engine would keep it (host backends, small N: see
+//                    keep_pair_geometry in src/ensemble.hpp; SPHSHEAR_PAIR_GEOMETRY overrides)
+//   forces_recompute the same, always computing the pair vectors from the positions (as on GPUs)
 //   stress           reduce_states (the per-sample stress and energy sums; not part of step())
 //   kick_drift       kick_drift: half kick, drift and Lees–Edwards remap
 //   *_half           neighbor_list, density, forces, forces_recompute and stress with half lists (each pair
@@ -113,10 +114,13 @@ KernelState& state_for(int n_particles) {
   Exec exec;
   sph::build_cell_list(exec, s->batch, 1, s->nc, s->f.x, s->cells);
   sph::build_neighbor_list<Box>(exec, s->batch, s->f.x, s->cells, s->stored, s->f.x_ref);
-  s->list.keep_geometry = s->list_half.keep_geometry = kHostExec;  // as the ensemble engine does
-  // rho, P, P/rho^2, 1/rho and the exact list
+  // rho, P, P/rho^2, 1/rho and the exact list; then the exact lists keep the pair geometry as the engine
+  // would decide (src/ensemble.hpp, keep_pair_geometry; SPHSHEAR_PAIR_GEOMETRY applies).
   sph::filter_and_density<Box>(exec, s->batch, s->f, s->stored, s->list, false, sph::PairScatter<Exec>());
   exec.fence();
+  const sph::PairGeometry mode = sph::pair_geometry_from_environment();
+  s->list.keep_geometry =
+      sph::keep_pair_geometry(mode, s->n, s->list.capacity, exec.concurrency(), kHostExec);
   s->stored_half.half = true;
   s->density_scatter = sph::PairScatter<Exec>(exec, s->n, "sphbench::density_scatter");
   s->force_scatter = sph::PairScatter<Exec>(exec, 3 * s->n, "sphbench::force_scatter");
@@ -124,6 +128,12 @@ KernelState& state_for(int n_particles) {
   // The half list's densities equal the full list's to round-off; the full list's are kept.
   sph::Fields<Mem> scratch = sph::make_fields<Mem>(s->n);
   Kokkos::deep_copy(scratch.x, s->f.x);
+  sph::filter_and_density<Box>(exec, s->batch, scratch, s->stored_half, s->list_half, false, s->density_scatter);
+  exec.fence();
+  s->list_half.keep_geometry =
+      sph::keep_pair_geometry(mode, s->n, s->list_half.capacity, exec.concurrency(), kHostExec);
+  // Once more, so that the kept geometry (if any) is there for the force benchmarks.
+  sph::filter_and_density<Box>(exec, s->batch, s->f, s->stored, s->list, false, sph::PairScatter<Exec>());
   sph::filter_and_density<Box>(exec, s->batch, scratch, s->stored_half, s->list_half, false, s->density_scatter);
   exec.fence();
   s->pairs = count_pairs(s->list);

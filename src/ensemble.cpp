@@ -258,11 +258,9 @@ void Ensemble<E>::prepare() {
   const Batch<memory_space> b = batch_of(all, task_storage_);
   update_lists(all, b, true);
   exact_lists_and_density(b, false);
-  if (geometry_mode_ == PairGeometry::Auto) {
-    // The size the exact lists have now that they are filled (the next filter pass allocates it).
-    const double bytes = 40.0 * static_cast<double>(exact_.counts.extent(0)) * exact_.capacity;
-    exact_.keep_geometry = is_host_backend<E>() && bytes <= kGeometryBytesPerThread * exec_.concurrency();
-  }
+  // Auto: from the size the exact lists have now that they are filled (the next filter pass allocates it).
+  exact_.keep_geometry = keep_pair_geometry(geometry_mode_, static_cast<double>(exact_.counts.extent(0)),
+                                            exact_.capacity, exec_.concurrency(), is_host_backend<E>());
   with_box([&](auto box) { compute_accelerations<decltype(box)>(exec_, b, f_, f_.v, exact_, false, force_scatter_); });
   exec_.fence();
 }

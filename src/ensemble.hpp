@@ -48,6 +48,11 @@ Tensor to_tensor(const Tensor3& t, double inv_volume);
 enum class PairGeometry { Auto, Keep, Recompute };
 PairGeometry pair_geometry_from_environment();  // throws std::invalid_argument for another value
 constexpr double kGeometryBytesPerThread = 4.0 * 1024 * 1024;
+// The choice for exact lists of `rows` x `capacity` entries on `threads` threads of a host (or a device).
+inline bool keep_pair_geometry(PairGeometry mode, double rows, double capacity, int threads, bool host) {
+  if (mode != PairGeometry::Auto) return mode == PairGeometry::Keep;
+  return host && 40.0 * rows * capacity <= kGeometryBytesPerThread * threads;
+}
 
 struct StepTimer {
   double kick_drift = 0.0, displacement = 0.0, rebuild = 0.0;
