@@ -174,8 +174,9 @@ struct NeighborList {
   Kokkos::View<int**, MemorySpace> neighbors;  // K n x capacity
   int capacity = 0;
   int max_neighbors = 0;  // largest count of the last build
-  // Half list: each pair once, j > g (the pair kernels add it to both particles, kernels/pair_scatter.hpp).
-  // Full list: every j of g. Set before the build; a list filtered from a stored one takes the stored kind.
+  // Half list: each pair once, in the row of its owner (half_list_owns; the pair kernels add it to both
+  // particles, kernels/pair_scatter.hpp). Full list: every j of g. Set before the build; a list filtered from
+  // a stored one takes the stored kind.
   bool half = false;
   // An exact list can keep the pair geometry of each entry from the launch that filtered it (set
   // keep_geometry before filtering): geometry(g, q, 0..2) = d = r_g - r_j of the nearest image, (g, q, 3) =
@@ -190,6 +191,19 @@ struct NeighborList {
   KOKKOS_INLINE_FUNCTION int neighbor(const int g, const int q) const { return neighbors(g, q); }
   bool has_geometry() const { return keep_geometry && geometry.extent(0) == counts.extent(0) && geometry.extent(1) == neighbors.extent(1); }
 };
+
+// Which row of a half list holds the pair (g, j) of a member of n particles (global indices of the same
+// member): g's when j follows g by less than n/2 in the member's circular index order (by exactly n/2: the
+// smaller index). Every row then holds about half of its neighbours wherever the particle sits in the
+// index order. (The rule j > g would give the rows of small indices most pairs: the lattice's periodic
+// neighbours of the last planes have small indices, and once shear has mixed the particles, row g holds a
+// fraction 1 - g/n of its neighbours, so a static split between threads gives the first thread 3/4 of the
+// work.)
+KOKKOS_INLINE_FUNCTION bool half_list_owns(const int g, const int j, const int n) {
+  int d = j - g;
+  if (d < 0) d += n;
+  return 2 * d < n || (2 * d == n && g < j);
+}
 
 namespace detail {
 // Makes room for `total` rows of `capacity` entries, keeping the entries already there.
@@ -259,19 +273,18 @@ void build_neighbor_list(const ExecutionSpace& exec, const Batch<MemorySpace>& b
           for (int a = 0; a < 3; ++a) x_ref(g, a) = x(g, a);
           int count = 0;
           // Branch-free accept: j is written to the next free slot either way and the slot is kept only
-          // when j is within range (the test is unpredictable: about 1 candidate in 5 passes) and, for a
-          // half list, j > g.
-          auto accept = [&](const int j, const double r2) {
+          // when j is within range (the test is unpredictable: about 1 candidate in 5 passes) and `own`.
+          auto accept = [&](const int j, const double r2, const bool own) {
             if (count < capacity) neighbors(g, count) = j;
-            count += static_cast<int>(r2 < cut2) & static_cast<int>(!half || j > g);  // & not &&: no branch
+            count += static_cast<int>(r2 < cut2) & static_cast<int>(own);  // & not &&: no branch
           };
           if (cl.nc >= 3) {
             for_each_candidate(cl, k, g, md.L, md.offset, [&](const int j, double sx, double sy, double sz) {
-              // A half list skips j < g before the distance: each cell's candidates come in index order, so
-              // this test changes outcome about once per cell and predicts well.
-              if (half && j < g) return;
+              // A half list skips the pairs of other rows before the distance: each cell's candidates come
+              // in index order, so this test changes outcome at most twice per cell and predicts well.
+              if (half && !half_list_owns(g, j, n)) return;
               const double dx = xi - x(j, 0) - sx, dy = yi - x(j, 1) - sy, dz = zi - x(j, 2) - sz;
-              accept(j, dx * dx + dy * dy + dz * dz);
+              accept(j, dx * dx + dy * dy + dz * dz, true);
             });
           } else {  // box too small for a 3 x 3 x 3 stencil: every particle of the member is a candidate
             const Box box = BoxOf<Box>::make(md);
@@ -279,7 +292,7 @@ void build_neighbor_list(const ExecutionSpace& exec, const Batch<MemorySpace>& b
               if (j == g) continue;
               double d[3] = {xi - x(j, 0), yi - x(j, 1), zi - x(j, 2)};
               box.minimum_image(d);
-              accept(j, d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+              accept(j, d[0] * d[0] + d[1] * d[1] + d[2] * d[2], !half || half_list_owns(g, j, n));
             }
           }
           counts(g) = count;

@@ -410,7 +410,7 @@ std::vector<std::vector<int>> Ensemble<E>::current_neighbor_sets(int k) const {
     for (int q = 0; q < counts(g); ++q) {
       const int j = nb(g, q) - k * n_;
       out[i].push_back(j);
-      if (exact_.half) out[j].push_back(i);  // a half list holds (i, j) once, j > i
+      if (exact_.half) out[j].push_back(i);  // a half list holds (i, j) once (half_list_owns)
     }
   }
   for (auto& row : out) std::sort(row.begin(), row.end());
