@@ -232,6 +232,14 @@ void expect_exact_list_with_geometry(const bool half) {
       ASSERT_NEAR(v[3 * i + 2] - v[3 * j + 2] + geo(i, q, 4), it->dv[2], 1e-12) << "pair " << i << "," << j;
     }
   EXPECT_GT(entries, 10 * n / (half ? 2 : 1));
+  if (half) {
+    // Each row holds about half of its neighbours wherever it sits in the index order (half_list_owns):
+    // the first and the second half of the rows hold about the same number of pairs (with the rule j > i
+    // these random positions would give them 3/4 and 1/4).
+    long first = 0, second = 0;
+    for (int i = 0; i < n; ++i) (2 * i < n ? first : second) += counts(i);
+    EXPECT_NEAR(static_cast<double>(first) / (first + second), 0.5, 0.05) << first << " against " << second;
+  }
   for (int i = 0; i < n; ++i) {
     std::sort(sets[i].begin(), sets[i].end());
     ASSERT_EQ(sets[i].size(), brute[i].size()) << "particle " << i;
