@@ -151,8 +151,9 @@ std::int64_t count_candidates(const sph::CellList<Mem>& cells, const Box& box, i
 // i-only terms of a pair loop are counted once per particle. The compiled code may do more (it does the same
 // work at every pair), never less.
 constexpr double kFlopDensityPair = 27;       // d (3), images (4), r^2 (5), sqrt (1), W (13), sum (1)
-constexpr double kFlopDensityParticle = 8;    // rho = m sum (1), P = B((rho/rho0)^gamma - 1) (4, pow as 1),
-                                              // P/rho^2 (2), 1/rho (1)
+constexpr double kFlopDensityParticle = 17;   // rho = m sum (1), P = B E_7(delta) (13: delta = (rho - rho0)/rho0
+                                              // 2, two squaring steps with an increment 2 x 5, x B 1; gamma = 7
+                                              // of the default input), P/rho^2 (2), 1/rho (1)
 constexpr double kFlopPredictorParticle = 6;  // v~ = v + a dt/2 (3 x 2), in the density launch of step()
 constexpr double kFlopForcePair = 54;         // d, dv (6), images (6), r^2 (5), sqrt (1), reg = r^2 + eps h^2
                                               // (1), c = 1/(r reg) (2), grad W factor g (13), v.r (5), pressure
