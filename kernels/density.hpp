@@ -129,9 +129,10 @@ void density_pass(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const
       });
 }
 
+// The instantiation for the list's kind and the scatter's.
 template <bool Cached, class Box, class ExecutionSpace, class MemorySpace>
-void density_pass(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const Fields<MemorySpace>& f,
-                  const NeighborList<MemorySpace>& nl, const PairScatter<ExecutionSpace>& sc, const bool predict) {
+void density_launch(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const Fields<MemorySpace>& f,
+                    const NeighborList<MemorySpace>& nl, const PairScatter<ExecutionSpace>& sc, const bool predict) {
   if (!nl.half)
     density_pass<false, false, Cached, Box>(exec, b, f, nl, sc, predict);
   else if (sc.atomic)
@@ -165,9 +166,9 @@ void filter_and_density(const ExecutionSpace& exec, const Batch<MemorySpace>& ba
     detail::reserve_rows(exec, exact, total, max_count + max_count / 4 + 8);  // rare: grow with room, run again
   }
   if (exact.has_geometry())
-    detail::density_pass<true, Box>(exec, b, f, exact, scatter, predict);
+    detail::density_launch<true, Box>(exec, b, f, exact, scatter, predict);
   else
-    detail::density_pass<false, Box>(exec, b, f, exact, scatter, predict);
+    detail::density_launch<false, Box>(exec, b, f, exact, scatter, predict);
   if (!exact.half) return;
   const Fields<MemorySpace> fields = f;
   const PairScatter<ExecutionSpace> sc = scatter;

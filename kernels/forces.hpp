@@ -114,22 +114,30 @@ KOKKOS_INLINE_FUNCTION void finish_acceleration(const MemberData& md, const Fiel
 }
 
 namespace detail {
-// The pair launch of a half list: f_ij into i's own sum and f_ji = -f_ij into j's, through the scatter.
-// Scalar accumulators (not an array) keep the sums in registers; the coordinates of g are read once (the
-// scatter's stores could alias them for all the compiler knows).
-template <bool Atomic, bool Cached, class Box, class ExecutionSpace, class MemorySpace>
+// The pair loop of every particle g. Full list (Half = false): each pair of g gathered (every pair twice in
+// all), then the final kick in the same launch. Half list: f_ij into g's own sum and f_ji = -f_ij into j's,
+// through the scatter; a second launch reads the sums. Scalar accumulators (not an array) keep the sums in
+// registers; the coordinates of g are read once (the scatter's stores could alias them for all the
+// compiler knows).
+template <bool Half, bool Atomic, bool Cached, class Box, class ExecutionSpace, class MemorySpace>
 void force_pairs(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const Fields<MemorySpace>& f,
                  const VectorView<MemorySpace>& vel, const NeighborList<MemorySpace>& nl,
-                 const PairScatter<ExecutionSpace>& sc) {
+                 const PairScatter<ExecutionSpace>& sc, const bool kick) {
+  const Fields<MemorySpace> fields = f;
   const auto x = f.x;
   const auto p_over_rho2 = f.p_over_rho2, inv_rho = f.inv_rho;
   Kokkos::parallel_for(
-      "sph::forces_pairs", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
+      Half ? "sph::forces_pairs" : "sph::forces", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()),
+      KOKKOS_LAMBDA(const int t) {
         const int k = b.member(t), g = b.particle(t);
         const MemberData md = b.members(k);
         const Box box = BoxOf<Box>::make(md);
-        const int id = sc.acquire();
-        const ScatterRow<Atomic> out = sc.template row<Atomic>(id);
+        int id = 0;
+        ScatterRow<Atomic> out{nullptr};
+        if constexpr (Half) {
+          id = sc.acquire();
+          out = sc.template row<Atomic>(id);
+        }
         double sx = 0.0, sy = 0.0, sz = 0.0;
         const double pr_i = p_over_rho2(g), ir_i = inv_rho(g);
         const double xi[3] = {x(g, 0), x(g, 1), x(g, 2)}, vi[3] = {vel(g, 0), vel(g, 1), vel(g, 2)};
@@ -145,47 +153,35 @@ void force_pairs(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const 
           sx += fx;
           sy += fy;
           sz += fz;
-          out.add(3 * j, -fx);
-          out.add(3 * j + 1, -fy);
-          out.add(3 * j + 2, -fz);
+          if constexpr (Half) {
+            out.add(3 * j, -fx);
+            out.add(3 * j + 1, -fy);
+            out.add(3 * j + 2, -fz);
+          }
         }
-        out.add(3 * g, sx);
-        out.add(3 * g + 1, sy);
-        out.add(3 * g + 2, sz);
-        sc.release(id);
+        if constexpr (Half) {
+          out.add(3 * g, sx);
+          out.add(3 * g + 1, sy);
+          out.add(3 * g + 2, sz);
+          sc.release(id);
+        } else {
+          const double sum[3] = {sx, sy, sz};
+          finish_acceleration(md, fields, g, sum, kick);
+        }
       });
 }
 
-// The launch of a full list: every pair of g gathered (twice in all), then the final kick.
+// The instantiation for the list's kind and the scatter's.
 template <bool Cached, class Box, class ExecutionSpace, class MemorySpace>
-void force_gather(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const Fields<MemorySpace>& f,
-                  const VectorView<MemorySpace>& vel, const NeighborList<MemorySpace>& nl, const bool kick) {
-  const Fields<MemorySpace> fields = f;
-  const auto x = f.x;
-  const auto p_over_rho2 = f.p_over_rho2, inv_rho = f.inv_rho;
-  Kokkos::parallel_for(
-      "sph::forces", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
-        const int k = b.member(t), g = b.particle(t);
-        const MemberData md = b.members(k);
-        const Box box = BoxOf<Box>::make(md);
-        double sx = 0.0, sy = 0.0, sz = 0.0;  // scalars, so that the sums stay in registers
-        const double pr_i = p_over_rho2(g), ir_i = inv_rho(g);
-        const double xi[3] = {x(g, 0), x(g, 1), x(g, 2)}, vi[3] = {vel(g, 0), vel(g, 1), vel(g, 2)};
-        const PairConstants pc = pair_constants(md.params);
-        const int count = nl.count(g);
-        for (int q = 0; q < count; ++q) {
-          const int j = nl.neighbor(g, q);
-          double d[3], dv[3];
-          const double r = pair_vectors<Cached>(box, x, vel, nl, xi, vi, g, q, j, d, dv);
-          const PairTerms pt = pair_terms(pc, d, r, dv, pr_i, p_over_rho2(j), ir_i, inv_rho(j));
-          const double c = pt.pot + pt.diss;
-          sx += c * d[0];
-          sy += c * d[1];
-          sz += c * d[2];
-        }
-        const double sum[3] = {sx, sy, sz};
-        finish_acceleration(md, fields, g, sum, kick);
-      });
+void force_launch(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const Fields<MemorySpace>& f,
+                  const VectorView<MemorySpace>& vel, const NeighborList<MemorySpace>& nl,
+                  const PairScatter<ExecutionSpace>& sc, const bool kick) {
+  if (!nl.half)
+    force_pairs<false, false, Cached, Box>(exec, b, f, vel, nl, sc, kick);
+  else if (sc.atomic)
+    force_pairs<true, true, Cached, Box>(exec, b, f, vel, nl, sc, kick);
+  else
+    force_pairs<true, false, Cached, Box>(exec, b, f, vel, nl, sc, kick);
 }
 }  // namespace detail
 
@@ -195,24 +191,13 @@ void compute_accelerations(const ExecutionSpace& exec, const Batch<MemorySpace>&
                            const PairScatter<ExecutionSpace>& scatter) {
   const Batch<MemorySpace> b = batch;
   const Fields<MemorySpace> fields = f;
-  const bool cached = list.has_geometry();
-  if (!list.half) {
-    if (cached)
-      detail::force_gather<true, Box>(exec, b, f, vel, list, kick);
-    else
-      detail::force_gather<false, Box>(exec, b, f, vel, list, kick);
-    return;
-  }
-  if (scatter.entries() < 3 * static_cast<int>(f.x.extent(0)))
+  if (list.half && scatter.entries() < 3 * static_cast<int>(f.x.extent(0)))
     throw std::logic_error("compute_accelerations: the half list's scatter has fewer than 3 entries per particle");
-  if (scatter.atomic && cached)
-    detail::force_pairs<true, true, Box>(exec, b, f, vel, list, scatter);
-  else if (scatter.atomic)
-    detail::force_pairs<true, false, Box>(exec, b, f, vel, list, scatter);
-  else if (cached)
-    detail::force_pairs<false, true, Box>(exec, b, f, vel, list, scatter);
+  if (list.has_geometry())
+    detail::force_launch<true, Box>(exec, b, f, vel, list, scatter, kick);
   else
-    detail::force_pairs<false, false, Box>(exec, b, f, vel, list, scatter);
+    detail::force_launch<false, Box>(exec, b, f, vel, list, scatter, kick);
+  if (!list.half) return;
   const PairScatter<ExecutionSpace> sc = scatter;
   Kokkos::parallel_for(
       "sph::forces", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
