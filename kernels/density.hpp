@@ -1,8 +1,9 @@
 // Density by summation with the self term, rho_i = m sum_j W_ij, the Tait pressure P_i = P(rho_i), and the
-// per-particle factors of the pair loops (P_i / rho_i^2 and 1 / rho_i), for the batch's members, in the same
-// pass over the stored (Verlet) list that filters the exact list out of it (kernels/cell_list.hpp): each
-// stored entry's pair vector is computed once, for both. The same launch can form the integrator's predicted
-// velocity v~ = v + a dt/2 (it needs nothing from the neighbours).
+// per-particle factors of the pair loops (P_i / rho_i^2 and 1 / rho_i), for the batch's members, after the
+// filter launch that takes the exact list out of the stored (Verlet) list (kernels/cell_list.hpp). Where the
+// exact list keeps the pair geometry, the filter stores each kept entry's pair vector and the density pass
+// and the force launch read it instead of recomputing it. The density launch can also form the integrator's
+// predicted velocity v~ = v + a dt/2 (it needs nothing from the neighbours).
 #pragma once
 
 #include <stdexcept>
