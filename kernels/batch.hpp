@@ -25,6 +25,8 @@ struct MemberData {
   double dt = 0.0;                  // time step
   double list_cutoff = 0.0;         // range of the stored (Verlet) neighbour list: 2h + skin
   double strain_since_build = 0.0;  // shear_rate (t - t_build) of the stored list
+  double pair_range = 0.0;          // range of the pair list filtered from it: 2h + pair skin (0: 2h)
+  double strain_since_filter = 0.0; // shear_rate (t - t_filter) of the pair list
 };
 
 // The pair geometry of a member: the box type is a compile-time choice of the launch.
@@ -47,6 +49,7 @@ struct Fields {
   ScalarView<MemorySpace> p_over_rho2;  // P_i / rho_i^2, once per particle for the pair loops
   ScalarView<MemorySpace> inv_rho;      // 1 / rho_i
   VectorView<MemorySpace> x_ref;        // positions when the stored neighbour list was built
+  VectorView<MemorySpace> x_filter;     // positions when the pair list was filtered from it
 };
 
 template <class MemorySpace>
@@ -61,6 +64,7 @@ Fields<MemorySpace> make_fields(int total) {
   f.p_over_rho2 = ScalarView<MemorySpace>("sph::p_over_rho2", total);
   f.inv_rho = ScalarView<MemorySpace>("sph::inv_rho", total);
   f.x_ref = VectorView<MemorySpace>("sph::x_ref", total);
+  f.x_filter = VectorView<MemorySpace>("sph::x_filter", total);
   return f;
 }
 

@@ -1,9 +1,10 @@
 // Density by summation with the self term, rho_i = m sum_j W_ij, the Tait pressure P_i = P(rho_i), and the
-// per-particle factors of the pair loops (P_i / rho_i^2 and 1 / rho_i), for the batch's members, after the
-// filter launch that takes the exact list out of the stored (Verlet) list (kernels/cell_list.hpp). Where the
-// exact list keeps the pair geometry, the filter stores each kept entry's pair vector and the density pass
-// and the force launch read it instead of recomputing it. The density launch can also form the integrator's
-// predicted velocity v~ = v + a dt/2 (it needs nothing from the neighbours).
+// per-particle factors of the pair loops (P_i / rho_i^2 and 1 / rho_i), for the batch's members, over their
+// pair lists. The pair list is filtered from the stored (Verlet) list (kernels/cell_list.hpp) with a small
+// pair skin, so that it stays valid for several steps (src/ensemble.cpp decides when to filter again). Where
+// the pair list keeps the pair geometry, the density pass stores each entry's pair vector and the force
+// launch reads it instead of recomputing it. The density launch can also form the integrator's predicted
+// velocity v~ = v + a dt/2 (it needs nothing from the neighbours).
 #pragma once
 
 #include <stdexcept>
@@ -36,15 +37,15 @@ KOKKOS_INLINE_FUNCTION void finish_density(const MemberData& md, const Fields<Me
 }
 
 namespace detail {
-// The filter: one pass over the stored list of each particle g that keeps the entries within 2h, in the
-// stored order, and with Keep also stores each kept entry's pair geometry (with r^2 in the place of |d|,
-// until the density pass replaces it). Returns the largest count.
-template <bool Keep, class Box, class ExecutionSpace, class MemorySpace>
+// The filter: one pass over the stored list of each particle g that keeps the entries within the member's
+// pair range (MemberData::pair_range, 2h if 0), in the stored order, and records the positions it was
+// filtered at (x_filter). Returns the largest count.
+template <class Box, class ExecutionSpace, class MemorySpace>
 int filter_pass(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const VectorView<MemorySpace>& x,
-                const NeighborList<MemorySpace>& in, const NeighborList<MemorySpace>& out_list) {
+                const VectorView<MemorySpace>& x_filter, const NeighborList<MemorySpace>& in,
+                const NeighborList<MemorySpace>& out_list) {
   const auto counts = out_list.counts;
   const auto neighbors = out_list.neighbors;
-  const auto geometry = out_list.geometry;
   const int capacity = out_list.capacity;
   int max_count = 0;
   Kokkos::parallel_reduce(
@@ -52,27 +53,20 @@ int filter_pass(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const V
         const int k = b.member(t), g = b.particle(t);
         const MemberData md = b.members(k);
         const Box box = BoxOf<Box>::make(md);
-        const double cut = md.params.cutoff(), cut2 = cut * cut;
+        const double cut = md.pair_range > 0.0 ? md.pair_range : md.params.cutoff(), cut2 = cut * cut;
         const double xi = x(g, 0), yi = x(g, 1), zi = x(g, 2);
+        x_filter(g, 0) = xi;
+        x_filter(g, 1) = yi;
+        x_filter(g, 2) = zi;
         int count = 0;
         const int stored_count = in.count(g);
         for (int q = 0; q < stored_count; ++q) {
           const int j = in.neighbor(g, q);
           double d[3] = {xi - x(j, 0), yi - x(j, 1), zi - x(j, 2)};
-          double shift[3] = {0.0, 0.0, 0.0};
-          box.minimum_image(d, shift);
+          box.minimum_image(d);
           const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-          if (count < capacity) {  // written either way, kept only when inside (no branch on the distance)
-            neighbors(g, count) = j;
-            if constexpr (Keep) {
-              geometry(g, count, 0) = d[0];
-              geometry(g, count, 1) = d[1];
-              geometry(g, count, 2) = d[2];
-              geometry(g, count, 3) = r2;
-              geometry(g, count, 4) = shift[2];
-            }
-          }
-          count += r2 < cut2 ? 1 : 0;
+          if (count < capacity) neighbors(g, count) = j;  // written either way, kept only when inside
+          count += r2 < cut2 ? 1 : 0;                      // (no branch on the distance)
         }
         counts(g) = count;
         if (count > m) m = count;
@@ -81,10 +75,11 @@ int filter_pass(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const V
   return max_count;
 }
 
-// The density pass over the exact list: sum_j W_ij, finished in the same launch (full list) or also added
-// to j through the scatter (half list). From the kept geometry (Cached; |d| = sqrt(r^2) then replaces r^2
-// there, for the force launch) or from the positions.
-template <bool Half, bool Atomic, bool Cached, class Box, class ExecutionSpace, class MemorySpace>
+// The density pass over the pair list: sum_j W_ij, finished in the same launch (full list) or also added
+// to j through the scatter (half list). W_ij of an entry beyond 2h is exactly 0 (the spline's support), so
+// the entries of the pair skin add +0 and change no bit of the sums. With Keep, each entry's pair geometry
+// is stored for the force launch of the same positions.
+template <bool Half, bool Atomic, bool Keep, class Box, class ExecutionSpace, class MemorySpace>
 void density_pass(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const Fields<MemorySpace>& f,
                   const NeighborList<MemorySpace>& nl, const PairScatter<ExecutionSpace>& sc, const bool predict) {
   const Fields<MemorySpace> fields = f;
@@ -108,14 +103,16 @@ void density_pass(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const
         const int count = nl.count(g);
         for (int q = 0; q < count; ++q) {
           const int j = nl.neighbor(g, q);
-          double r;
-          if constexpr (Cached) {
-            r = math::sqrt(geometry(g, q, 3));
+          double d[3] = {xi[0] - x(j, 0), xi[1] - x(j, 1), xi[2] - x(j, 2)};
+          double shift[3] = {0.0, 0.0, 0.0};
+          box.minimum_image(d, shift);
+          const double r = math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+          if constexpr (Keep) {
+            geometry(g, q, 0) = d[0];
+            geometry(g, q, 1) = d[1];
+            geometry(g, q, 2) = d[2];
             geometry(g, q, 3) = r;
-          } else {
-            double d[3] = {xi[0] - x(j, 0), xi[1] - x(j, 1), xi[2] - x(j, 2)};
-            box.minimum_image(d);
-            r = math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+            geometry(g, q, 4) = shift[2];
           }
           const double w = CubicSpline::W_inv(r, ih);
           sum += w;
@@ -131,46 +128,54 @@ void density_pass(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const
 }
 
 // The instantiation for the list's kind and the scatter's.
-template <bool Cached, class Box, class ExecutionSpace, class MemorySpace>
+template <bool Keep, class Box, class ExecutionSpace, class MemorySpace>
 void density_launch(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const Fields<MemorySpace>& f,
                     const NeighborList<MemorySpace>& nl, const PairScatter<ExecutionSpace>& sc, const bool predict) {
   if (!nl.half)
-    density_pass<false, false, Cached, Box>(exec, b, f, nl, sc, predict);
+    density_pass<false, false, Keep, Box>(exec, b, f, nl, sc, predict);
   else if (sc.atomic)
-    density_pass<true, true, Cached, Box>(exec, b, f, nl, sc, predict);
+    density_pass<true, true, Keep, Box>(exec, b, f, nl, sc, predict);
   else
-    density_pass<true, false, Cached, Box>(exec, b, f, nl, sc, predict);
+    density_pass<true, false, Keep, Box>(exec, b, f, nl, sc, predict);
 }
 }  // namespace detail
 
-// The exact list `exact` of the batch's members (the entries of `stored` within 2h of the current positions,
-// with each member's current box, in the stored order; the stored kind, full or half; the pair geometry when
-// exact.keep_geometry), then density, pressure, P/rho^2, 1/rho and, with predict, the predictor. Launches:
-// the filter, then the density pass (full list), or a density pair launch that adds W_ij to both particles
-// through `scatter` (at least K n entries) and one that reads the sums (half list). A row that overflows
-// the exact list's capacity makes it grow and the filter run again.
+// The pair list `pairs` of the batch's members: the entries of `stored` within each member's pair range
+// (MemberData::pair_range, 2h if 0) of the current positions, with the member's current box, in the stored
+// order, of the stored kind (full or half); x_filter records the positions. A row that overflows the
+// capacity makes it grow and the filter run again.
 template <class Box, class ExecutionSpace, class MemorySpace>
-void filter_and_density(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, const Fields<MemorySpace>& f,
-                        const NeighborList<MemorySpace>& stored, NeighborList<MemorySpace>& exact, bool predict,
-                        const PairScatter<ExecutionSpace>& scatter) {
+void filter_pairs(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, const VectorView<MemorySpace>& x,
+                  const VectorView<MemorySpace>& x_filter, const NeighborList<MemorySpace>& stored,
+                  NeighborList<MemorySpace>& pairs) {
+  const int total = static_cast<int>(x.extent(0));
+  pairs.half = stored.half;
+  detail::reserve_rows(exec, pairs, total, pairs.capacity > 0 ? pairs.capacity : (stored.half ? 24 : 48));
+  for (;;) {
+    const int max_count = detail::filter_pass<Box>(exec, batch, x, x_filter, stored, pairs);
+    pairs.max_neighbors = max_count;
+    if (max_count <= pairs.capacity) return;
+    detail::reserve_rows(exec, pairs, total, max_count + max_count / 4 + 8);  // rare: grow with room, run again
+  }
+}
+
+// Density, pressure, P/rho^2, 1/rho and, with predict, the predictor of the batch's members from their pair
+// list (which must hold every pair within 2h; pairs beyond 2h add nothing), with the pair geometry stored
+// when pairs.keep_geometry. Launches: one (full list), or a pair launch that adds W_ij to both particles
+// through `scatter` (at least K n entries) and one that reads the sums (half list).
+template <class Box, class ExecutionSpace, class MemorySpace>
+void compute_density(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, const Fields<MemorySpace>& f,
+                     NeighborList<MemorySpace>& pairs, bool predict, const PairScatter<ExecutionSpace>& scatter) {
   const Batch<MemorySpace> b = batch;
   const int total = static_cast<int>(f.x.extent(0));
-  exact.half = stored.half;
-  if (exact.half && scatter.entries() < total)
-    throw std::logic_error("filter_and_density: the half list's scatter has fewer entries than particles");
-  detail::reserve_rows(exec, exact, total, exact.capacity > 0 ? exact.capacity : (stored.half ? 24 : 48));
-  for (;;) {
-    const int max_count = exact.keep_geometry ? detail::filter_pass<true, Box>(exec, b, f.x, stored, exact)
-                                              : detail::filter_pass<false, Box>(exec, b, f.x, stored, exact);
-    exact.max_neighbors = max_count;
-    if (max_count <= exact.capacity) break;
-    detail::reserve_rows(exec, exact, total, max_count + max_count / 4 + 8);  // rare: grow with room, run again
-  }
-  if (exact.has_geometry())
-    detail::density_launch<true, Box>(exec, b, f, exact, scatter, predict);
+  if (pairs.half && scatter.entries() < total)
+    throw std::logic_error("compute_density: the half list's scatter has fewer entries than particles");
+  if (pairs.keep_geometry && !pairs.has_geometry()) detail::reserve_rows(exec, pairs, total, pairs.capacity);
+  if (pairs.keep_geometry)
+    detail::density_launch<true, Box>(exec, b, f, pairs, scatter, predict);
   else
-    detail::density_launch<false, Box>(exec, b, f, exact, scatter, predict);
-  if (!exact.half) return;
+    detail::density_launch<false, Box>(exec, b, f, pairs, scatter, predict);
+  if (!pairs.half) return;
   const Fields<MemorySpace> fields = f;
   const PairScatter<ExecutionSpace> sc = scatter;
   Kokkos::parallel_for(
@@ -181,8 +186,17 @@ void filter_and_density(const ExecutionSpace& exec, const Batch<MemorySpace>& ba
       });
 }
 
+// Both: the pair list from the stored one, then the density (tests, benchmarks).
+template <class Box, class ExecutionSpace, class MemorySpace>
+void filter_and_density(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, const Fields<MemorySpace>& f,
+                        const NeighborList<MemorySpace>& stored, NeighborList<MemorySpace>& pairs, bool predict,
+                        const PairScatter<ExecutionSpace>& scatter) {
+  filter_pairs<Box>(exec, batch, f.x, f.x_filter, stored, pairs);
+  compute_density<Box>(exec, batch, f, pairs, predict, scatter);
+}
+
 // One cell, no batch (tests, benchmarks): density and pressure from `list` (full or half, entries within 2h),
-// through the same pass (filtering such a list leaves it as it is).
+// through the same passes (filtering such a list leaves it as it is).
 template <class ExecutionSpace, class MemorySpace, class Box>
 void compute_density(const ExecutionSpace& exec, const Box& box, const SPHParams& params, const Fields<MemorySpace>& f,
                      const NeighborList<MemorySpace>& list) {

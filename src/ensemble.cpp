@@ -90,6 +90,7 @@ Ensemble<E>::Ensemble(const std::vector<Config>& configs, Boundary boundary, con
     m.params.epsilon = m.config.fluid.epsilon;
     m.params.eos = TaitEOS{m.config.fluid.rho0, m.config.fluid.B, m.config.fluid.eos_exponent};
     m.list_cutoff = (2.0 + effective_neighbor_skin(m.config)) * m.derived.h;
+    m.pair_range = (2.0 + pair_skin(effective_neighbor_skin(m.config))) * m.derived.h;
     const int n = static_cast<int>(m.derived.n_particles);
     const int nc = cells_per_side(m.derived.L, m.list_cutoff);
     const bool half = uses_half_list(m.config, is_host_backend<E>());
@@ -116,6 +117,8 @@ Ensemble<E>::Ensemble(const std::vector<Config>& configs, Boundary boundary, con
   rebuild_storage_ = IndexView<memory_space>("sph::rebuild_tasks", K);
   sample_storage_ = IndexView<memory_space>("sph::sample_tasks", K);
   displacement_ = ScalarView<memory_space>("sph::displacement", K);
+  displacement_filter_ = ScalarView<memory_space>("sph::displacement_filter", K);
+  filter_storage_ = IndexView<memory_space>("sph::filter_tasks", K);
   sums_ = Kokkos::View<StateSums*, memory_space>("sph::state_sums", K);
   stored_.half = half_;
   geometry_mode_ = pair_geometry_from_environment();
@@ -188,6 +191,8 @@ void Ensemble<E>::write_member_table() {
     d.dt = m.dt;
     d.list_cutoff = m.list_cutoff;
     d.strain_since_build = m.rate * m.dt * static_cast<double>(m.step - m.build_step);
+    d.pair_range = m.pair_range;
+    d.strain_since_filter = m.rate * m.dt * static_cast<double>(m.step - m.filter_step);
     table_host_(k) = d;
   }
   Kokkos::deep_copy(exec_, table_, table_host_);
@@ -220,34 +225,60 @@ void Ensemble<E>::rebuild_lists(const std::vector<int>& members) {
   if (timer_) timer_->rebuilds += static_cast<std::int64_t>(members.size());
 }
 
-// Rebuilds the stored lists of `members` that could miss a pair within 2h now (all of them with force or
-// skin 0); the exact lists follow from them in exact_lists_and_density.
+// The lists of `members` (docs/physics.md §4). The stored list (range 2h + skin) must hold every pair within
+// the pair range 2h + pair skin whenever the pair list may be filtered from it: it is rebuilt when it could
+// miss one (needs_rebuild). The pair list (range 2h + pair skin) must hold every pair within 2h: it is
+// filtered again when it could miss one, and after every rebuild. With force or skin 0 both are redone.
+// Returns the members whose pair list must be filtered (exact_lists_and_density).
 template <class E>
-void Ensemble<E>::update_lists(const std::vector<int>& members, const Batch<memory_space>& b, bool force) {
-  std::vector<int> rebuild;
+std::vector<int> Ensemble<E>::update_lists(const std::vector<int>& members, const Batch<memory_space>& b, bool force) {
+  std::vector<int> rebuild, refilter;
   if (force || skin_ == 0.0) {
     rebuild = members;
+    refilter = members;
   } else {
     timed(exec_, timer_ ? &timer_->displacement : nullptr, [&] {
-      with_box([&](auto box) { max_displacement<decltype(box)>(exec_, b, f_.x, f_.x_ref, displacement_); });
+      with_box([&](auto box) {
+        max_displacement<decltype(box)>(exec_, b, f_.x, f_.x_ref, displacement_, f_.x_filter, displacement_filter_);
+      });
     });
     auto disp = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), displacement_);
+    auto disp_filter = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), displacement_filter_);
     for (int k : members) {
       const Member& m = members_[k];
       const double e = m.rate * m.dt * static_cast<double>(m.step - m.build_step);
-      if (needs_rebuild(m.params.cutoff(), m.list_cutoff, e, disp(k))) rebuild.push_back(k);
+      const double e_filter = m.rate * m.dt * static_cast<double>(m.step - m.filter_step);
+      if (needs_rebuild(m.pair_range, m.list_cutoff, e, disp(k))) {
+        rebuild.push_back(k);
+        refilter.push_back(k);
+      } else if (needs_rebuild(m.params.cutoff(), m.pair_range, e_filter, disp_filter(k))) {
+        refilter.push_back(k);
+      }
     }
   }
   timed(exec_, timer_ ? &timer_->rebuild : nullptr, [&] { rebuild_lists(rebuild); });
+  return refilter;
 }
 
-// The exact lists from the stored ones (with the pair geometry when kept), then density, pressure and (with
-// predict) the predictor (kernels/density.hpp, filter_and_density).
+// The pair lists of `refilter` from the stored ones, then density, pressure and (with predict) the predictor
+// of the batch's members from their pair lists (with the pair geometry when kept; kernels/density.hpp).
 template <class E>
-void Ensemble<E>::exact_lists_and_density(const Batch<memory_space>& b, bool predict) {
+void Ensemble<E>::exact_lists_and_density(const Batch<memory_space>& b, const std::vector<int>& refilter, bool predict) {
   with_box([&](auto box) {
+    using Box = decltype(box);
+    if (!refilter.empty()) {
+      timed(exec_, timer_ ? &timer_->filter : nullptr, [&] {
+        const Batch<memory_space> fb = batch_of(refilter, filter_storage_);
+        filter_pairs<Box>(exec_, fb, f_.x, f_.x_filter, stored_, exact_);
+      });
+      for (int k : refilter) {
+        members_[k].filter_step = members_[k].step;
+        ++members_[k].filters;
+      }
+      if (timer_) timer_->filters += static_cast<std::int64_t>(refilter.size());
+    }
     timed(exec_, timer_ ? &timer_->density : nullptr,
-          [&] { filter_and_density<decltype(box)>(exec_, b, f_, stored_, exact_, predict, density_scatter_); });
+          [&] { compute_density<Box>(exec_, b, f_, exact_, predict, density_scatter_); });
   });
 }
 
@@ -256,9 +287,8 @@ void Ensemble<E>::prepare() {
   write_member_table();
   const std::vector<int> all = all_members();
   const Batch<memory_space> b = batch_of(all, task_storage_);
-  update_lists(all, b, true);
-  exact_lists_and_density(b, false);
-  // Auto: from the size the exact lists have now that they are filled (the next filter pass allocates it).
+  exact_lists_and_density(b, update_lists(all, b, true), false);
+  // Auto: from the size the pair lists have now that they are filled (the next density pass allocates it).
   exact_.keep_geometry = keep_pair_geometry(geometry_mode_, static_cast<double>(exact_.counts.extent(0)),
                                             exact_.capacity, exec_.concurrency(), is_host_backend<E>());
   with_box([&](auto box) { compute_accelerations<decltype(box)>(exec_, b, f_, f_.v, exact_, false, force_scatter_); });
@@ -273,8 +303,7 @@ void Ensemble<E>::step() {
   write_member_table();  // offsets at the new time, for the remap and the pair geometry
   const Batch<memory_space> b = batch_of(members, task_storage_);
   timed(exec_, timer_ ? &timer_->kick_drift : nullptr, [&] { kick_drift(exec_, b, f_); });
-  update_lists(members, b, false);
-  exact_lists_and_density(b, true);
+  exact_lists_and_density(b, update_lists(members, b, false), true);
   timed(exec_, timer_ ? &timer_->forces : nullptr, [&] {
     with_box([&](auto box) { compute_accelerations<decltype(box)>(exec_, b, f_, f_.v_pred, exact_, true, force_scatter_); });
   });
@@ -394,8 +423,7 @@ template <class E>
 std::vector<std::vector<int>> Ensemble<E>::neighbor_sets(int k) {
   write_member_table();
   const Batch<memory_space> b = batch_of({k}, task_storage_);
-  update_lists({k}, b, true);
-  exact_lists_and_density(b, false);  // the same densities again, from the same positions
+  exact_lists_and_density(b, update_lists({k}, b, true), false);  // the same densities again, same positions
   return current_neighbor_sets(k);
 }
 
@@ -404,11 +432,23 @@ std::vector<std::vector<int>> Ensemble<E>::current_neighbor_sets(int k) const {
   exec_.fence();
   auto counts = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), exact_.counts);
   auto nb = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), exact_.neighbors);
+  auto x = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), f_.x);
+  const Member& m = members_[k];
+  const double L = m.derived.L, cut = m.params.cutoff();
+  const LeesEdwardsBox le{L, offset(k), m.rate * L};
+  const PeriodicBox periodic{L};
   std::vector<std::vector<int>> out(n_);
   for (int i = 0; i < n_; ++i) {
     const int g = k * n_ + i;
     for (int q = 0; q < counts(g); ++q) {
-      const int j = nb(g, q) - k * n_;
+      const int jg = nb(g, q), j = jg - k * n_;
+      // The pair list also holds pairs of its skin, beyond 2h: the pairs within 2h, as the kernels test it.
+      double d[3] = {x(g, 0) - x(jg, 0), x(g, 1) - x(jg, 1), x(g, 2) - x(jg, 2)};
+      if (boundary_ == Boundary::Periodic)
+        periodic.minimum_image(d);
+      else
+        le.minimum_image(d);
+      if (!(d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < cut * cut)) continue;
       out[i].push_back(j);
       if (exact_.half) out[j].push_back(i);  // a half list holds (i, j) once (half_list_owns)
     }

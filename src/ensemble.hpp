@@ -48,6 +48,12 @@ Tensor to_tensor(const Tensor3& t, double inv_volume);
 enum class PairGeometry { Auto, Keep, Recompute };
 PairGeometry pair_geometry_from_environment();  // throws std::invalid_argument for another value
 constexpr double kGeometryBytesPerThread = 4.0 * 1024 * 1024;
+
+// The pair skin of the pair list filtered from a stored list of skin `skin` (both in units of h): the pair
+// list holds the pairs within (2 + pair skin) h and is filtered again only when a pair within 2h could be
+// missing from it, so that the filter, a pass over the whole stored list, does not run every step. It takes
+// a third of the skin, at most 0.1 (docs/physics.md §4); 0 with skin 0.
+inline double pair_skin(double skin) { return skin > 0.3 ? 0.1 : skin / 3.0; }
 // The choice for exact lists of `rows` x `capacity` entries on `threads` threads of a host (or a device).
 inline bool keep_pair_geometry(PairGeometry mode, double rows, double capacity, int threads, bool host) {
   if (mode != PairGeometry::Auto) return mode == PairGeometry::Keep;
@@ -56,10 +62,11 @@ inline bool keep_pair_geometry(PairGeometry mode, double rows, double capacity, 
 
 struct StepTimer {
   double kick_drift = 0.0, displacement = 0.0, rebuild = 0.0;
-  double density = 0.0;  // filter_and_density: the exact list from the stored one, density, pressure, predictor
+  double filter = 0.0;   // the pair lists filtered from the stored ones (when due)
+  double density = 0.0;  // density, pressure, predictor (and the pair geometry when kept)
   double forces = 0.0;   // forces and the final kick
-  std::int64_t steps = 0, rebuilds = 0;
-  double total() const { return kick_drift + displacement + rebuild + density + forces; }
+  std::int64_t steps = 0, rebuilds = 0, filters = 0;
+  double total() const { return kick_drift + displacement + rebuild + filter + density + forces; }
 };
 
 template <class ExecutionSpace>
@@ -101,6 +108,7 @@ class Ensemble {
   double offset(int k) const;
   // Builds of the stored neighbour list so far (the first one included).
   std::int64_t list_builds(int k) const { return members_[k].builds; }
+  std::int64_t pair_list_filters(int k) const { return members_[k].filters; }
 
   // ---- Which members step ----
   void set_active(int k, bool active);
@@ -124,7 +132,8 @@ class Ensemble {
   Snapshot snapshot(int k);
   // The exact neighbour list of member k's current positions as sorted local index lists.
   std::vector<std::vector<int>> neighbor_sets(int k);
-  // The exact list in use (as the last step or prepare() left it), as sorted local index lists.
+  // The pairs within 2h of the pair list in use (as the last step or prepare() left it), as sorted local
+  // index lists.
   std::vector<std::vector<int>> current_neighbor_sets(int k) const;
   // Whether the exact lists keep each entry's pair geometry for the force launch (PairGeometry; decided in
   // prepare() for PairGeometry::Auto).
@@ -138,18 +147,21 @@ class Ensemble {
     double dt = 0.0;
     double rate = 0.0;  // shear rate of the box (0 for periodic)
     double list_cutoff = 0.0;
+    double pair_range = 0.0;  // 2h + pair_skin(skin) h
     std::int64_t step = 0;
     std::int64_t build_step = 0;
     std::int64_t builds = 0;
+    std::int64_t filter_step = 0;
+    std::int64_t filters = 0;
     bool active = true;
   };
   template <class F>
   void with_box(F&& f) const;
   void write_member_table();
   Batch<memory_space> batch_of(const std::vector<int>& members, IndexView<memory_space>& storage);
-  void update_lists(const std::vector<int>& members, const Batch<memory_space>& batch, bool force);
+  std::vector<int> update_lists(const std::vector<int>& members, const Batch<memory_space>& batch, bool force);
   void rebuild_lists(const std::vector<int>& members);
-  void exact_lists_and_density(const Batch<memory_space>& batch, bool predict);
+  void exact_lists_and_density(const Batch<memory_space>& batch, const std::vector<int>& refilter, bool predict);
   std::vector<int> active_members() const;
   std::vector<int> all_members() const;
 
@@ -166,8 +178,8 @@ class Ensemble {
   Fields<memory_space> f_;
   Kokkos::View<MemberData*, memory_space> table_;
   typename Kokkos::View<MemberData*, memory_space>::HostMirror table_host_;
-  IndexView<memory_space> task_storage_, rebuild_storage_, sample_storage_;
-  ScalarView<memory_space> displacement_;
+  IndexView<memory_space> task_storage_, rebuild_storage_, sample_storage_, filter_storage_;
+  ScalarView<memory_space> displacement_, displacement_filter_;
   Kokkos::View<StateSums*, memory_space> sums_;
   CellList<memory_space> cells_;
   NeighborList<memory_space> stored_, exact_;

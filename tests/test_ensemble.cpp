@@ -11,6 +11,7 @@
 #include <sstream>
 #include <string>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 #include <sys/wait.h>
@@ -251,34 +252,54 @@ std::vector<std::vector<int>> brute_force_sets(const std::vector<double>& x, dou
   return out;
 }
 
-TYPED_TEST(EnsembleEngine, StoredListNeverMissesAPairUnderStrongShear) {
-  // Strain 0.02 per step and fast random motion: the stored list must be rebuilt often, and the exact list
-  // filtered from it must equal the brute-force search after every step. A pair that sits within round-off
-  // of 2h could be classified either way by the two distance formulas: none is allowed closer than 1e-9 h.
+// Shear of `strain_per_step` and random motion of `kick` (in gammadot s): after every step the pairs within 2h
+// of the pair list (filtered from the stored list with its pair skin, and reused while it cannot miss a
+// pair) must equal the brute-force search. A pair that sits within round-off of 2h could be classified
+// either way by the two distance formulas: none is allowed closer than 1e-9 h. Returns the list builds and
+// the pair-list filters.
+template <class E>
+std::pair<std::int64_t, std::int64_t> expect_lists_exact(double strain_per_step, double kick, int steps) {
   sph::Config c = sph::default_config();
   c.fluid.eta0 = 1e-3;
-  sph::Simulation<TypeParam> sim(c);
+  sph::Simulation<E> sim(c);
   sim.perturb(0.3, 7);
   sim.set_streaming_velocity();
-  sim.set_time_step(0.02 / c.shear.shear_rate);
+  sim.set_time_step(strain_per_step / c.shear.shear_rate);
   {
     std::vector<double> v = sim.velocities();
-    for (std::size_t q = 0; q < v.size(); ++q) v[q] += 0.3 * c.shear.shear_rate * sim.derived().s * std::sin(1.7 * q);
+    for (std::size_t q = 0; q < v.size(); ++q) v[q] += kick * c.shear.shear_rate * sim.derived().s * std::sin(1.7 * q);
     sim.set_state(sim.positions(), v);
   }
   sim.prepare();
   const double cutoff = 2.0 * sim.derived().h, L = sim.derived().L;
-  for (int step = 1; step <= 60; ++step) {
+  for (int step = 1; step <= steps; ++step) {
     sim.step();
     const auto got = sim.ensemble().current_neighbor_sets(0);
     const auto want = brute_force_sets(sim.positions(), L, sim.offset(), cutoff);
     int mismatches = 0;
     for (std::size_t i = 0; i < want.size(); ++i)
       if (got[i] != want[i]) ++mismatches;
-    ASSERT_EQ(mismatches, 0) << "step " << step;
+    EXPECT_EQ(mismatches, 0) << "step " << step;
+    if (mismatches) break;
   }
-  EXPECT_GT(sim.list_builds(), 5);   // the criterion did trigger rebuilds
-  EXPECT_LT(sim.list_builds(), 61);  // and not at every step
+  return {sim.list_builds(), sim.ensemble().pair_list_filters(0)};
+}
+
+TYPED_TEST(EnsembleEngine, StoredListNeverMissesAPairUnderStrongShear) {
+  // Strain 0.02 per step and fast random motion: the stored list must be rebuilt often.
+  const auto [builds, filters] = expect_lists_exact<TypeParam>(0.02, 0.3, 60);
+  EXPECT_GT(builds, 5);   // the criterion did trigger rebuilds
+  EXPECT_LT(builds, 61);  // and not at every step
+  EXPECT_GE(filters, builds);
+}
+
+TYPED_TEST(EnsembleEngine, PairListNeverMissesAPairWhileReused) {
+  // Strain 0.002 per step and slower random motion: the pair list is reused for several steps and filtered
+  // again between the rebuilds of the stored list.
+  const auto [builds, filters] = expect_lists_exact<TypeParam>(0.002, 0.05, 200);
+  EXPECT_GT(builds, 1);
+  EXPECT_GT(filters, builds + 3);  // filtered again without a rebuild
+  EXPECT_LT(filters, 100);         // and reused: fewer filters than half the steps
 }
 
 TYPED_TEST(EnsembleEngine, SkinChangesOnlyRoundOff) {
