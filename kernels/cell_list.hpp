@@ -1,6 +1,7 @@
 // Cell list of a cubic periodic box with Lees–Edwards awareness, the stored (Verlet) neighbour list gathered
-// from it, and the exact neighbour list filtered from the stored one every step. Every kernel works on a
-// batch of members (kernels/batch.hpp); each member has its own cells, lists and box.
+// from it, and the rebuild test. The pair list that the pair loops use is filtered from the stored one
+// (kernels/density.hpp). Every kernel works on a batch of members (kernels/batch.hpp); each member has its
+// own cells, lists and box.
 //
 // Cells have width w = L / nc >= the list range, nc = floor(L / range), the same for every member of a batch.
 // A particle in cell (cx, cy, cz) searches the 3 x 3 x 3 block around it, except that a neighbour cell across
@@ -11,10 +12,11 @@
 // Inside a cell particles are sorted by index, so neighbour lists and every sum over them come out in the
 // same order on every backend and thread count.
 //
-// Stored list and exact list (docs/physics.md, "Neighbour lists"): the stored list holds the pairs within
-// range = 2h + skin when it is built; every step the exact list keeps the entries within 2h of the current
-// positions, with the current Lees–Edwards offset (filter_and_density, kernels/density.hpp). The stored list is rebuilt before any pair within 2h can
-// be missing from it (see needs_rebuild); with skin = 0 it is rebuilt every step.
+// Stored list and pair list (docs/physics.md §4): the stored list holds the pairs within range = 2h + skin
+// when it is built; the pair list holds its entries within 2h + pair skin of the positions when it is
+// filtered (filter_pairs, kernels/density.hpp). Each is renewed before it could miss a pair that the next
+// one needs (needs_rebuild: the stored list every pair within 2h + pair skin, the pair list every pair
+// within 2h); with skin = 0 both are renewed every step.
 #pragma once
 
 #include <Kokkos_Core.hpp>
@@ -178,11 +180,11 @@ struct NeighborList {
   // particles, kernels/pair_scatter.hpp). Full list: every j of g. Set before the build; a list filtered from
   // a stored one takes the stored kind.
   bool half = false;
-  // An exact list can keep the pair geometry of each entry from the launch that filtered it (set
-  // keep_geometry before filtering): geometry(g, q, 0..2) = d = r_g - r_j of the nearest image, (g, q, 3) =
-  // |d|, (g, q, 4) = the velocity shift of that image, -n jump (0 for plain periodic boxes), so that
-  // v_g - v_j + shift is v_ij (kernels/pair_geometry.hpp). The force launch of the same positions then reads
-  // them instead of recomputing. Whether it pays depends on where the 40 bytes per pair live: the engine
+  // A pair list can keep the pair geometry of each entry from the density pass (set keep_geometry):
+  // geometry(g, q, 0..2) = d = r_g - r_j of the nearest image, (g, q, 3) = |d|, (g, q, 4) = the velocity
+  // shift of that image, -n jump (0 for plain periodic boxes), so that v_g - v_j + shift is v_ij
+  // (kernels/pair_geometry.hpp). The force launch of the same positions then reads them instead of
+  // recomputing. Whether it pays depends on where the 40 bytes per pair live: the engine
   // keeps it on host backends while it fits in about a cache (src/ensemble.hpp, PairGeometry).
   bool keep_geometry = false;
   Kokkos::View<double** [5], MemorySpace> geometry;  // K n x capacity x 5 when kept, else empty

@@ -1,10 +1,11 @@
-// Velocity Verlet for velocity-dependent forces (docs/physics.md). The step is five launches over the batch
-// (seven with half neighbour lists, where density and forces are each a pair launch and a per-particle one):
+// Velocity Verlet for velocity-dependent forces (docs/physics.md). The step is four launches over the batch
+// (six with half neighbour lists, where density and forces are each a pair launch and a per-particle one),
+// and the filter of the pair list when it is due:
 //   kick_drift:   v_half = v + a dt/2; r += v_half dt; Lees–Edwards remap of the particles that crossed an x
 //                 face (their z shifts by -+delta and the half-step velocity, the only velocity-like field
 //                 alive here, by -+shear_rate L in z), and periodic wrap of y, z;
-//   displacement (kernels/cell_list.hpp): the rebuild test of the stored neighbour list;
-//   neighbor_filter and density (kernels/density.hpp): the exact neighbour list, then rho, P and the
+//   displacement (kernels/cell_list.hpp): the tests of the stored neighbour list and of the pair list;
+//   density (kernels/density.hpp, after neighbor_filter when the pair list is due): rho, P and the
 //                 predictor v~ = v_half + a dt/2;
 //   forces:       a(r, v~), then v = v_half + a dt/2 (kernels/forces.hpp).
 // Each member uses its own dt, offset delta (at the new time) and jump.

@@ -4,12 +4,12 @@
 // switched off (a finished run drops out of the launches). A single run is an ensemble of one member
 // (src/simulation.hpp), so both go through exactly the same code.
 //
-// Launches per step: kick_drift, displacement (skipped with skin 0), neighbor_filter (the exact list, with the
-// pair geometry when kept), density (with pressure and predictor), forces (with the final kick): 5 on the
-// usual step with full lists, 7 with half lists (run.pair_list; density and forces each split into a pair
-// launch and a per-particle launch),
-// independent of K, plus the list rebuild when a member needs it (bin_count, bin_offsets, bin_fill, bin_sort,
-// neighbor_list and two fills). A sample adds one (stress).
+// Launches per step: kick_drift, displacement (skipped with skin 0), density (with pressure, predictor and
+// the pair geometry when kept), forces (with the final kick): 4 on the usual step with full lists, 6 with
+// half lists (run.pair_list; density and forces each split into a pair launch and a per-particle launch),
+// independent of K. The pair-list filter (neighbor_filter) adds one when a member's pair list is due, and the
+// list rebuild when a member needs it (bin_count, bin_offsets, bin_fill, bin_sort, neighbor_list and two
+// fills). A sample adds one (stress).
 #pragma once
 
 #include <cstdint>
