@@ -204,26 +204,18 @@ void bm_density(benchmark::State& st, int n) {
   st.counters["exact_pairs_per_particle"] = static_cast<double>(s.pairs) / s.n;
 }
 
+// The force launch on the full (Half = false) or half list, reading the kept pair geometry where the engine
+// would keep it, or always recomputing the pair vectors (Recompute).
+template <bool Half, bool Recompute>
 void bm_forces(benchmark::State& st, int n) {
   KernelState& s = state_for(n);
   const Exec exec;
-  timed_loop(st, [&] { sph::compute_accelerations<Box>(exec, s.batch, s.f, s.f.v, s.list, false, s.force_scatter); });
-  set_counters(st, s, s.pairs, static_cast<double>(s.pairs) * kFlopForcePair + s.n * kFlopForceParticle);
-}
-
-// A copy of an exact list without its kept geometry (the force launch then recomputes the pair vectors).
-sph::NeighborList<Mem> without_geometry(const sph::NeighborList<Mem>& list) {
-  sph::NeighborList<Mem> out = list;
-  out.keep_geometry = false;
-  return out;
-}
-
-void bm_forces_recompute(benchmark::State& st, int n) {
-  KernelState& s = state_for(n);
-  const Exec exec;
-  const sph::NeighborList<Mem> list = without_geometry(s.list);
+  sph::NeighborList<Mem> list = Half ? s.list_half : s.list;
+  if (Recompute) list.keep_geometry = false;
   timed_loop(st, [&] { sph::compute_accelerations<Box>(exec, s.batch, s.f, s.f.v, list, false, s.force_scatter); });
-  set_counters(st, s, s.pairs, static_cast<double>(s.pairs) * kFlopForcePair + s.n * kFlopForceParticle);
+  const std::int64_t pairs = Half ? s.half_pairs : s.pairs;
+  set_counters(st, s, pairs, static_cast<double>(pairs) * (Half ? kFlopForceHalfPair : kFlopForcePair) +
+                                 s.n * kFlopForceParticle);
 }
 
 void bm_stress(benchmark::State& st, int n) {
@@ -248,21 +240,6 @@ void bm_density_half(benchmark::State& st, int n) {
   timed_loop(st, [&] { sph::filter_and_density<Box>(exec, s.batch, s.f, s.stored_half, s.list_half, false, s.density_scatter); });
   set_counters(st, s, s.stored_half_pairs,
                static_cast<double>(s.half_pairs) * kFlopDensityHalfPair + s.n * kFlopDensityParticle);
-}
-
-void bm_forces_half(benchmark::State& st, int n) {
-  KernelState& s = state_for(n);
-  const Exec exec;
-  timed_loop(st, [&] { sph::compute_accelerations<Box>(exec, s.batch, s.f, s.f.v, s.list_half, false, s.force_scatter); });
-  set_counters(st, s, s.half_pairs, static_cast<double>(s.half_pairs) * kFlopForceHalfPair + s.n * kFlopForceParticle);
-}
-
-void bm_forces_half_recompute(benchmark::State& st, int n) {
-  KernelState& s = state_for(n);
-  const Exec exec;
-  const sph::NeighborList<Mem> list = without_geometry(s.list_half);
-  timed_loop(st, [&] { sph::compute_accelerations<Box>(exec, s.batch, s.f, s.f.v, list, false, s.force_scatter); });
-  set_counters(st, s, s.half_pairs, static_cast<double>(s.half_pairs) * kFlopForceHalfPair + s.n * kFlopForceParticle);
 }
 
 void bm_stress_half(benchmark::State& st, int n) {
@@ -334,14 +311,14 @@ void register_all() {
       {"cell_list", bm_cell_list},
       {"neighbor_list", bm_neighbor_list},
       {"density", bm_density},
-      {"forces", bm_forces},
-      {"forces_recompute", bm_forces_recompute},
+      {"forces", bm_forces<false, false>},
+      {"forces_recompute", bm_forces<false, true>},
       {"stress", bm_stress},
       {"kick_drift", bm_kick_drift},
       {"neighbor_list_half", bm_neighbor_list_half},
       {"density_half", bm_density_half},
-      {"forces_half", bm_forces_half},
-      {"forces_half_recompute", bm_forces_half_recompute},
+      {"forces_half", bm_forces<true, false>},
+      {"forces_half_recompute", bm_forces<true, true>},
       {"stress_half", bm_stress_half}};
   const int sizes[] = {1000, 125000, 1000000};
   for (const auto& [name, fn] : kernels)
