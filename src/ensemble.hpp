@@ -39,10 +39,10 @@ std::vector<double> lattice_positions(const Config& config);
 Tensor to_tensor(const Tensor3& t, double inv_volume);
 
 // Optional per-phase wall times of step() (benchmarks): each phase is fenced and timed when a timer is set.
-// Whether the exact neighbour lists keep each entry's pair vector for the force launch (kernels/cell_list.hpp,
+// Whether the pair lists keep each entry's pair vector for the force launch (kernels/cell_list.hpp,
 // NeighborList::geometry), which saves the force pair its gathers, minimum image and square root but costs
 // 40 bytes per pair of memory traffic. Keep and Recompute give the same bits. Auto keeps it on host backends
-// while the exact lists' geometry fits in kGeometryBytesPerThread per thread (about a cache's worth: beyond
+// while the pair lists' geometry fits in kGeometryBytesPerThread per thread (about a cache's worth: beyond
 // it the traffic costs more than it saves, 2x slower for N = 125 000 here), and never on GPUs.
 // The environment variable SPHSHEAR_PAIR_GEOMETRY = auto | keep | recompute chooses (default auto).
 enum class PairGeometry { Auto, Keep, Recompute };
@@ -54,7 +54,7 @@ constexpr double kGeometryBytesPerThread = 4.0 * 1024 * 1024;
 // missing from it, so that the filter, a pass over the whole stored list, does not run every step. It takes
 // a third of the skin, at most 0.1 (docs/physics.md §4); 0 with skin 0.
 inline double pair_skin(double skin) { return skin > 0.3 ? 0.1 : skin / 3.0; }
-// The choice for exact lists of `rows` x `capacity` entries on `threads` threads of a host (or a device).
+// The choice for pair lists of `rows` x `capacity` entries on `threads` threads of a host (or a device).
 inline bool keep_pair_geometry(PairGeometry mode, double rows, double capacity, int threads, bool host) {
   if (mode != PairGeometry::Auto) return mode == PairGeometry::Keep;
   return host && 40.0 * rows * capacity <= kGeometryBytesPerThread * threads;
@@ -135,7 +135,7 @@ class Ensemble {
   // The pairs within 2h of the pair list in use (as the last step or prepare() left it), as sorted local
   // index lists.
   std::vector<std::vector<int>> current_neighbor_sets(int k) const;
-  // Whether the exact lists keep each entry's pair geometry for the force launch (PairGeometry; decided in
+  // Whether the pair lists keep each entry's pair geometry for the force launch (PairGeometry; decided in
   // prepare() for PairGeometry::Auto).
   bool keeps_pair_geometry() const { return exact_.keep_geometry; }
 
