@@ -12,6 +12,17 @@ set_property(CACHE SPHSHEAR_BACKEND PROPERTY STRINGS OpenMP Serial Cuda HIP)
 option(SPHSHEAR_ENABLE_TESTS "Build the GoogleTest suite" ON)
 option(SPHSHEAR_ENABLE_BENCHMARKS "Build the benchmarks in perf/" ON)
 option(SPHSHEAR_SANITIZE "Build with address and undefined-behaviour sanitizers" OFF)
+# Instruction set of the host code (gcc/clang -march). "native", the default on host backends, is the
+# machine that builds: set it to the compute nodes' (e.g. x86-64-v3, znver4, sapphirerapids) when they
+# differ, or to an empty string for the compiler's baseline. With AVX2 or wider the host pair loops are
+# vectorised (kernels/row_chunks.hpp); results are the same bits for every choice (-ffp-contract=off below).
+if(SPHSHEAR_BACKEND STREQUAL "OpenMP" OR SPHSHEAR_BACKEND STREQUAL "Serial")
+  set(SPHSHEAR_ARCH_DEFAULT "native")
+else()
+  set(SPHSHEAR_ARCH_DEFAULT "")
+endif()
+set(SPHSHEAR_ARCH "${SPHSHEAR_ARCH_DEFAULT}" CACHE STRING
+    "Host instruction set, passed as -march= (native: the building machine; empty: the compiler's baseline)")
 
 # ---- Kokkos ---------------------------------------------------------------------------------------
 # scripts/setup.sh builds Kokkos 3.4.1 (OpenMP + Serial) into one of these prefixes; Kokkos_ROOT wins.
@@ -69,6 +80,25 @@ target_compile_options(sphshear_options INTERFACE
 # sqrt without the errno branch (and a libm call for negative input) in the pair loops; the code never reads
 # errno, and the results are the same bits (sqrt is correctly rounded either way).
 target_compile_options(sphshear_options INTERFACE $<$<COMPILE_LANG_AND_ID:CXX,GNU,Clang>:-fno-math-errno>)
+# Floating-point exceptions are never trapped or tested: without this, gcc may not vectorise the host pair
+# loops (kernels/row_chunks.hpp), because turning the minimum image's conditional subtractions into
+# selects evaluates a subtraction the branch would skip. Values are unchanged (the same IEEE operations,
+# no reassociation, no contraction beyond the default); clang does the same by default.
+target_compile_options(sphshear_options INTERFACE $<$<COMPILE_LANG_AND_ID:CXX,GNU,Clang>:-fno-trapping-math>)
+# No fused multiply-adds that the source does not write: a contraction rounds once where the source rounds
+# twice, so with it the results would depend on the instruction set (SPHSHEAR_ARCH) and on which loops the
+# compiler vectorises. Without it every -march gives the same bits.
+target_compile_options(sphshear_options INTERFACE $<$<COMPILE_LANG_AND_ID:CXX,GNU,Clang>:-ffp-contract=off>)
+if(NOT SPHSHEAR_ARCH STREQUAL "")
+  include(CheckCXXCompilerFlag)
+  check_cxx_compiler_flag("-march=${SPHSHEAR_ARCH}" SPHSHEAR_ARCH_SUPPORTED_${SPHSHEAR_ARCH})
+  if(NOT SPHSHEAR_ARCH_SUPPORTED_${SPHSHEAR_ARCH})
+    message(FATAL_ERROR "SPHSHEAR_ARCH=${SPHSHEAR_ARCH}: the compiler ${CMAKE_CXX_COMPILER} does not accept "
+                        "-march=${SPHSHEAR_ARCH} (use a -march value it knows, or -DSPHSHEAR_ARCH= for its baseline)")
+  endif()
+  target_compile_options(sphshear_options INTERFACE "-march=${SPHSHEAR_ARCH}")
+endif()
+message(STATUS "sphshear: host instruction set -march=${SPHSHEAR_ARCH} (SPHSHEAR_ARCH; empty: baseline)")
 if(SPHSHEAR_SANITIZE)
   target_compile_options(sphshear_options INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer)
   target_link_options(sphshear_options INTERFACE -fsanitize=address,undefined)

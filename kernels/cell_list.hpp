@@ -181,17 +181,20 @@ struct NeighborList {
   // a stored one takes the stored kind.
   bool half = false;
   // A pair list can keep the pair geometry of each entry from the density pass (set keep_geometry):
-  // geometry(g, q, 0..2) = d = r_g - r_j of the nearest image, (g, q, 3) = |d|, (g, q, 4) = the velocity
+  // geometry(g, 0..2, q) = d = r_g - r_j of the nearest image, (g, 3, q) = |d|, (g, 4, q) = the velocity
   // shift of that image, -n jump (0 for plain periodic boxes), so that v_g - v_j + shift is v_ij
   // (kernels/pair_geometry.hpp). The force launch of the same positions then reads them instead of
   // recomputing. Whether it pays depends on where the 40 bytes per pair live: the engine
   // keeps it on host backends while it fits in about a cache (src/ensemble.hpp, PairGeometry).
+  // The entry index is the last: on host (LayoutRight) each component of a row is contiguous, which the
+  // vectorised pair loops need (kernels/row_chunks.hpp); on GPUs (LayoutLeft) the row index is the
+  // fastest, so that a warp's loads coalesce, as for `neighbors`.
   bool keep_geometry = false;
-  Kokkos::View<double** [5], MemorySpace> geometry;  // K n x capacity x 5 when kept, else empty
+  Kokkos::View<double***, MemorySpace> geometry;  // K n x 5 x capacity when kept, else empty
 
   KOKKOS_INLINE_FUNCTION int count(const int g) const { return counts(g); }
   KOKKOS_INLINE_FUNCTION int neighbor(const int g, const int q) const { return neighbors(g, q); }
-  bool has_geometry() const { return keep_geometry && geometry.extent(0) == counts.extent(0) && geometry.extent(1) == neighbors.extent(1); }
+  bool has_geometry() const { return keep_geometry && geometry.extent(0) == counts.extent(0) && geometry.extent(2) == neighbors.extent(1); }
 };
 
 // Which row of a half list holds the pair (g, j) of a member of n particles (global indices of the same
@@ -230,15 +233,15 @@ void reserve_rows(const ExecutionSpace& exec, NeighborList<MemorySpace>& list, i
   list.neighbors = grown;
   list.capacity = capacity;
   if (list.keep_geometry) {
-    Kokkos::View<double** [5], MemorySpace> geometry(Kokkos::view_alloc(Kokkos::WithoutInitializing, "sph::pair_geometry"),
-                                                     total, capacity);
+    Kokkos::View<double***, MemorySpace> geometry(Kokkos::view_alloc(Kokkos::WithoutInitializing, "sph::pair_geometry"),
+                                                  total, 5, capacity);
     const auto old_geometry = list.geometry;
     if (old_geometry.extent(0) == static_cast<std::size_t>(total)) {
-      const int keep = static_cast<int>(old_geometry.extent(1)) < capacity ? static_cast<int>(old_geometry.extent(1)) : capacity;
+      const int keep = static_cast<int>(old_geometry.extent(2)) < capacity ? static_cast<int>(old_geometry.extent(2)) : capacity;
       Kokkos::parallel_for(
           "sph::pair_geometry_regrow", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, total), KOKKOS_LAMBDA(const int g) {
-            for (int q = 0; q < keep; ++q)
-              for (int c = 0; c < 5; ++c) geometry(g, q, c) = old_geometry(g, q, c);
+            for (int c = 0; c < 5; ++c)
+              for (int q = 0; q < keep; ++q) geometry(g, c, q) = old_geometry(g, c, q);
           });
     }
     list.geometry = geometry;

@@ -15,6 +15,7 @@
 #include "cell_list.hpp"
 #include "cubic_spline.hpp"
 #include "pair_scatter.hpp"
+#include "row_chunks.hpp"
 #include "types.hpp"
 
 namespace sph {
@@ -75,6 +76,32 @@ int filter_pass(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const V
   return max_count;
 }
 
+// The first loop of the host's two passes (kernels/row_chunks.hpp) over m entries: the kernel values W_ij
+// into w and, with Keep, the pair geometry into g0..g4, from the same expressions as the single loop. The
+// pointers are parameters so that their restrict qualifiers hold: the compiler may then vectorise the
+// loop although it gathers from x and stores the geometry.
+template <bool Keep, class Box>
+KOKKOS_INLINE_FUNCTION void density_chunk(const Box& box, const int m, const int* __restrict__ nb,
+                                          const double* __restrict__ xp, const double xi[3], const double ih,
+                                          double* __restrict__ w, double* __restrict__ g0, double* __restrict__ g1,
+                                          double* __restrict__ g2, double* __restrict__ g3, double* __restrict__ g4) {
+  for (int u = 0; u < m; ++u) {
+    const int j = nb[u];
+    double d[3] = {xi[0] - xp[3 * j], xi[1] - xp[3 * j + 1], xi[2] - xp[3 * j + 2]};
+    double shift[3] = {0.0, 0.0, 0.0};
+    box.minimum_image(d, shift);
+    const double r = math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+    if constexpr (Keep) {
+      g0[u] = d[0];
+      g1[u] = d[1];
+      g2[u] = d[2];
+      g3[u] = r;
+      g4[u] = shift[2];
+    }
+    w[u] = CubicSpline::W_inv(r, ih);
+  }
+}
+
 // The density pass over the pair list: sum_j W_ij, finished in the same launch (full list) or also added
 // to j through the scatter (half list). W_ij of an entry beyond 2h is exactly 0 (the spline's support), so
 // the entries of the pair skin add +0 and change no bit of the sums. With Keep, each entry's pair geometry
@@ -101,22 +128,43 @@ void density_pass(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const
         }
         double sum = Half ? 0.0 : CubicSpline::W_inv(0.0, ih);
         const int count = nl.count(g);
-        for (int q = 0; q < count; ++q) {
-          const int j = nl.neighbor(g, q);
-          double d[3] = {xi[0] - x(j, 0), xi[1] - x(j, 1), xi[2] - x(j, 2)};
-          double shift[3] = {0.0, 0.0, 0.0};
-          box.minimum_image(d, shift);
-          const double r = math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
-          if constexpr (Keep) {
-            geometry(g, q, 0) = d[0];
-            geometry(g, q, 1) = d[1];
-            geometry(g, q, 2) = d[2];
-            geometry(g, q, 3) = r;
-            geometry(g, q, 4) = shift[2];
+        if constexpr (kTwoPassRows<MemorySpace>) {
+          // Host: the kernel values (and the kept geometry) of a chunk in a vectorised loop, then the sum
+          // and the scatter in entry order (kernels/row_chunks.hpp); the same bits as the loop below.
+          const int* const nb = row_pointer(nl.neighbors, g);
+          double* gp[5] = {nullptr, nullptr, nullptr, nullptr, nullptr};
+          if constexpr (Keep)
+            for (int c = 0; c < 5; ++c) gp[c] = row_pointer(geometry, g) + c * geometry.stride(1);
+          double wb[kRowChunk];
+          for (int q0 = 0; q0 < count; q0 += kRowChunk) {
+            const int m = count - q0 < kRowChunk ? count - q0 : kRowChunk;
+            double* gq[5] = {nullptr, nullptr, nullptr, nullptr, nullptr};  // entry q0 of each component
+            if constexpr (Keep)
+              for (int c = 0; c < 5; ++c) gq[c] = gp[c] + q0;
+            density_chunk<Keep>(box, m, nb + q0, vector_pointer(x), xi, ih, wb, gq[0], gq[1], gq[2], gq[3], gq[4]);
+            for (int u = 0; u < m; ++u) {
+              sum += wb[u];
+              if constexpr (Half) out.add(nb[q0 + u], wb[u]);
+            }
           }
-          const double w = CubicSpline::W_inv(r, ih);
-          sum += w;
-          if constexpr (Half) out.add(j, w);
+        } else {
+          for (int q = 0; q < count; ++q) {
+            const int j = nl.neighbor(g, q);
+            double d[3] = {xi[0] - x(j, 0), xi[1] - x(j, 1), xi[2] - x(j, 2)};
+            double shift[3] = {0.0, 0.0, 0.0};
+            box.minimum_image(d, shift);
+            const double r = math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+            if constexpr (Keep) {
+              geometry(g, 0, q) = d[0];
+              geometry(g, 1, q) = d[1];
+              geometry(g, 2, q) = d[2];
+              geometry(g, 3, q) = r;
+              geometry(g, 4, q) = shift[2];
+            }
+            const double w = CubicSpline::W_inv(r, ih);
+            sum += w;
+            if constexpr (Half) out.add(j, w);
+          }
         }
         if constexpr (Half) {
           out.add(g, sum);

@@ -11,6 +11,7 @@
 #include "cell_list.hpp"
 #include "cubic_spline.hpp"
 #include "pair_scatter.hpp"
+#include "row_chunks.hpp"
 #include "sph_params.hpp"
 #include "types.hpp"
 
@@ -80,11 +81,11 @@ KOKKOS_INLINE_FUNCTION double pair_vectors(const Box& box, const VectorView<Memo
                                            double d[3], double dv[3]) {
   if constexpr (Cached) {
     for (int a = 0; a < 3; ++a) {
-      d[a] = nl.geometry(g, q, a);
+      d[a] = nl.geometry(g, a, q);
       dv[a] = vi[a] - vel(j, a);
     }
-    dv[2] += nl.geometry(g, q, 4);
-    return nl.geometry(g, q, 3);
+    dv[2] += nl.geometry(g, 4, q);
+    return nl.geometry(g, 3, q);
   } else {
     for (int a = 0; a < 3; ++a) {
       d[a] = xi[a] - x(j, a);
@@ -143,20 +144,73 @@ void force_pairs(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const 
         const double xi[3] = {x(g, 0), x(g, 1), x(g, 2)}, vi[3] = {vel(g, 0), vel(g, 1), vel(g, 2)};
         const PairConstants pc = pair_constants(md.params);
         const int count = nl.count(g);
-        for (int q = 0; q < count; ++q) {
-          const int j = nl.neighbor(g, q);
-          double d[3], dv[3];
-          const double r = pair_vectors<Cached>(box, x, vel, nl, xi, vi, g, q, j, d, dv);
-          const PairTerms pt = pair_terms(pc, d, r, dv, pr_i, p_over_rho2(j), ir_i, inv_rho(j));
-          const double c = pt.pot + pt.diss;
-          const double fx = c * d[0], fy = c * d[1], fz = c * d[2];
-          sx += fx;
-          sy += fy;
-          sz += fz;
-          if constexpr (Half) {
-            out.add(3 * j, -fx);
-            out.add(3 * j + 1, -fy);
-            out.add(3 * j + 2, -fz);
+        if constexpr (kTwoPassRows<MemorySpace>) {
+          // Host: the pair forces of a chunk in a vectorised loop, then the sums and the scatter in entry
+          // order (kernels/row_chunks.hpp); the same expressions and order as the loop below.
+          const int* const __restrict__ nb = row_pointer(nl.neighbors, g);
+          const double* const __restrict__ xp = vector_pointer(x);
+          const double* const __restrict__ vp = vector_pointer(vel);
+          const double* const __restrict__ prp = p_over_rho2.data();
+          const double* const __restrict__ irp = inv_rho.data();
+          const double* __restrict__ gp = nullptr;
+          int gs = 0;  // stride between the components of a row's kept geometry
+          if constexpr (Cached) {
+            gp = row_pointer(nl.geometry, g);
+            gs = static_cast<int>(nl.geometry.stride(1));
+          }
+          double fb[3][kRowChunk];
+          for (int q0 = 0; q0 < count; q0 += kRowChunk) {
+            const int m = count - q0 < kRowChunk ? count - q0 : kRowChunk;
+            for (int u = 0; u < m; ++u) {
+              const int q = q0 + u, j = nb[q];
+              double d[3], dv[3], r;
+              if constexpr (Cached) {
+                for (int a = 0; a < 3; ++a) {
+                  d[a] = gp[a * gs + q];
+                  dv[a] = vi[a] - vp[3 * j + a];
+                }
+                dv[2] += gp[4 * gs + q];
+                r = gp[3 * gs + q];
+              } else {
+                for (int a = 0; a < 3; ++a) {
+                  d[a] = xi[a] - xp[3 * j + a];
+                  dv[a] = vi[a] - vp[3 * j + a];
+                }
+                box.minimum_image(d, dv);
+                r = math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+              }
+              const PairTerms pt = pair_terms(pc, d, r, dv, pr_i, prp[j], ir_i, irp[j]);
+              const double c = pt.pot + pt.diss;
+              for (int a = 0; a < 3; ++a) fb[a][u] = c * d[a];
+            }
+            for (int u = 0; u < m; ++u) {
+              sx += fb[0][u];
+              sy += fb[1][u];
+              sz += fb[2][u];
+              if constexpr (Half) {
+                const int j = nb[q0 + u];
+                out.add(3 * j, -fb[0][u]);
+                out.add(3 * j + 1, -fb[1][u]);
+                out.add(3 * j + 2, -fb[2][u]);
+              }
+            }
+          }
+        } else {
+          for (int q = 0; q < count; ++q) {
+            const int j = nl.neighbor(g, q);
+            double d[3], dv[3];
+            const double r = pair_vectors<Cached>(box, x, vel, nl, xi, vi, g, q, j, d, dv);
+            const PairTerms pt = pair_terms(pc, d, r, dv, pr_i, p_over_rho2(j), ir_i, inv_rho(j));
+            const double c = pt.pot + pt.diss;
+            const double fx = c * d[0], fy = c * d[1], fz = c * d[2];
+            sx += fx;
+            sy += fy;
+            sz += fz;
+            if constexpr (Half) {
+              out.add(3 * j, -fx);
+              out.add(3 * j + 1, -fy);
+              out.add(3 * j + 2, -fz);
+            }
           }
         }
         if constexpr (Half) {

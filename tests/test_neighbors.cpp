@@ -226,10 +226,10 @@ void expect_exact_list_with_geometry(const bool half) {
       ++entries;
       const auto it = std::find_if(brute[i].begin(), brute[i].end(), [&](const Pair& p) { return p.j == j; });
       ASSERT_NE(it, brute[i].end()) << "pair " << i << "," << j << " is not within 2h";
-      for (int a = 0; a < 3; ++a) ASSERT_NEAR(geo(i, q, a), it->d[a], 1e-12 * L) << "pair " << i << "," << j;
-      EXPECT_EQ(geo(i, q, 3), std::sqrt(geo(i, q, 0) * geo(i, q, 0) + geo(i, q, 1) * geo(i, q, 1) + geo(i, q, 2) * geo(i, q, 2)));
+      for (int a = 0; a < 3; ++a) ASSERT_NEAR(geo(i, a, q), it->d[a], 1e-12 * L) << "pair " << i << "," << j;
+      EXPECT_EQ(geo(i, 3, q), std::sqrt(geo(i, 0, q) * geo(i, 0, q) + geo(i, 1, q) * geo(i, 1, q) + geo(i, 2, q) * geo(i, 2, q)));
       // The velocity shift of the image: v_i - v_j + shift = v_ij.
-      ASSERT_NEAR(v[3 * i + 2] - v[3 * j + 2] + geo(i, q, 4), it->dv[2], 1e-12) << "pair " << i << "," << j;
+      ASSERT_NEAR(v[3 * i + 2] - v[3 * j + 2] + geo(i, 4, q), it->dv[2], 1e-12) << "pair " << i << "," << j;
     }
   EXPECT_GT(entries, 10 * n / (half ? 2 : 1));
   if (half) {
