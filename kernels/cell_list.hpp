@@ -3,12 +3,12 @@
 // (kernels/density.hpp). Every kernel works on a batch of members (kernels/batch.hpp); each member has its
 // own cells, lists and box.
 //
-// Cells have width w = L / nc >= the list range, nc = floor(L / range), the same for every member of a batch.
-// A particle in cell (cx, cy, cz) searches the 3 x 3 x 3 block around it, except that a neighbour cell across
-// an x face holds images shifted in z by the Lees–Edwards offset: there the z window is shifted by -(+-)delta
-// and widened to 4 cells (delta is not a whole number of cells). The stencil hands each candidate over with the
-// shift of the image it sees, so the candidate test needs no minimum-image search. With nc < 3 every particle
-// is a candidate of every other (one cell, brute force).
+// Cells have width w = L / nc >= range / 2, nc = floor(2 L / range), the same for every member of a batch
+// (cell_grid). A particle in cell (cx, cy, cz) searches the 5 x 5 x 5 block around it, except that a
+// neighbour cell across an x face holds images shifted in z by the Lees–Edwards offset: there the z window is
+// shifted by -(+-)delta and widened to 6 cells (delta is not a whole number of cells). The stencil hands each
+// candidate over with the shift of the image it sees, so the candidate test needs no minimum-image search.
+// With nc < 5 every particle is a candidate of every other (one cell, brute force).
 // Inside a cell particles are sorted by index, so neighbour lists and every sum over them come out in the
 // same order on every backend and thread count.
 //
@@ -31,16 +31,26 @@ template <class MemorySpace>
 struct CellList {
   int nc = 1;      // cells per side
   int ncells = 1;  // nc^3 cells per member
+  int reach = 0;   // stencil half-width in cells (cell width >= range / reach); 0: one cell, brute force
   IndexView<MemorySpace> cell_of;     // cell of each particle, within its member (0 .. ncells-1)
   CountView<MemorySpace> cell_start;  // K ncells + 1 offsets into particles (cell c of member k: k ncells + c)
   IndexView<MemorySpace> particles;   // particle indices (global) sorted by (member, cell, index)
   CountView<MemorySpace> fill;        // scratch
 };
 
-// Number of cells per side for a box of edge L and list range `range`.
-inline int cells_per_side(double L, double range) {
-  const int nc = static_cast<int>(L / range);
-  return nc >= 3 ? nc : 1;
+// The cell grid of a box of edge L for a list range `range`: nc cells per side of width w = L / nc >=
+// range / reach, searched over a stencil of 2 reach + 1 cells per axis. Cells of half the range (reach 2)
+// hand the distance test (5/2)^3 = 15.6 range^3 of candidates per particle, against 27 range^3 with cells
+// of the whole range (reach 1), for 25 contiguous runs of particles instead of 9; so reach 2 is used
+// whenever the stencil fits (nc >= 5, i.e. L >= 2.5 range). Smaller boxes are one cell (brute force).
+struct CellGrid {
+  int nc = 1;
+  int reach = 0;
+};
+inline CellGrid cell_grid(double L, double range) {
+  const int nc = static_cast<int>(2.0 * L / range);
+  if (nc >= 5) return CellGrid{nc, 2};
+  return CellGrid{1, 0};
 }
 
 namespace detail {
@@ -51,10 +61,12 @@ KOKKOS_INLINE_FUNCTION int cell_coordinate(double x, double half_L, double inv_w
 }
 }  // namespace detail
 
-// Bins the particles of the batch's members (nc cells per side); members outside the batch get empty cells.
+// Bins the particles of the batch's members (grid.nc cells per side); members outside the batch get empty
+// cells.
 template <class ExecutionSpace, class MemorySpace>
-void build_cell_list(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, int n_members, int nc,
+void build_cell_list(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, int n_members, const CellGrid grid,
                      const VectorView<MemorySpace>& x, CellList<MemorySpace>& cells) {
+  const int nc = grid.nc;
   static_assert(Kokkos::SpaceAccessibility<ExecutionSpace, MemorySpace>::accessible,
                 "build_cell_list: the execution space cannot access the particle memory");
   const int total = static_cast<int>(x.extent(0));
@@ -70,6 +82,7 @@ void build_cell_list(const ExecutionSpace& exec, const Batch<MemorySpace>& batch
   }
   cells.nc = nc;
   cells.ncells = ncells;
+  cells.reach = grid.reach;
 
   // Local copies for lambda capture.
   const Batch<MemorySpace> b = batch;
@@ -123,44 +136,52 @@ void build_cell_list(const ExecutionSpace& exec, const Batch<MemorySpace>& batch
 // Calls visit(j, sx, sy, sz) for every candidate neighbour j != g (global indices) of particle g of member k,
 // with the shift s of the image of j that the cell stencil looks at (the image sits at x_j + s): every j within
 // the list range of g comes with the shift of its nearest image, exactly once, in a fixed order. `seam_shift`
-// is the Lees–Edwards offset delta (0 for plain periodic boxes). Needs nc >= 3. Across an x face the z window
-// spans 4 cells; with nc = 3 its first and last cell are the same cell seen through two images a box length
-// apart, and at most one of them can be within range (2 range < L).
+// is the Lees–Edwards offset delta (0 for plain periodic boxes). Needs reach >= 1 and nc >= 2 reach + 1.
+// The stencil spans 2R + 1 cells per axis (R = reach); across an x face the z window is shifted by the
+// offset and spans 2R + 2 cells. Cells of a z window are consecutive in `particles`, so each (x, y) column
+// of the stencil is one run of particles per image in z (two where the window wraps). With nc = 2R + 1 the
+// shifted window's first and last cell are the same cell seen through two images a box length apart, and
+// at most one of them can be within range (2 range < L).
 template <class MemorySpace, class Visitor>
 KOKKOS_INLINE_FUNCTION void for_each_candidate(const CellList<MemorySpace>& cells, const int k, const int g,
                                                const double L, const double seam_shift, Visitor&& visit) {
-  const int nc = cells.nc;
+  const int nc = cells.nc, R = cells.reach;
   const int base = k * cells.ncells;
   const int c = cells.cell_of(g);
   const int cx = c / (nc * nc), cy = (c / nc) % nc, cz = c % nc;
   const double shift_cells = seam_shift * nc / L;
-  for (int ox = -1; ox <= 1; ++ox) {
+  for (int ox = -R; ox <= R; ++ox) {
     int X = cx + ox, cross = 0;
     if (X < 0) { X += nc; cross = -1; }
     if (X >= nc) { X -= nc; cross = 1; }
     const double sx = cross * L;
-    // An image across +x sits at z + delta: g needs j with z_j in [z_lo - w - delta, z_lo + 2w - delta).
-    int zfirst = cz - 1, zcount = 3;
+    // An image across +x sits at z + delta: g needs j with z_j in (z_g - range - delta, z_g + range - delta).
+    int zfirst = cz - R, zcount = 2 * R + 1;
     if (cross != 0) {
-      zfirst = static_cast<int>(math::floor(cz - cross * shift_cells)) - 1;
-      zcount = 4;
+      zfirst = static_cast<int>(math::floor(cz - cross * shift_cells)) - R;
+      zcount = 2 * R + 2;
     }
-    for (int oy = -1; oy <= 1; ++oy) {
+    // The window's first cell as cell zfirst0 of z image wraps0 (zfirst = zfirst0 + wraps0 nc); no integer
+    // division, |wraps0| <= 2.
+    int zfirst0 = zfirst, wraps0 = 0;
+    while (zfirst0 < 0) { zfirst0 += nc; --wraps0; }
+    while (zfirst0 >= nc) { zfirst0 -= nc; ++wraps0; }
+    for (int oy = -R; oy <= R; ++oy) {
       int Y = cy + oy;
       double sy = 0.0;
       if (Y < 0) { Y += nc; sy = -L; }
       if (Y >= nc) { Y -= nc; sy = L; }
-      for (int q = 0; q < zcount; ++q) {
-        const int Zu = zfirst + q;  // unwrapped cell index
-        const int wraps = Zu >= 0 ? Zu / nc : -((-Zu + nc - 1) / nc);
-        const int Z = Zu - wraps * nc;
+      const int column = base + (X * nc + Y) * nc;
+      // The window's zcount cells in runs of one z image each: cells Z .. Z + run - 1 of image `wraps`.
+      for (int Z = zfirst0, wraps = wraps0, left = zcount; left > 0; Z = 0, ++wraps) {
+        const int run = left < nc - Z ? left : nc - Z;
         const double sz = cross * seam_shift + wraps * L;
-        const int cell = base + (X * nc + Y) * nc + Z;
-        const int end = cells.cell_start(cell + 1);
-        for (int p = cells.cell_start(cell); p < end; ++p) {
+        const int end = cells.cell_start(column + Z + run);
+        for (int p = cells.cell_start(column + Z); p < end; ++p) {
           const int j = cells.particles(p);
           if (j != g) visit(j, sx, sy, sz);
         }
+        left -= run;
       }
     }
   }
@@ -283,7 +304,7 @@ void build_neighbor_list(const ExecutionSpace& exec, const Batch<MemorySpace>& b
             if (count < capacity) neighbors(g, count) = j;
             count += static_cast<int>(r2 < cut2) & static_cast<int>(own);  // & not &&: no branch
           };
-          if (cl.nc >= 3) {
+          if (cl.reach > 0) {
             for_each_candidate(cl, k, g, md.L, md.offset, [&](const int j, double sx, double sy, double sz) {
               // A half list skips the pairs of other rows before the distance: each cell's candidates come
               // in index order, so this test changes outcome at most twice per cell and predicts well.
@@ -291,7 +312,7 @@ void build_neighbor_list(const ExecutionSpace& exec, const Batch<MemorySpace>& b
               const double dx = xi - x(j, 0) - sx, dy = yi - x(j, 1) - sy, dz = zi - x(j, 2) - sz;
               accept(j, dx * dx + dy * dy + dz * dz, true);
             });
-          } else {  // box too small for a 3 x 3 x 3 stencil: every particle of the member is a candidate
+          } else {  // box too small for the stencil: every particle of the member is a candidate
             const Box box = BoxOf<Box>::make(md);
             for (int j = k * n; j < (k + 1) * n; ++j) {
               if (j == g) continue;
@@ -373,8 +394,8 @@ void build_cell_list(const ExecutionSpace& exec, double L, double range, const V
   MemberData m;
   m.L = L;
   m.list_cutoff = range;
-  build_cell_list(exec, single_member_batch<MemorySpace>(m, static_cast<int>(x.extent(0))), 1, cells_per_side(L, range),
-                  x, cells);
+  build_cell_list(exec, single_member_batch<MemorySpace>(m, static_cast<int>(x.extent(0))), 1, cell_grid(L, range), x,
+                  cells);
 }
 
 // The exact list of one cell within `cutoff`, through the cell list (no stored list).

@@ -132,7 +132,7 @@ std::int64_t count_candidates(const sph::CellList<Mem>& cells, const Box& box, i
   const sph::CellList<Mem> cl = cells;
   const double shift = box.seam_shift(), L = box.L;
   std::int64_t total = 0;
-  if (cl.nc < 3) return static_cast<std::int64_t>(n) * (n - 1);
+  if (cl.reach == 0) return static_cast<std::int64_t>(n) * (n - 1);
   Kokkos::parallel_reduce(
       "sphbench::count_candidates", Kokkos::RangePolicy<Exec>(0, n),
       KOKKOS_LAMBDA(const int i, std::int64_t& sum) {

@@ -55,7 +55,7 @@ struct KernelState {
   double shear_rate = 0.0;
   double cutoff = 0.0;        // 2h: the exact list
   double stored_range = 0.0;  // (2 + skin) h: the stored list
-  int nc = 1;                 // cells per side for the stored range
+  sph::CellGrid grid{};      // cells for the stored range
   sph::LeesEdwardsBox box{};
   sph::Batch<Mem> batch;      // one member: the box, params, dt, list range
   sph::Batch<Mem> batch_back; // the same with -dt (kick_drift runs forward and backward)
@@ -107,12 +107,12 @@ KernelState& state_for(int n_particles) {
   s->batch = sph::single_member_batch<Mem>(md, s->n);
   md.dt = -md.dt;
   s->batch_back = sph::single_member_batch<Mem>(md, s->n);
-  s->nc = sph::cells_per_side(s->derived.L, s->stored_range);
+  s->grid = sph::cell_grid(s->derived.L, s->stored_range);
   s->sums = Kokkos::View<sph::StateSums*, Mem>("sphbench::sums", 1);
 
   using Box = sph::LeesEdwardsBox;
   Exec exec;
-  sph::build_cell_list(exec, s->batch, 1, s->nc, s->f.x, s->cells);
+  sph::build_cell_list(exec, s->batch, 1, s->grid, s->f.x, s->cells);
   sph::build_neighbor_list<Box>(exec, s->batch, s->f.x, s->cells, s->stored, s->f.x_ref);
   // rho, P, P/rho^2, 1/rho and the exact list; then the exact lists keep the pair geometry as the engine
   // would decide (src/ensemble.hpp, keep_pair_geometry; SPHSHEAR_PAIR_GEOMETRY applies).
@@ -180,7 +180,7 @@ using Box = sph::LeesEdwardsBox;
 void bm_cell_list(benchmark::State& st, int n) {
   KernelState& s = state_for(n);
   const Exec exec;
-  timed_loop(st, [&] { sph::build_cell_list(exec, s.batch, 1, s.nc, s.f.x, s.cells); });
+  timed_loop(st, [&] { sph::build_cell_list(exec, s.batch, 1, s.grid, s.f.x, s.cells); });
   set_counters(st, s, 0, 0.0);
   st.counters["range_over_h"] = s.stored_range / s.derived.h;
 }

@@ -92,19 +92,20 @@ Ensemble<E>::Ensemble(const std::vector<Config>& configs, Boundary boundary, con
     m.list_cutoff = (2.0 + effective_neighbor_skin(m.config)) * m.derived.h;
     m.pair_range = (2.0 + pair_skin(effective_neighbor_skin(m.config))) * m.derived.h;
     const int n = static_cast<int>(m.derived.n_particles);
-    const int nc = cells_per_side(m.derived.L, m.list_cutoff);
+    const CellGrid grid = cell_grid(m.derived.L, m.list_cutoff);
+    const int nc = grid.nc;
     const bool half = uses_half_list(m.config, is_host_backend<E>());
     if (k == 0) {
       n_ = n;
-      nc_ = nc;
+      grid_ = grid;
       skin_ = effective_neighbor_skin(m.config);
       half_ = half;
-    } else if (n != n_ || nc != nc_ || effective_neighbor_skin(m.config) != skin_ || half != half_) {
+    } else if (n != n_ || nc != grid_.nc || effective_neighbor_skin(m.config) != skin_ || half != half_) {
       throw std::invalid_argument(fmt::format(
           "Ensemble: member {} has {} particles, {} cells per side, run.neighbor_skin = {} and a {} pair list; "
           "member 0 has {}, {}, {} and a {} list (members must agree in particles.n_per_side, particles.h_over_s, "
           "run.neighbor_skin and run.pair_list)",
-          k, n, nc, effective_neighbor_skin(m.config), half ? "half" : "full", n_, nc_, skin_,
+          k, n, nc, effective_neighbor_skin(m.config), half ? "half" : "full", n_, grid_.nc, skin_,
           half_ ? "half" : "full"));
     }
     members_.push_back(m);
@@ -216,7 +217,7 @@ template <class E>
 void Ensemble<E>::rebuild_lists(const std::vector<int>& members) {
   if (members.empty()) return;
   const Batch<memory_space> b = batch_of(members, rebuild_storage_);
-  build_cell_list(exec_, b, size(), nc_, f_.x, cells_);
+  build_cell_list(exec_, b, size(), grid_, f_.x, cells_);
   with_box([&](auto box) { build_neighbor_list<decltype(box)>(exec_, b, f_.x, cells_, stored_, f_.x_ref); });
   for (int k : members) {
     members_[k].build_step = members_[k].step;

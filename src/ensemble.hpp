@@ -169,7 +169,7 @@ class Ensemble {
   Boundary boundary_;
   ExecutionSpace exec_;
   int n_ = 0;
-  int nc_ = 1;
+  CellGrid grid_{};  // cells of the stored list (the same for every member)
   double skin_ = 0.0;  // in units of h
   bool half_ = false;  // half neighbour lists (run.pair_list, uses_half_list)
   PairGeometry geometry_mode_ = PairGeometry::Auto;

@@ -111,13 +111,14 @@ TYPED_TEST(Neighbors, CellListEqualsBruteForceLeesEdwards) {
   std::uniform_real_distribution<double> u(-0.5, 0.5);
   struct Case {
     double L, cutoff;
-    int n;
+    int n, nc;  // particles, cells per side expected
   };
-  // nc = 5 (the paper's cell: L = 10 s, cutoff 2 s), nc = 3 (smallest cell grid), nc = 4, nc = 7 with
-  // cell width above the cutoff, and a box too small for cells (brute-force path).
-  for (const Case c : {Case{10.0, 2.0, 600}, Case{6.3, 2.0, 300}, Case{8.0, 2.0, 400}, Case{15.0, 2.1, 900},
-                       Case{5.0, 2.0, 200}}) {
-    const double w = c.L / std::max(1, static_cast<int>(c.L / c.cutoff));
+  // Cells of at least half the cutoff (cell_grid): nc = 10 (the paper's cell: L = 10 s, cutoff 2 s), nc = 6
+  // with cell width above cutoff / 2, nc = 8, nc = 14, nc = 5 (the smallest grid: the shifted z window of
+  // 6 cells sees one cell through two images), and a box too small for cells (brute-force path).
+  for (const Case c : {Case{10.0, 2.0, 600, 10}, Case{6.3, 2.0, 300, 6}, Case{8.0, 2.0, 400, 8},
+                       Case{15.0, 2.1, 900, 14}, Case{5.0, 2.0, 200, 5}, Case{4.9, 2.0, 200, 1}}) {
+    const double w = c.L / sph::cell_grid(c.L, c.cutoff).nc;
     for (double delta : {0.0, w * (1.0 - 1e-12), 0.37 * c.L, c.L * (1.0 - 1e-12)}) {
       std::vector<double> x(3 * c.n), v(3 * c.n);
       for (double& xa : x) xa = c.L * u(gen);
@@ -132,6 +133,7 @@ TYPED_TEST(Neighbors, CellListEqualsBruteForceLeesEdwards) {
       const auto cells = cell_list_pairs<TypeParam>(x, v, c.L, delta, jump, c.cutoff, &nc);
       const auto brute = brute_force(x, v, c.L, delta, jump, c.cutoff);
       SCOPED_TRACE(::testing::Message() << "L = " << c.L << ", nc = " << nc << ", delta = " << delta);
+      EXPECT_EQ(nc, c.nc);
       expect_same(cells, brute, c.L, "Lees-Edwards");
     }
   }
@@ -146,7 +148,7 @@ TYPED_TEST(Neighbors, DeterministicOrder) {
   int nc = 0;
   const auto a = cell_list_pairs<TypeParam>(x, v, 10.0, 0.4, 1.0, 2.0, &nc);
   const auto b = cell_list_pairs<TypeParam>(x, v, 10.0, 0.4, 1.0, 2.0, &nc);
-  EXPECT_EQ(nc, 5);
+  EXPECT_EQ(nc, 10);
   for (std::size_t i = 0; i < a.size(); ++i) {
     ASSERT_EQ(a[i].size(), b[i].size());
     for (std::size_t k = 0; k < a[i].size(); ++k) ASSERT_EQ(a[i][k].j, b[i][k].j);
@@ -201,7 +203,7 @@ void expect_exact_list_with_geometry(const bool half) {
   sph::CellList<M> cells;
   sph::NeighborList<M> stored, exact;
   stored.half = half;
-  sph::build_cell_list(exec, batch, 1, sph::cells_per_side(L, range), f.x, cells);
+  sph::build_cell_list(exec, batch, 1, sph::cell_grid(L, range), f.x, cells);
   sph::build_neighbor_list<Box>(exec, batch, f.x, cells, stored, f.x_ref);
   const sph::PairScatter<E> density_scatter = half ? sph::PairScatter<E>(exec, n, "d") : sph::PairScatter<E>();
   const sph::PairScatter<E> force_scatter = half ? sph::PairScatter<E>(exec, 3 * n, "f") : sph::PairScatter<E>();
