@@ -297,28 +297,32 @@ void build_neighbor_list(const ExecutionSpace& exec, const Batch<MemorySpace>& b
           const double cut2 = md.list_cutoff * md.list_cutoff;
           const double xi = x(g, 0), yi = x(g, 1), zi = x(g, 2);
           for (int a = 0; a < 3; ++a) x_ref(g, a) = x(g, a);
+          // Local copies of the captured integers: the list's int stores below could alias them for all
+          // the compiler knows, which would reload them from the closure at every candidate.
+          const int cap = capacity, nm = n;
+          const bool half_list = half;
           int count = 0;
           // Branch-free accept: j is written to the next free slot either way and the slot is kept only
           // when j is within range (the test is unpredictable: about 1 candidate in 5 passes) and `own`.
           auto accept = [&](const int j, const double r2, const bool own) {
-            if (count < capacity) neighbors(g, count) = j;
+            if (count < cap) neighbors(g, count) = j;
             count += static_cast<int>(r2 < cut2) & static_cast<int>(own);  // & not &&: no branch
           };
           if (cl.reach > 0) {
             for_each_candidate(cl, k, g, md.L, md.offset, [&](const int j, double sx, double sy, double sz) {
               // A half list skips the pairs of other rows before the distance: each cell's candidates come
               // in index order, so this test changes outcome at most twice per cell and predicts well.
-              if (half && !half_list_owns(g, j, n)) return;
+              if (half_list && !half_list_owns(g, j, nm)) return;
               const double dx = xi - x(j, 0) - sx, dy = yi - x(j, 1) - sy, dz = zi - x(j, 2) - sz;
               accept(j, dx * dx + dy * dy + dz * dz, true);
             });
           } else {  // box too small for the stencil: every particle of the member is a candidate
             const Box box = BoxOf<Box>::make(md);
-            for (int j = k * n; j < (k + 1) * n; ++j) {
+            for (int j = k * nm; j < (k + 1) * nm; ++j) {
               if (j == g) continue;
               double d[3] = {xi - x(j, 0), yi - x(j, 1), zi - x(j, 2)};
               box.minimum_image(d);
-              accept(j, d[0] * d[0] + d[1] * d[1] + d[2] * d[2], !half || half_list_owns(g, j, n));
+              accept(j, d[0] * d[0] + d[1] * d[1] + d[2] * d[2], !half_list || half_list_owns(g, j, nm));
             }
           }
           counts(g) = count;

@@ -61,12 +61,13 @@ int filter_pass(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const V
         x_filter(g, 2) = zi;
         int count = 0;
         const int stored_count = in.count(g);
+        const int cap = capacity;  // a local copy: the int stores below could alias the captured one
         for (int q = 0; q < stored_count; ++q) {
           const int j = in.neighbor(g, q);
           double d[3] = {xi - x(j, 0), yi - x(j, 1), zi - x(j, 2)};
           box.minimum_image(d);
           const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-          if (count < capacity) neighbors(g, count) = j;  // written either way, kept only when inside
+          if (count < cap) neighbors(g, count) = j;  // written either way, kept only when inside
           count += r2 < cut2 ? 1 : 0;                      // (no branch on the distance)
         }
         counts(g) = count;
