@@ -107,12 +107,67 @@ KOKKOS_INLINE_FUNCTION void density_chunk(const Box& box, const int m, const int
 // to j through the scatter (half list). W_ij of an entry beyond 2h is exactly 0 (the spline's support), so
 // the entries of the pair skin add +0 and change no bit of the sums. With Keep, each entry's pair geometry
 // is stored for the force launch of the same positions.
+// Row g of the density pass: `sum` plus W_ij of g's pair-list entries in entry order, with each W_ij also
+// added to j through `out` (Half) and, with Keep, the entries' pair geometry stored. TwoPass: the host's
+// chunked form (kernels/row_chunks.hpp), which must give the same bits as the single loop (tests compare
+// the two).
+template <bool TwoPass, bool Half, bool Atomic, bool Keep, class Box, class MemorySpace>
+KOKKOS_INLINE_FUNCTION double density_row(const Box& box, const double ih, const VectorView<MemorySpace>& x,
+                                          const NeighborList<MemorySpace>& nl, const int g,
+                                          const ScatterRow<Atomic>& out, double sum) {
+  const auto& geometry = nl.geometry;
+  const double xi[3] = {x(g, 0), x(g, 1), x(g, 2)};
+  const int count = nl.count(g);
+  if constexpr (TwoPass) {
+    // The kernel values (and the kept geometry) of a chunk in a vectorised loop, then the sum and the
+    // scatter in entry order.
+    const int* const nb = row_pointer(nl.neighbors, g);
+    double* gp[5] = {nullptr, nullptr, nullptr, nullptr, nullptr};
+    if constexpr (Keep)
+      for (int c = 0; c < 5; ++c) gp[c] = row_pointer(geometry, g) + c * geometry.stride(1);
+    double wb[kRowChunk];
+    for (int q0 = 0; q0 < count; q0 += kRowChunk) {
+      const int m = count - q0 < kRowChunk ? count - q0 : kRowChunk;
+      double* gq[5] = {nullptr, nullptr, nullptr, nullptr, nullptr};  // entry q0 of each component
+      if constexpr (Keep)
+        for (int c = 0; c < 5; ++c) gq[c] = gp[c] + q0;
+      density_chunk<Keep>(box, m, nb + q0, vector_pointer(x), xi, ih, wb, gq[0], gq[1], gq[2], gq[3], gq[4]);
+      for (int u = 0; u < m; ++u) {
+        sum += wb[u];
+        if constexpr (Half) out.add(nb[q0 + u], wb[u]);
+      }
+    }
+  } else {
+    for (int q = 0; q < count; ++q) {
+      const int j = nl.neighbor(g, q);
+      double d[3] = {xi[0] - x(j, 0), xi[1] - x(j, 1), xi[2] - x(j, 2)};
+      double shift[3] = {0.0, 0.0, 0.0};
+      box.minimum_image(d, shift);
+      const double r = math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+      if constexpr (Keep) {
+        geometry(g, 0, q) = d[0];
+        geometry(g, 1, q) = d[1];
+        geometry(g, 2, q) = d[2];
+        geometry(g, 3, q) = r;
+        geometry(g, 4, q) = shift[2];
+      }
+      const double w = CubicSpline::W_inv(r, ih);
+      sum += w;
+      if constexpr (Half) out.add(j, w);
+    }
+  }
+  return sum;
+}
+
+// The density pass over the pair list: sum_j W_ij, finished in the same launch (full list) or also added
+// to j through the scatter (half list). W_ij of an entry beyond 2h is exactly 0 (the spline's support), so
+// the entries of the pair skin add +0 and change no bit of the sums. With Keep, each entry's pair geometry
+// is stored for the force launch of the same positions.
 template <bool Half, bool Atomic, bool Keep, class Box, class ExecutionSpace, class MemorySpace>
 void density_pass(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const Fields<MemorySpace>& f,
                   const NeighborList<MemorySpace>& nl, const PairScatter<ExecutionSpace>& sc, const bool predict) {
   const Fields<MemorySpace> fields = f;
   const auto x = f.x;
-  const auto geometry = nl.geometry;
   Kokkos::parallel_for(
       Half ? "sph::density_pairs" : "sph::density", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()),
       KOKKOS_LAMBDA(const int t) {
@@ -120,53 +175,14 @@ void density_pass(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const
         const MemberData md = b.members(k);
         const Box box = BoxOf<Box>::make(md);
         const double ih = 1.0 / md.params.h;
-        const double xi[3] = {x(g, 0), x(g, 1), x(g, 2)};
         int id = 0;
         ScatterRow<Atomic> out{nullptr};
         if constexpr (Half) {
           id = sc.acquire();
           out = sc.template row<Atomic>(id);
         }
-        double sum = Half ? 0.0 : CubicSpline::W_inv(0.0, ih);
-        const int count = nl.count(g);
-        if constexpr (kTwoPassRows<MemorySpace>) {
-          // Host: the kernel values (and the kept geometry) of a chunk in a vectorised loop, then the sum
-          // and the scatter in entry order (kernels/row_chunks.hpp); the same bits as the loop below.
-          const int* const nb = row_pointer(nl.neighbors, g);
-          double* gp[5] = {nullptr, nullptr, nullptr, nullptr, nullptr};
-          if constexpr (Keep)
-            for (int c = 0; c < 5; ++c) gp[c] = row_pointer(geometry, g) + c * geometry.stride(1);
-          double wb[kRowChunk];
-          for (int q0 = 0; q0 < count; q0 += kRowChunk) {
-            const int m = count - q0 < kRowChunk ? count - q0 : kRowChunk;
-            double* gq[5] = {nullptr, nullptr, nullptr, nullptr, nullptr};  // entry q0 of each component
-            if constexpr (Keep)
-              for (int c = 0; c < 5; ++c) gq[c] = gp[c] + q0;
-            density_chunk<Keep>(box, m, nb + q0, vector_pointer(x), xi, ih, wb, gq[0], gq[1], gq[2], gq[3], gq[4]);
-            for (int u = 0; u < m; ++u) {
-              sum += wb[u];
-              if constexpr (Half) out.add(nb[q0 + u], wb[u]);
-            }
-          }
-        } else {
-          for (int q = 0; q < count; ++q) {
-            const int j = nl.neighbor(g, q);
-            double d[3] = {xi[0] - x(j, 0), xi[1] - x(j, 1), xi[2] - x(j, 2)};
-            double shift[3] = {0.0, 0.0, 0.0};
-            box.minimum_image(d, shift);
-            const double r = math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
-            if constexpr (Keep) {
-              geometry(g, 0, q) = d[0];
-              geometry(g, 1, q) = d[1];
-              geometry(g, 2, q) = d[2];
-              geometry(g, 3, q) = r;
-              geometry(g, 4, q) = shift[2];
-            }
-            const double w = CubicSpline::W_inv(r, ih);
-            sum += w;
-            if constexpr (Half) out.add(j, w);
-          }
-        }
+        const double start = Half ? 0.0 : CubicSpline::W_inv(0.0, ih);
+        const double sum = density_row<kTwoPassRows<MemorySpace>, Half, Atomic, Keep, Box>(box, ih, x, nl, g, out, start);
         if constexpr (Half) {
           out.add(g, sum);
           sc.release(id);

@@ -115,18 +115,106 @@ KOKKOS_INLINE_FUNCTION void finish_acceleration(const MemberData& md, const Fiel
 }
 
 namespace detail {
+// Row g of the force pass: the sum over g's pair-list entries of f_ij (its three components, in entry
+// order), with f_ji = -f_ij added to j through `out` (Half). TwoPass: the host's chunked form
+// (kernels/row_chunks.hpp), which must give the same bits as the single loop (tests compare the two).
+// Scalar accumulators (not an array) keep the sums in registers; the coordinates of g are read once (the
+// scatter's stores could alias them for all the compiler knows).
+struct ForceSum {
+  double x, y, z;
+};
+template <bool TwoPass, bool Half, bool Atomic, bool Cached, class Box, class MemorySpace>
+KOKKOS_INLINE_FUNCTION ForceSum force_row(const MemberData& md, const Box& box, const Fields<MemorySpace>& f,
+                                          const VectorView<MemorySpace>& vel, const NeighborList<MemorySpace>& nl,
+                                          const int g, const ScatterRow<Atomic>& out) {
+  const auto& x = f.x;
+  const auto& p_over_rho2 = f.p_over_rho2;
+  const auto& inv_rho = f.inv_rho;
+  double sx = 0.0, sy = 0.0, sz = 0.0;
+  const double pr_i = p_over_rho2(g), ir_i = inv_rho(g);
+  const double xi[3] = {x(g, 0), x(g, 1), x(g, 2)}, vi[3] = {vel(g, 0), vel(g, 1), vel(g, 2)};
+  const PairConstants pc = pair_constants(md.params);
+  const int count = nl.count(g);
+  if constexpr (TwoPass) {
+    // The pair forces of a chunk in a vectorised loop, then the sums and the scatter in entry order; the
+    // same expressions and order as the loop below.
+    const int* const __restrict__ nb = row_pointer(nl.neighbors, g);
+    const double* const __restrict__ xp = vector_pointer(x);
+    const double* const __restrict__ vp = vector_pointer(vel);
+    const double* const __restrict__ prp = p_over_rho2.data();
+    const double* const __restrict__ irp = inv_rho.data();
+    const double* __restrict__ gp = nullptr;
+    int gs = 0;  // stride between the components of a row's kept geometry
+    if constexpr (Cached) {
+      gp = row_pointer(nl.geometry, g);
+      gs = static_cast<int>(nl.geometry.stride(1));
+    }
+    double fb[3][kRowChunk];
+    for (int q0 = 0; q0 < count; q0 += kRowChunk) {
+      const int m = count - q0 < kRowChunk ? count - q0 : kRowChunk;
+      for (int u = 0; u < m; ++u) {
+        const int q = q0 + u, j = nb[q];
+        double d[3], dv[3], r;
+        if constexpr (Cached) {
+          for (int a = 0; a < 3; ++a) {
+            d[a] = gp[a * gs + q];
+            dv[a] = vi[a] - vp[3 * j + a];
+          }
+          dv[2] += gp[4 * gs + q];
+          r = gp[3 * gs + q];
+        } else {
+          for (int a = 0; a < 3; ++a) {
+            d[a] = xi[a] - xp[3 * j + a];
+            dv[a] = vi[a] - vp[3 * j + a];
+          }
+          box.minimum_image(d, dv);
+          r = math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+        }
+        const PairTerms pt = pair_terms(pc, d, r, dv, pr_i, prp[j], ir_i, irp[j]);
+        const double c = pt.pot + pt.diss;
+        for (int a = 0; a < 3; ++a) fb[a][u] = c * d[a];
+      }
+      for (int u = 0; u < m; ++u) {
+        sx += fb[0][u];
+        sy += fb[1][u];
+        sz += fb[2][u];
+        if constexpr (Half) {
+          const int j = nb[q0 + u];
+          out.add(3 * j, -fb[0][u]);
+          out.add(3 * j + 1, -fb[1][u]);
+          out.add(3 * j + 2, -fb[2][u]);
+        }
+      }
+    }
+  } else {
+    for (int q = 0; q < count; ++q) {
+      const int j = nl.neighbor(g, q);
+      double d[3], dv[3];
+      const double r = pair_vectors<Cached>(box, x, vel, nl, xi, vi, g, q, j, d, dv);
+      const PairTerms pt = pair_terms(pc, d, r, dv, pr_i, p_over_rho2(j), ir_i, inv_rho(j));
+      const double c = pt.pot + pt.diss;
+      const double fx = c * d[0], fy = c * d[1], fz = c * d[2];
+      sx += fx;
+      sy += fy;
+      sz += fz;
+      if constexpr (Half) {
+        out.add(3 * j, -fx);
+        out.add(3 * j + 1, -fy);
+        out.add(3 * j + 2, -fz);
+      }
+    }
+  }
+  return ForceSum{sx, sy, sz};
+}
+
 // The pair loop of every particle g. Full list (Half = false): each pair of g gathered (every pair twice in
 // all), then the final kick in the same launch. Half list: f_ij into g's own sum and f_ji = -f_ij into j's,
-// through the scatter; a second launch reads the sums. Scalar accumulators (not an array) keep the sums in
-// registers; the coordinates of g are read once (the scatter's stores could alias them for all the
-// compiler knows).
+// through the scatter; a second launch reads the sums.
 template <bool Half, bool Atomic, bool Cached, class Box, class ExecutionSpace, class MemorySpace>
 void force_pairs(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const Fields<MemorySpace>& f,
                  const VectorView<MemorySpace>& vel, const NeighborList<MemorySpace>& nl,
                  const PairScatter<ExecutionSpace>& sc, const bool kick) {
   const Fields<MemorySpace> fields = f;
-  const auto x = f.x;
-  const auto p_over_rho2 = f.p_over_rho2, inv_rho = f.inv_rho;
   Kokkos::parallel_for(
       Half ? "sph::forces_pairs" : "sph::forces", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()),
       KOKKOS_LAMBDA(const int t) {
@@ -139,87 +227,14 @@ void force_pairs(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const 
           id = sc.acquire();
           out = sc.template row<Atomic>(id);
         }
-        double sx = 0.0, sy = 0.0, sz = 0.0;
-        const double pr_i = p_over_rho2(g), ir_i = inv_rho(g);
-        const double xi[3] = {x(g, 0), x(g, 1), x(g, 2)}, vi[3] = {vel(g, 0), vel(g, 1), vel(g, 2)};
-        const PairConstants pc = pair_constants(md.params);
-        const int count = nl.count(g);
-        if constexpr (kTwoPassRows<MemorySpace>) {
-          // Host: the pair forces of a chunk in a vectorised loop, then the sums and the scatter in entry
-          // order (kernels/row_chunks.hpp); the same expressions and order as the loop below.
-          const int* const __restrict__ nb = row_pointer(nl.neighbors, g);
-          const double* const __restrict__ xp = vector_pointer(x);
-          const double* const __restrict__ vp = vector_pointer(vel);
-          const double* const __restrict__ prp = p_over_rho2.data();
-          const double* const __restrict__ irp = inv_rho.data();
-          const double* __restrict__ gp = nullptr;
-          int gs = 0;  // stride between the components of a row's kept geometry
-          if constexpr (Cached) {
-            gp = row_pointer(nl.geometry, g);
-            gs = static_cast<int>(nl.geometry.stride(1));
-          }
-          double fb[3][kRowChunk];
-          for (int q0 = 0; q0 < count; q0 += kRowChunk) {
-            const int m = count - q0 < kRowChunk ? count - q0 : kRowChunk;
-            for (int u = 0; u < m; ++u) {
-              const int q = q0 + u, j = nb[q];
-              double d[3], dv[3], r;
-              if constexpr (Cached) {
-                for (int a = 0; a < 3; ++a) {
-                  d[a] = gp[a * gs + q];
-                  dv[a] = vi[a] - vp[3 * j + a];
-                }
-                dv[2] += gp[4 * gs + q];
-                r = gp[3 * gs + q];
-              } else {
-                for (int a = 0; a < 3; ++a) {
-                  d[a] = xi[a] - xp[3 * j + a];
-                  dv[a] = vi[a] - vp[3 * j + a];
-                }
-                box.minimum_image(d, dv);
-                r = math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
-              }
-              const PairTerms pt = pair_terms(pc, d, r, dv, pr_i, prp[j], ir_i, irp[j]);
-              const double c = pt.pot + pt.diss;
-              for (int a = 0; a < 3; ++a) fb[a][u] = c * d[a];
-            }
-            for (int u = 0; u < m; ++u) {
-              sx += fb[0][u];
-              sy += fb[1][u];
-              sz += fb[2][u];
-              if constexpr (Half) {
-                const int j = nb[q0 + u];
-                out.add(3 * j, -fb[0][u]);
-                out.add(3 * j + 1, -fb[1][u]);
-                out.add(3 * j + 2, -fb[2][u]);
-              }
-            }
-          }
-        } else {
-          for (int q = 0; q < count; ++q) {
-            const int j = nl.neighbor(g, q);
-            double d[3], dv[3];
-            const double r = pair_vectors<Cached>(box, x, vel, nl, xi, vi, g, q, j, d, dv);
-            const PairTerms pt = pair_terms(pc, d, r, dv, pr_i, p_over_rho2(j), ir_i, inv_rho(j));
-            const double c = pt.pot + pt.diss;
-            const double fx = c * d[0], fy = c * d[1], fz = c * d[2];
-            sx += fx;
-            sy += fy;
-            sz += fz;
-            if constexpr (Half) {
-              out.add(3 * j, -fx);
-              out.add(3 * j + 1, -fy);
-              out.add(3 * j + 2, -fz);
-            }
-          }
-        }
+        const ForceSum s = force_row<kTwoPassRows<MemorySpace>, Half, Atomic, Cached, Box>(md, box, fields, vel, nl, g, out);
         if constexpr (Half) {
-          out.add(3 * g, sx);
-          out.add(3 * g + 1, sy);
-          out.add(3 * g + 2, sz);
+          out.add(3 * g, s.x);
+          out.add(3 * g + 1, s.y);
+          out.add(3 * g + 2, s.z);
           sc.release(id);
         } else {
-          const double sum[3] = {sx, sy, sz};
+          const double sum[3] = {s.x, s.y, s.z};
           finish_acceleration(md, fields, g, sum, kick);
         }
       });

@@ -165,30 +165,38 @@ std::vector<typename View::non_const_value_type> to_host(const View& v) {
 // it filters, the pair geometry it keeps and the densities it sums, against the brute force; the force
 // launch gives the same bits from the kept geometry as from recomputed pair vectors; and a pass that has to
 // grow the exact list (capacity 2 to start with) gives the same bits as one that does not.
+// 700 random particles in a Lees–Edwards cell (offset 0.37 L) with random velocities, their cell list and
+// stored list of range 2.3h (full or half).
 template <class E>
-void expect_exact_list_with_geometry(const bool half) {
+struct RandomCell {
   using M = typename E::memory_space;
   using Box = sph::LeesEdwardsBox;
-  std::mt19937_64 gen(half ? 99 : 98);
-  std::uniform_real_distribution<double> u(-0.5, 0.5);
-  const double L = 10.0, h = 1.0, range = 2.3 * h, delta = 0.37 * L, jump = 2.5;
-  const int n = 700;
-  std::vector<double> x(3 * n), v(3 * n);
-  for (double& xa : x) xa = L * u(gen);
-  for (double& va : v) va = u(gen);
+  static constexpr int n = 700;
+  static constexpr double L = 10.0, h = 1.0, range = 2.3 * h, delta = 0.37 * L, jump = 2.5;
+  std::vector<double> x, v;
   sph::SPHParams params;
-  params.mass = 1.0;
-  params.h = h;
-  params.eta0 = 0.3;
-  params.xi = 5.0;
-  params.epsilon = 0.01;
-  params.eos = sph::TaitEOS{0.7, 2.0, 7.0};
-  const Box box{L, delta, jump};
-  sph::MemberData md = sph::member_geometry(box, range);
-  md.params = params;
-  const sph::Batch<M> batch = sph::single_member_batch<M>(md, n);
+  Box box{L, delta, jump};
+  sph::MemberData md;
+  sph::Batch<M> batch;
   sph::Fields<M> f = sph::make_fields<M>(n);
-  {
+  E exec;
+  sph::CellList<M> cells;
+  sph::NeighborList<M> stored;
+
+  RandomCell(const bool half, const unsigned seed) : x(3 * n), v(3 * n) {
+    std::mt19937_64 gen(seed);
+    std::uniform_real_distribution<double> u(-0.5, 0.5);
+    for (double& xa : x) xa = L * u(gen);
+    for (double& va : v) va = u(gen);
+    params.mass = 1.0;
+    params.h = h;
+    params.eta0 = 0.3;
+    params.xi = 5.0;
+    params.epsilon = 0.01;
+    params.eos = sph::TaitEOS{0.7, 2.0, 7.0};
+    md = sph::member_geometry(box, range);
+    md.params = params;
+    batch = sph::single_member_batch<M>(md, n);
     auto xh = Kokkos::create_mirror_view(f.x);
     auto vh = Kokkos::create_mirror_view(f.v);
     for (int i = 0; i < n; ++i)
@@ -198,13 +206,27 @@ void expect_exact_list_with_geometry(const bool half) {
       }
     Kokkos::deep_copy(f.x, xh);
     Kokkos::deep_copy(f.v, vh);
+    stored.half = half;
+    sph::build_cell_list(exec, batch, 1, sph::cell_grid(L, range), f.x, cells);
+    sph::build_neighbor_list<Box>(exec, batch, f.x, cells, stored, f.x_ref);
   }
-  E exec;
-  sph::CellList<M> cells;
-  sph::NeighborList<M> stored, exact;
-  stored.half = half;
-  sph::build_cell_list(exec, batch, 1, sph::cell_grid(L, range), f.x, cells);
-  sph::build_neighbor_list<Box>(exec, batch, f.x, cells, stored, f.x_ref);
+};
+
+template <class E>
+void expect_exact_list_with_geometry(const bool half) {
+  using M = typename E::memory_space;
+  using Box = sph::LeesEdwardsBox;
+  RandomCell<E> c(half, half ? 99 : 98);
+  constexpr int n = RandomCell<E>::n;
+  constexpr double L = RandomCell<E>::L, h = RandomCell<E>::h, delta = RandomCell<E>::delta, jump = RandomCell<E>::jump;
+  const std::vector<double>& x = c.x;
+  const std::vector<double>& v = c.v;
+  const sph::SPHParams& params = c.params;
+  const sph::Batch<M>& batch = c.batch;
+  sph::Fields<M>& f = c.f;
+  E& exec = c.exec;
+  sph::NeighborList<M>& stored = c.stored;
+  sph::NeighborList<M> exact;
   const sph::PairScatter<E> density_scatter = half ? sph::PairScatter<E>(exec, n, "d") : sph::PairScatter<E>();
   const sph::PairScatter<E> force_scatter = half ? sph::PairScatter<E>(exec, 3 * n, "f") : sph::PairScatter<E>();
   exact.keep_geometry = true;
@@ -293,5 +315,77 @@ void expect_exact_list_with_geometry(const bool half) {
 
 TYPED_TEST(Neighbors, ExactListKeepsPairGeometryFullList) { expect_exact_list_with_geometry<TypeParam>(false); }
 TYPED_TEST(Neighbors, ExactListKeepsPairGeometryHalfList) { expect_exact_list_with_geometry<TypeParam>(true); }
+
+// The host's two-pass rows (kernels/row_chunks.hpp: the pair terms of a chunk in a vectorised loop, then the
+// sums and the scatter) against the single loop that GPUs and baseline builds run: the same bits for every
+// row sum, every scattered share and every kept pair-geometry entry, for the density and for the forces
+// (from kept and from recomputed geometry). Rows are taken in order on the host, so the scatter's order is
+// the same in both.
+template <class E>
+void expect_two_pass_rows_equal_single_loop(const bool half) {
+  using M = typename E::memory_space;
+  using Box = sph::LeesEdwardsBox;
+  RandomCell<E> c(half, half ? 41 : 40);
+  constexpr int n = RandomCell<E>::n;
+  sph::NeighborList<M> pairs;
+  pairs.keep_geometry = true;
+  const sph::PairScatter<E> scatter = half ? sph::PairScatter<E>(c.exec, n, "d") : sph::PairScatter<E>();
+  sph::filter_and_density<Box>(c.exec, c.batch, c.f, c.stored, pairs, true, scatter);
+  c.exec.fence();
+  ASSERT_TRUE(pairs.has_geometry());
+  const double ih = 1.0 / c.h;
+  // Density rows with the geometry stored into two separate lists.
+  sph::NeighborList<M> list[2] = {pairs, pairs};
+  std::vector<double> sums[2], shares[2];
+  for (int pass = 0; pass < 2; ++pass) {
+    list[pass].geometry = Kokkos::View<double***, M>("geometry", n, 5, pairs.capacity);
+    shares[pass].assign(n, 0.0);
+    const sph::ScatterRow<false> out{shares[pass].data()};
+    for (int g = 0; g < n; ++g)
+      sums[pass].push_back(pass == 0 ? sph::detail::density_row<false, true, false, true, Box>(c.box, ih, c.f.x, list[0], g, out, 0.0)
+                                     : sph::detail::density_row<true, true, false, true, Box>(c.box, ih, c.f.x, list[1], g, out, 0.0));
+  }
+  long entries = 0;
+  for (int g = 0; g < n; ++g) {
+    ASSERT_EQ(sums[0][g], sums[1][g]) << "density row " << g;
+    ASSERT_EQ(shares[0][g], shares[1][g]) << "density share of " << g;
+    for (int q = 0; q < pairs.count(g); ++q, ++entries)
+      for (int a = 0; a < 5; ++a) ASSERT_EQ(list[0].geometry(g, a, q), list[1].geometry(g, a, q)) << g << " " << q << " " << a;
+  }
+  EXPECT_GT(entries, 10 * n / (half ? 2 : 1));
+  EXPECT_GT(*std::max_element(sums[0].begin(), sums[0].end()), 0.0);
+  // Force rows, from the kept geometry (Cached) and recomputed, with the predicted velocities.
+  for (const bool cached : {true, false}) {
+    SCOPED_TRACE(cached ? "kept geometry" : "recomputed geometry");
+    std::vector<sph::detail::ForceSum> rows[2];
+    std::vector<double> fshares[2];
+    for (int pass = 0; pass < 2; ++pass) {
+      fshares[pass].assign(3 * n, 0.0);
+      const sph::ScatterRow<false> out{fshares[pass].data()};
+      for (int g = 0; g < n; ++g) {
+        sph::detail::ForceSum s;
+        if (cached)
+          s = pass == 0 ? sph::detail::force_row<false, true, false, true, Box>(c.md, c.box, c.f, c.f.v_pred, pairs, g, out)
+                        : sph::detail::force_row<true, true, false, true, Box>(c.md, c.box, c.f, c.f.v_pred, pairs, g, out);
+        else
+          s = pass == 0 ? sph::detail::force_row<false, true, false, false, Box>(c.md, c.box, c.f, c.f.v_pred, pairs, g, out)
+                        : sph::detail::force_row<true, true, false, false, Box>(c.md, c.box, c.f, c.f.v_pred, pairs, g, out);
+        rows[pass].push_back(s);
+      }
+    }
+    double largest = 0.0;
+    for (int g = 0; g < n; ++g) {
+      ASSERT_EQ(rows[0][g].x, rows[1][g].x) << "force row " << g;
+      ASSERT_EQ(rows[0][g].y, rows[1][g].y) << "force row " << g;
+      ASSERT_EQ(rows[0][g].z, rows[1][g].z) << "force row " << g;
+      for (int a = 0; a < 3; ++a) ASSERT_EQ(fshares[0][3 * g + a], fshares[1][3 * g + a]) << "force share of " << g;
+      largest = std::max(largest, std::fabs(rows[0][g].x));
+    }
+    EXPECT_GT(largest, 0.0);
+  }
+}
+
+TYPED_TEST(Neighbors, TwoPassRowsEqualSingleLoopFullList) { expect_two_pass_rows_equal_single_loop<TypeParam>(false); }
+TYPED_TEST(Neighbors, TwoPassRowsEqualSingleLoopHalfList) { expect_two_pass_rows_equal_single_loop<TypeParam>(true); }
 
 }  // namespace
