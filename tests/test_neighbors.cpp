@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <random>
+#include <type_traits>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -385,7 +386,17 @@ void expect_two_pass_rows_equal_single_loop(const bool half) {
   }
 }
 
-TYPED_TEST(Neighbors, TwoPassRowsEqualSingleLoopFullList) { expect_two_pass_rows_equal_single_loop<TypeParam>(false); }
-TYPED_TEST(Neighbors, TwoPassRowsEqualSingleLoopHalfList) { expect_two_pass_rows_equal_single_loop<TypeParam>(true); }
+// The two-pass form exists for host memory only (rows with the entry index contiguous); the rows are run
+// from host code here, so GPU backends skip the test.
+template <class E>
+void two_pass_rows_test(const bool half) {
+  if constexpr (std::is_same<typename E::memory_space, Kokkos::HostSpace>::value)
+    expect_two_pass_rows_equal_single_loop<E>(half);
+  else
+    GTEST_SKIP() << "the two-pass pair rows are a host code path";
+}
+
+TYPED_TEST(Neighbors, TwoPassRowsEqualSingleLoopFullList) { two_pass_rows_test<TypeParam>(false); }
+TYPED_TEST(Neighbors, TwoPassRowsEqualSingleLoopHalfList) { two_pass_rows_test<TypeParam>(true); }
 
 }  // namespace
