@@ -19,6 +19,7 @@
 #include "config.hpp"
 #include "predict.hpp"
 #include "run.hpp"
+#include "row_chunks.hpp"
 #include "run_file.hpp"
 #include "sweep.hpp"
 #include "text_util.hpp"
@@ -57,7 +58,14 @@ int cmd_info() {
             << "  build backend:           " << SPHSHEAR_BACKEND_NAME << "\n"
             << "  run execution space:     " << sph::default_execution_space_description() << "\n"
             << "  Kokkos default space:    " << Kokkos::DefaultExecutionSpace::name() << " (concurrency "
-            << Kokkos::DefaultExecutionSpace().concurrency() << ")\n";
+            << Kokkos::DefaultExecutionSpace().concurrency() << ")\n"
+            << "  host instruction set:    "
+            << (std::string(SPHSHEAR_ARCH_NAME).empty() ? std::string("compiler baseline")
+                                                         : "-march=" + std::string(SPHSHEAR_ARCH_NAME))
+            << "\n"
+            << "  host pair loops:         "
+            << (sph::kHostVectorUnits ? "two passes, pair terms vectorised (AVX2 or wider)" : "single loop")
+            << "\n";
   return 0;
 }
 
