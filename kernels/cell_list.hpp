@@ -335,6 +335,40 @@ void build_neighbor_list(const ExecutionSpace& exec, const Batch<MemorySpace>& b
   }
 }
 
+// The two largest displacements of member k (max_displacement), computed by its team.
+template <class Member, class Box, class MemorySpace>
+KOKKOS_INLINE_FUNCTION void member_displacements(const Member& team, const MemberData& md, const Box& box, const int n,
+                                                 const int k, const VectorView<MemorySpace>& x,
+                                                 const VectorView<MemorySpace>& x_ref, const ScalarView<MemorySpace>& out,
+                                                 const VectorView<MemorySpace>& x_filter,
+                                                 const ScalarView<MemorySpace>& out_filter) {
+  const double e = md.strain_since_build, ef = md.strain_since_filter;
+  double max2 = 0.0, max2_filter = 0.0;
+  auto largest = [&](const VectorView<MemorySpace>& ref, const double strain, const int g) {
+    double d[3] = {x(g, 0) - ref(g, 0), x(g, 1) - ref(g, 1), x(g, 2) - ref(g, 2) - strain * ref(g, 0)};
+    box.minimum_image(d);
+    return d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+  };
+  Kokkos::parallel_reduce(
+      Kokkos::TeamThreadRange(team, n),
+      [&](const int i, double& m) {
+        const double r2 = largest(x_ref, e, k * n + i);
+        if (r2 > m) m = r2;
+      },
+      Kokkos::Max<double>(max2));
+  Kokkos::parallel_reduce(
+      Kokkos::TeamThreadRange(team, n),
+      [&](const int i, double& m) {
+        const double r2 = largest(x_filter, ef, k * n + i);
+        if (r2 > m) m = r2;
+      },
+      Kokkos::Max<double>(max2_filter));
+  Kokkos::single(Kokkos::PerTeam(team), [&]() {
+    out(k) = math::sqrt(max2);
+    out_filter(k) = math::sqrt(max2_filter);
+  });
+}
+
 // Largest displacement of each member's particles since its stored list was built and since its pair list
 // was filtered, each relative to the affine shear of the reference positions: D_k = max_i |x_i - A x_ref_i|
 // (nearest image), A = I + e e_z e_x^T with e the strain since the build (x_ref, out(k)) or since the
@@ -351,31 +385,7 @@ void max_displacement(const ExecutionSpace& exec, const Batch<MemorySpace>& batc
         const int k = b.tasks(team.league_rank());
         const MemberData md = b.members(k);
         const Box box = BoxOf<Box>::make(md);
-        const double e = md.strain_since_build, ef = md.strain_since_filter;
-        double max2 = 0.0, max2_filter = 0.0;
-        auto largest = [&](const VectorView<MemorySpace>& ref, const double strain, const int g) {
-          double d[3] = {x(g, 0) - ref(g, 0), x(g, 1) - ref(g, 1), x(g, 2) - ref(g, 2) - strain * ref(g, 0)};
-          box.minimum_image(d);
-          return d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-        };
-        Kokkos::parallel_reduce(
-            Kokkos::TeamThreadRange(team, n),
-            [&](const int i, double& m) {
-              const double r2 = largest(x_ref, e, k * n + i);
-              if (r2 > m) m = r2;
-            },
-            Kokkos::Max<double>(max2));
-        Kokkos::parallel_reduce(
-            Kokkos::TeamThreadRange(team, n),
-            [&](const int i, double& m) {
-              const double r2 = largest(x_filter, ef, k * n + i);
-              if (r2 > m) m = r2;
-            },
-            Kokkos::Max<double>(max2_filter));
-        Kokkos::single(Kokkos::PerTeam(team), [&]() {
-          out(k) = math::sqrt(max2);
-          out_filter(k) = math::sqrt(max2_filter);
-        });
+        member_displacements(team, md, box, n, k, x, x_ref, out, x_filter, out_filter);
       });
 }
 

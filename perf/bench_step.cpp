@@ -459,7 +459,8 @@ int main(int argc, char** argv) {
   }
   std::printf("(phases: sum of the phases; fenced: wall time per step of the timed loop, the rest being host work between\n"
               " the phases; step(): the plain loop above. rebuild is the cell list and stored-list build, averaged over\n"
-              " all steps, and us/rebuild the same per rebuild; displacement is the rebuild test, skipped with skin 0;\n"
+              " all steps, and us/rebuild the same per rebuild; kick_drift includes the rebuild test (one launch),\n"
+              " so displacement stays 0;\n"
               " density includes the predictor, forces the final kick)\n");
 
   std::printf("\nuseful FLOP per directed pair (full list): density %.0f, forces %.0f; per pair of a half list: density "

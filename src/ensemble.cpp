@@ -232,17 +232,19 @@ void Ensemble<E>::rebuild_lists(const std::vector<int>& members) {
 // filtered again when it could miss one, and after every rebuild. With force or skin 0 both are redone.
 // Returns the members whose pair list must be filtered (exact_lists_and_density).
 template <class E>
-std::vector<int> Ensemble<E>::update_lists(const std::vector<int>& members, const Batch<memory_space>& b, bool force) {
+std::vector<int> Ensemble<E>::update_lists(const std::vector<int>& members, const Batch<memory_space>& b, bool force,
+                                           bool measured) {
   std::vector<int> rebuild, refilter;
   if (force || skin_ == 0.0) {
     rebuild = members;
     refilter = members;
   } else {
-    timed(exec_, timer_ ? &timer_->displacement : nullptr, [&] {
-      with_box([&](auto box) {
-        max_displacement<decltype(box)>(exec_, b, f_.x, f_.x_ref, displacement_, f_.x_filter, displacement_filter_);
+    if (!measured)
+      timed(exec_, timer_ ? &timer_->displacement : nullptr, [&] {
+        with_box([&](auto box) {
+          max_displacement<decltype(box)>(exec_, b, f_.x, f_.x_ref, displacement_, f_.x_filter, displacement_filter_);
+        });
       });
-    });
     auto disp = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), displacement_);
     auto disp_filter = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), displacement_filter_);
     for (int k : members) {
@@ -303,8 +305,17 @@ void Ensemble<E>::step() {
   for (int k : members) ++members_[k].step;
   write_member_table();  // offsets at the new time, for the remap and the pair geometry
   const Batch<memory_space> b = batch_of(members, task_storage_);
-  timed(exec_, timer_ ? &timer_->kick_drift : nullptr, [&] { kick_drift(exec_, b, f_); });
-  exact_lists_and_density(b, update_lists(members, b, false), true);
+  // With a skin the rebuild test runs in the kick_drift launch (its time counts as kick_drift's).
+  const bool measure = skin_ != 0.0;
+  timed(exec_, timer_ ? &timer_->kick_drift : nullptr, [&] {
+    if (measure)
+      with_box([&](auto box) {
+        kick_drift_and_displacement<decltype(box)>(exec_, b, f_, displacement_, displacement_filter_);
+      });
+    else
+      kick_drift(exec_, b, f_);
+  });
+  exact_lists_and_density(b, update_lists(members, b, false, measure), true);
   timed(exec_, timer_ ? &timer_->forces : nullptr, [&] {
     with_box([&](auto box) { compute_accelerations<decltype(box)>(exec_, b, f_, f_.v_pred, exact_, true, force_scatter_); });
   });

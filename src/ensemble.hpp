@@ -4,9 +4,10 @@
 // switched off (a finished run drops out of the launches). A single run is an ensemble of one member
 // (src/simulation.hpp), so both go through exactly the same code.
 //
-// Launches per step: kick_drift, displacement (skipped with skin 0), density (with pressure, predictor and
-// the pair geometry when kept), forces (with the final kick): 4 on the usual step with full lists, 6 with
-// half lists (run.pair_list; density and forces each split into a pair launch and a per-particle launch),
+// Launches per step: kick_drift with the rebuild test (kick_drift alone with skin 0), density (with
+// pressure, predictor and the pair geometry when kept), forces (with the final kick): 3 on the usual step
+// with full lists, 5 with half lists (run.pair_list; density and forces each split into a pair launch and a
+// per-particle launch),
 // independent of K. The pair-list filter (neighbor_filter) adds one when a member's pair list is due, and the
 // list rebuild when a member needs it (bin_count, bin_offsets, bin_fill, bin_sort, neighbor_list and two
 // fills). A sample adds one (stress).
@@ -159,7 +160,10 @@ class Ensemble {
   void with_box(F&& f) const;
   void write_member_table();
   Batch<memory_space> batch_of(const std::vector<int>& members, IndexView<memory_space>& storage);
-  std::vector<int> update_lists(const std::vector<int>& members, const Batch<memory_space>& batch, bool force);
+  // The members whose pair lists are due, after rebuilding the stored lists that are; `measured`: the
+  // displacements were computed with the kick_drift launch.
+  std::vector<int> update_lists(const std::vector<int>& members, const Batch<memory_space>& batch, bool force,
+                                bool measured = false);
   void rebuild_lists(const std::vector<int>& members);
   void exact_lists_and_density(const Batch<memory_space>& batch, const std::vector<int>& refilter, bool predict);
   std::vector<int> active_members() const;
