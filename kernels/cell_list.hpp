@@ -335,7 +335,10 @@ void build_neighbor_list(const ExecutionSpace& exec, const Batch<MemorySpace>& b
   }
 }
 
-// The two largest displacements of member k (max_displacement), computed by its team.
+// Largest displacement of each member's particles since its stored list was built and since its pair list
+// was filtered, each relative to the affine shear of the reference positions: D_k = max_i |x_i - A x_ref_i|
+// (nearest image), A = I + e e_z e_x^T with e the strain since the build (x_ref, out(k)) or since the
+// filter (x_filter, out_filter(k)), for member k, computed by its team (kick_drift_and_displacement, kernels/integrate.hpp).
 template <class Member, class Box, class MemorySpace>
 KOKKOS_INLINE_FUNCTION void member_displacements(const Member& team, const MemberData& md, const Box& box, const int n,
                                                  const int k, const VectorView<MemorySpace>& x,
@@ -369,28 +372,8 @@ KOKKOS_INLINE_FUNCTION void member_displacements(const Member& team, const Membe
   });
 }
 
-// Largest displacement of each member's particles since its stored list was built and since its pair list
-// was filtered, each relative to the affine shear of the reference positions: D_k = max_i |x_i - A x_ref_i|
-// (nearest image), A = I + e e_z e_x^T with e the strain since the build (x_ref, out(k)) or since the
-// filter (x_filter, out_filter(k)), for the batch's members.
-template <class Box, class ExecutionSpace, class MemorySpace>
-void max_displacement(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, const VectorView<MemorySpace>& x,
-                      const VectorView<MemorySpace>& x_ref, const ScalarView<MemorySpace>& out,
-                      const VectorView<MemorySpace>& x_filter, const ScalarView<MemorySpace>& out_filter) {
-  const Batch<MemorySpace> b = batch;
-  const int n = b.n;
-  using Member = typename Kokkos::TeamPolicy<ExecutionSpace>::member_type;
-  Kokkos::parallel_for(
-      "sph::displacement", member_team_policy(exec, b.n_tasks), KOKKOS_LAMBDA(const Member& team) {
-        const int k = b.tasks(team.league_rank());
-        const MemberData md = b.members(k);
-        const Box box = BoxOf<Box>::make(md);
-        member_displacements(team, md, box, n, k, x, x_ref, out, x_filter, out_filter);
-      });
-}
-
 // Whether a stored list of range `list_cutoff`, built at strain e ago, can miss a pair within `cutoff` now,
-// given the largest displacement D since the build (max_displacement). With d the pair vector now and d0 the
+// given the largest displacement D since the build (member_displacements). With d the pair vector now and d0 the
 // same image at the build, d = A d0 + (u_i - u_j), |u| <= D, so |d0| <= ||A^-1|| (|d| + 2D), and
 // ||A^-1|| = (|e| + sqrt(e^2 + 4)) / 2 for a simple shear. The list is complete while
 // ||A^-1|| (cutoff + 2D) < list_cutoff.

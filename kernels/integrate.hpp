@@ -57,7 +57,7 @@ void kick_drift(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, con
       });
 }
 
-// kick_drift, then the rebuild test of each member (max_displacement, kernels/cell_list.hpp) from the new
+// kick_drift, then the rebuild test of each member (member_displacements, kernels/cell_list.hpp) from the new
 // positions, in one launch: a team per member moves its particles, waits for all of them, then reduces.
 // The same arithmetic as the two launches, so the same bits; one fork and join fewer per step.
 template <class Box, class ExecutionSpace, class MemorySpace>

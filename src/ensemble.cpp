@@ -232,19 +232,13 @@ void Ensemble<E>::rebuild_lists(const std::vector<int>& members) {
 // filtered again when it could miss one, and after every rebuild. With force or skin 0 both are redone.
 // Returns the members whose pair list must be filtered (exact_lists_and_density).
 template <class E>
-std::vector<int> Ensemble<E>::update_lists(const std::vector<int>& members, const Batch<memory_space>& b, bool force,
-                                           bool measured) {
+std::vector<int> Ensemble<E>::update_lists(const std::vector<int>& members, bool force) {
   std::vector<int> rebuild, refilter;
   if (force || skin_ == 0.0) {
     rebuild = members;
     refilter = members;
   } else {
-    if (!measured)
-      timed(exec_, timer_ ? &timer_->displacement : nullptr, [&] {
-        with_box([&](auto box) {
-          max_displacement<decltype(box)>(exec_, b, f_.x, f_.x_ref, displacement_, f_.x_filter, displacement_filter_);
-        });
-      });
+    // D and D_f of every member, from the kick_drift launch of this step (kick_drift_and_displacement).
     auto disp = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), displacement_);
     auto disp_filter = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), displacement_filter_);
     for (int k : members) {
@@ -290,7 +284,7 @@ void Ensemble<E>::prepare() {
   write_member_table();
   const std::vector<int> all = all_members();
   const Batch<memory_space> b = batch_of(all, task_storage_);
-  exact_lists_and_density(b, update_lists(all, b, true), false);
+  exact_lists_and_density(b, update_lists(all, true), false);
   // Auto: from the size the pair lists have now that they are filled (the next density pass allocates it).
   exact_.keep_geometry = keep_pair_geometry(geometry_mode_, static_cast<double>(exact_.counts.extent(0)),
                                             exact_.capacity, exec_.concurrency(), is_host_backend<E>());
@@ -315,7 +309,7 @@ void Ensemble<E>::step() {
     else
       kick_drift(exec_, b, f_);
   });
-  exact_lists_and_density(b, update_lists(members, b, false, measure), true);
+  exact_lists_and_density(b, update_lists(members, false), true);
   timed(exec_, timer_ ? &timer_->forces : nullptr, [&] {
     with_box([&](auto box) { compute_accelerations<decltype(box)>(exec_, b, f_, f_.v_pred, exact_, true, force_scatter_); });
   });
@@ -435,7 +429,7 @@ template <class E>
 std::vector<std::vector<int>> Ensemble<E>::neighbor_sets(int k) {
   write_member_table();
   const Batch<memory_space> b = batch_of({k}, task_storage_);
-  exact_lists_and_density(b, update_lists({k}, b, true), false);  // the same densities again, same positions
+  exact_lists_and_density(b, update_lists({k}, true), false);  // the same densities again, same positions
   return current_neighbor_sets(k);
 }
 

@@ -160,10 +160,9 @@ class Ensemble {
   void with_box(F&& f) const;
   void write_member_table();
   Batch<memory_space> batch_of(const std::vector<int>& members, IndexView<memory_space>& storage);
-  // The members whose pair lists are due, after rebuilding the stored lists that are; `measured`: the
-  // displacements were computed with the kick_drift launch.
-  std::vector<int> update_lists(const std::vector<int>& members, const Batch<memory_space>& batch, bool force,
-                                bool measured = false);
+  // The members whose pair lists are due, after rebuilding the stored lists that are (from the
+  // displacements of the step's kick_drift launch unless force or skin 0).
+  std::vector<int> update_lists(const std::vector<int>& members, bool force);
   void rebuild_lists(const std::vector<int>& members);
   void exact_lists_and_density(const Batch<memory_space>& batch, const std::vector<int>& refilter, bool predict);
   std::vector<int> active_members() const;
