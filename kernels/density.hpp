@@ -8,6 +8,7 @@
 #pragma once
 
 #include <stdexcept>
+#include <type_traits>
 
 #include <Kokkos_Core.hpp>
 
@@ -192,6 +193,31 @@ void density_pass(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const
       });
 }
 
+// The half-list density pass with one member per work item (PairScatter::member_items): the rows of the
+// member in order, adding into copy 0 of the scatter, then the member's densities from the sums, in one
+// launch. The same operations in the same order as density_pass and the reading launch on one thread.
+template <bool Keep, class Box, class ExecutionSpace, class MemorySpace>
+void density_members(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const Fields<MemorySpace>& f,
+                     const NeighborList<MemorySpace>& nl, const PairScatter<ExecutionSpace>& sc, const bool predict) {
+  const Fields<MemorySpace> fields = f;
+  const auto x = f.x;
+  const int n = b.n;
+  Kokkos::parallel_for(
+      "sph::density_members",
+      Kokkos::RangePolicy<ExecutionSpace, Kokkos::Schedule<Kokkos::Dynamic>>(exec, 0, b.n_tasks, Kokkos::ChunkSize(1)),
+      KOKKOS_LAMBDA(const int task) {
+        const int k = b.tasks(task), first = k * n, last = first + n;
+        const MemberData md = b.members(k);
+        const Box box = BoxOf<Box>::make(md);
+        const double ih = 1.0 / md.params.h;
+        const ScatterRow<false> out = sc.template row<false>(0);
+        for (int g = first; g < last; ++g)
+          out.add(g, density_row<kTwoPassRows<MemorySpace>, true, false, Keep, Box>(box, ih, x, nl, g, out, 0.0));
+        const double w0 = CubicSpline::W(0.0, md.params.h);
+        for (int g = first; g < last; ++g) finish_density(md, fields, g, w0 + sc.take_first(g), predict);
+      });
+}
+
 // The instantiation for the list's kind and the scatter's.
 template <bool Keep, class Box, class ExecutionSpace, class MemorySpace>
 void density_launch(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const Fields<MemorySpace>& f,
@@ -227,7 +253,8 @@ void filter_pairs(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, c
 // Density, pressure, P/rho^2, 1/rho and, with predict, the predictor of the batch's members from their pair
 // list (which must hold every pair within 2h; pairs beyond 2h add nothing), with the pair geometry stored
 // when pairs.keep_geometry. Launches: one (full list), or a pair launch that adds W_ij to both particles
-// through `scatter` (at least K n entries) and one that reads the sums (half list).
+// through `scatter` (at least K n entries) and one that reads the sums (half list), or one with a member
+// per work item (half list, PairScatter::member_items).
 template <class Box, class ExecutionSpace, class MemorySpace>
 void compute_density(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, const Fields<MemorySpace>& f,
                      NeighborList<MemorySpace>& pairs, bool predict, const PairScatter<ExecutionSpace>& scatter) {
@@ -236,6 +263,15 @@ void compute_density(const ExecutionSpace& exec, const Batch<MemorySpace>& batch
   if (pairs.half && scatter.entries() < total)
     throw std::logic_error("compute_density: the half list's scatter has fewer entries than particles");
   if (pairs.keep_geometry && !pairs.has_geometry()) detail::reserve_rows(exec, pairs, total, pairs.capacity);
+  if constexpr (std::is_same<MemorySpace, Kokkos::HostSpace>::value) {
+    if (pairs.half && scatter.member_items(exec, b.n_tasks)) {
+      if (pairs.keep_geometry)
+        detail::density_members<true, Box>(exec, b, f, pairs, scatter, predict);
+      else
+        detail::density_members<false, Box>(exec, b, f, pairs, scatter, predict);
+      return;
+    }
+  }
   if (pairs.keep_geometry)
     detail::density_launch<true, Box>(exec, b, f, pairs, scatter, predict);
   else

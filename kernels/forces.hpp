@@ -4,6 +4,7 @@
 #pragma once
 
 #include <stdexcept>
+#include <type_traits>
 
 #include <Kokkos_Core.hpp>
 
@@ -99,7 +100,8 @@ KOKKOS_INLINE_FUNCTION double pair_vectors(const Box& box, const VectorView<Memo
 // a_i = (1/m) sum_j (f_ij^pot + f_ij^diss) with velocities `vel` (the predicted velocity in the integrator);
 // with `kick`, also v_i += a_i dt/2 (v holds the half-step velocity then; no other particle reads it here).
 // With a full list one launch gathers every pair twice. With a half list (list.half) a pair launch adds f_ij
-// to i and f_ji = -f_ij to j through `scatter` (at least 3 K n entries), then a launch reads the sums: the pair
+// to i and f_ji = -f_ij to j through `scatter` (at least 3 K n entries), then a launch reads the sums (or one
+// launch with a member per work item, PairScatter::member_items): the pair
 // coefficient is symmetric in (i, j) bit for bit, so Newton's third law holds exactly. A list that kept its
 // pair geometry (NeighborList::has_geometry, from filter_and_density at these positions) is read instead of
 // recomputing the pair vectors.
@@ -240,6 +242,37 @@ void force_pairs(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const 
       });
 }
 
+// The half-list force pass with one member per work item (PairScatter::member_items): the rows of the
+// member in order, adding into copy 0 of the scatter, then the member's accelerations (and the kick) from
+// the sums, in one launch. The same operations in the same order as force_pairs and the reading launch on
+// one thread.
+template <bool Cached, class Box, class ExecutionSpace, class MemorySpace>
+void force_members(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const Fields<MemorySpace>& f,
+                   const VectorView<MemorySpace>& vel, const NeighborList<MemorySpace>& nl,
+                   const PairScatter<ExecutionSpace>& sc, const bool kick) {
+  const Fields<MemorySpace> fields = f;
+  const int n = b.n;
+  Kokkos::parallel_for(
+      "sph::forces_members",
+      Kokkos::RangePolicy<ExecutionSpace, Kokkos::Schedule<Kokkos::Dynamic>>(exec, 0, b.n_tasks, Kokkos::ChunkSize(1)),
+      KOKKOS_LAMBDA(const int task) {
+        const int k = b.tasks(task), first = k * n, last = first + n;
+        const MemberData md = b.members(k);
+        const Box box = BoxOf<Box>::make(md);
+        const ScatterRow<false> out = sc.template row<false>(0);
+        for (int g = first; g < last; ++g) {
+          const ForceSum s = force_row<kTwoPassRows<MemorySpace>, true, false, Cached, Box>(md, box, fields, vel, nl, g, out);
+          out.add(3 * g, s.x);
+          out.add(3 * g + 1, s.y);
+          out.add(3 * g + 2, s.z);
+        }
+        for (int g = first; g < last; ++g) {
+          const double sum[3] = {sc.take_first(3 * g), sc.take_first(3 * g + 1), sc.take_first(3 * g + 2)};
+          finish_acceleration(md, fields, g, sum, kick);
+        }
+      });
+}
+
 // The instantiation for the list's kind and the scatter's.
 template <bool Cached, class Box, class ExecutionSpace, class MemorySpace>
 void force_launch(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const Fields<MemorySpace>& f,
@@ -262,6 +295,15 @@ void compute_accelerations(const ExecutionSpace& exec, const Batch<MemorySpace>&
   const Fields<MemorySpace> fields = f;
   if (list.half && scatter.entries() < 3 * static_cast<int>(f.x.extent(0)))
     throw std::logic_error("compute_accelerations: the half list's scatter has fewer than 3 entries per particle");
+  if constexpr (std::is_same<MemorySpace, Kokkos::HostSpace>::value) {
+    if (list.half && scatter.member_items(exec, b.n_tasks)) {
+      if (list.has_geometry())
+        detail::force_members<true, Box>(exec, b, f, vel, list, scatter, kick);
+      else
+        detail::force_members<false, Box>(exec, b, f, vel, list, scatter, kick);
+      return;
+    }
+  }
   if (list.has_geometry())
     detail::force_launch<true, Box>(exec, b, f, vel, list, scatter, kick);
   else

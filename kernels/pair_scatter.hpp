@@ -7,6 +7,13 @@
 // them back to zero. With a static schedule the result is then the same from run to run for a given thread
 // count and batch. Devices, and hosts with more than kMaxCopies threads, use a single copy updated
 // atomically (the order of the additions, and so the last bits, then vary between runs).
+//
+// A batch of several members can instead run its half-list launches with one member per work item
+// (member_items): a member's particles only pair with each other, so the work item that holds the member
+// is the only one to touch its sums. It adds into copy 0 without atomics, then finishes its particles in
+// the same work item: one launch instead of two, and no pass over the other copies. The rows go in the
+// same order as on one thread, so a member's results are the same bits as the same run alone on one
+// thread, whichever thread runs it.
 #pragma once
 
 #include <type_traits>
@@ -38,6 +45,10 @@ struct PairScatter {
   Token token;
   int n_copies = 0;
   bool atomic = true;
+  // How the half-list launches share out the work: Auto (member_items decides), or always by rows, or
+  // always a member per work item (tests compare the two forms).
+  enum class Items { Auto, Rows, Members };
+  Items items = Items::Auto;
 
   PairScatter() = default;
   // Room for `entries` sums, all zero.
@@ -59,6 +70,24 @@ struct PairScatter {
   template <bool Atomic>
   KOKKOS_INLINE_FUNCTION ScatterRow<Atomic> row(const int id) const {
     return ScatterRow<Atomic>{&copies(id, 0)};
+  }
+  // Whether the half-list launches of a batch of `n_tasks` members run one member per work item: on hosts
+  // with a copy per thread, when the members keep the threads busy: at least 80 % of the threads' time
+  // is work with whole members shared out (ceil(K / T) members for each of T threads). One thread: always.
+  bool member_items(const ExecutionSpace& exec, const int n_tasks) const {
+    if (atomic || n_tasks <= 0 || items == Items::Rows) return false;
+    return items == Items::Members || members_keep_threads_busy(exec.concurrency(), n_tasks);
+  }
+  static bool members_keep_threads_busy(const int threads, const int n_tasks) {
+    const int rounds = (n_tasks + threads - 1) / threads;
+    return 5 * n_tasks >= 4 * rounds * threads;
+  }
+  // The sum of copy 0 at `entry`, set back to zero: the sum of all copies when only copy 0 holds anything
+  // there (member_items), the same bits as take() (0 + s, and the other copies add +0).
+  KOKKOS_INLINE_FUNCTION double take_first(const int entry) const {
+    const double s = 0.0 + copies(0, entry);
+    copies(0, entry) = 0.0;
+    return s;
   }
   // The sum of all copies at `entry`, which are set back to zero. Only after the pair launch has finished.
   KOKKOS_INLINE_FUNCTION double take(const int entry) const {

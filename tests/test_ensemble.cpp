@@ -22,6 +22,7 @@
 #include "cell_list.hpp"
 #include "config.hpp"
 #include "ensemble.hpp"
+#include "pair_scatter.hpp"
 #include "run.hpp"
 #include "run_file.hpp"
 #include "simulation.hpp"
@@ -117,6 +118,50 @@ void expect_members_equal_runs_alone(const std::string& pair_list) {
 
 TYPED_TEST(EnsembleEngine, MembersEqualTheSameRunsAloneFullList) { expect_members_equal_runs_alone<TypeParam>("full"); }
 TYPED_TEST(EnsembleEngine, MembersEqualTheSameRunsAloneHalfList) { expect_members_equal_runs_alone<TypeParam>("half"); }
+
+#if defined(KOKKOS_ENABLE_OPENMP) && defined(KOKKOS_ENABLE_SERIAL)
+// An ensemble whose half-list launches take a member per work item (PairScatter::member_items: here 4
+// members, then 2 once two have finished, on however many threads) gives each member the same bits as the
+// same run alone on one thread: the Serial backend, in the same process.
+TEST(EnsembleMemberItems, OpenMPMembersEqualRunsAloneOnSerial) {
+  std::vector<sph::Config> configs = three_members();
+  configs.push_back(configs[0]);
+  configs[3].shear.shear_rate = 2000.0;
+  for (auto& c : configs) c.run.pair_list = "half";
+  const int threads = Kokkos::OpenMP().concurrency();
+  const bool items = sph::PairScatter<Kokkos::OpenMP>::members_keep_threads_busy(threads, 4) &&
+                     sph::PairScatter<Kokkos::OpenMP>::members_keep_threads_busy(threads, 2);
+  if (!items) GTEST_SKIP() << "4 and 2 members on " << threads << " threads take the launches by rows";
+  std::vector<sph::Simulation<Kokkos::Serial>> alone;
+  sph::Ensemble<Kokkos::OpenMP> ens(configs);
+  for (int k = 0; k < 4; ++k) {
+    alone.push_back(start<Kokkos::Serial>(configs[k], 20 + k));
+    ens.set_state(k, alone[k].positions(), alone[k].velocities());
+  }
+  ens.prepare();
+  // Members 1 and 3 stop after 50 steps; the others go on to 150 (with rebuilds and filters on the way).
+  for (int step = 1; step <= 150; ++step) {
+    if (step == 51) {
+      ens.set_active(1, false);
+      ens.set_active(3, false);
+    }
+    ens.step();
+    for (int k = 0; k < 4; ++k)
+      if ((k != 1 && k != 3) || step <= 50) alone[k].step();
+  }
+  for (int k = 0; k < 4; ++k) {
+    SCOPED_TRACE(k);
+    EXPECT_EQ(ens.step_count(k), k == 1 || k == 3 ? 50 : 150);
+    EXPECT_GT(ens.list_builds(k), 1);
+    EXPECT_EQ(ens.list_builds(k), alone[k].list_builds());
+    EXPECT_EQ(max_abs_diff(ens.positions(k), alone[k].positions()), 0.0);
+    EXPECT_EQ(max_abs_diff(ens.velocities(k), alone[k].velocities()), 0.0);
+    EXPECT_EQ(max_abs_diff(ens.accelerations(k), alone[k].accelerations()), 0.0);
+    EXPECT_EQ(max_abs_diff(ens.densities(k), alone[k].densities()), 0.0);
+    EXPECT_EQ(max_abs_diff(ens.pressures(k), alone[k].pressures()), 0.0);
+  }
+}
+#endif
 
 // The half list (each pair once, scattered to both particles) against the full list (each pair gathered
 // twice): the same pair terms, summed in another order, so the same trajectory to round-off; the same

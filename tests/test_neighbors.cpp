@@ -399,4 +399,62 @@ void two_pass_rows_test(const bool half) {
 TYPED_TEST(Neighbors, TwoPassRowsEqualSingleLoopFullList) { two_pass_rows_test<TypeParam>(false); }
 TYPED_TEST(Neighbors, TwoPassRowsEqualSingleLoopHalfList) { two_pass_rows_test<TypeParam>(true); }
 
+// The half-list launches with a member per work item (PairScatter::member_items) against the launches by
+// rows and the reading launches: densities, pressures, the kept pair geometry and the accelerations with
+// the kick. On one thread the rows run in the same order in both, so the results are the same bits; on more
+// threads the rows' sums are split among the threads' copies, which changes the grouping of the additions
+// (round-off only). GPU backends scatter atomically and never use member items: both runs take the rows.
+template <class E>
+void expect_member_items_equal_rows() {
+  using M = typename E::memory_space;
+  using Box = sph::LeesEdwardsBox;
+  constexpr int n = RandomCell<E>::n;
+  std::vector<double> rho[2], p[2], a[2], v[2], geometry[2];
+  for (int form = 0; form < 2; ++form) {
+    RandomCell<E> c(true, 43);
+    sph::PairScatter<E> density_scatter(c.exec, n, "d"), force_scatter(c.exec, 3 * n, "f");
+    const auto items = form == 0 ? sph::PairScatter<E>::Items::Rows : sph::PairScatter<E>::Items::Members;
+    density_scatter.items = force_scatter.items = items;
+    const bool host = std::is_same<M, Kokkos::HostSpace>::value;
+    EXPECT_EQ(density_scatter.member_items(c.exec, 1), host && form == 1);
+    sph::NeighborList<M> pairs;
+    pairs.keep_geometry = true;
+    c.md.dt = 1.0e-3;
+    c.batch = sph::single_member_batch<M>(c.md, n);
+    sph::filter_and_density<Box>(c.exec, c.batch, c.f, c.stored, pairs, true, density_scatter);
+    sph::compute_accelerations<Box>(c.exec, c.batch, c.f, c.f.v_pred, pairs, true, force_scatter);
+    c.exec.fence();
+    ASSERT_TRUE(pairs.has_geometry());
+    auto to_vector = [](const auto& view) {
+      auto h = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), view);
+      return std::vector<double>(h.data(), h.data() + h.size());
+    };
+    rho[form] = to_vector(c.f.rho);
+    p[form] = to_vector(c.f.p);
+    a[form] = to_vector(c.f.a);
+    v[form] = to_vector(c.f.v);
+    geometry[form] = to_vector(pairs.geometry);
+    // The scatters are zero again after use.
+    const std::vector<double> left_d = to_vector(density_scatter.copies), left_f = to_vector(force_scatter.copies);
+    EXPECT_EQ(*std::max_element(left_d.begin(), left_d.end()), 0.0);
+    EXPECT_EQ(*std::min_element(left_f.begin(), left_f.end()), 0.0);
+    EXPECT_EQ(*std::max_element(left_f.begin(), left_f.end()), 0.0);
+  }
+  const bool exact = E().concurrency() == 1;
+  double a_scale = 0.0;
+  for (double x : a[0]) a_scale = std::max(a_scale, std::fabs(x));
+  ASSERT_GT(a_scale, 0.0);
+  ASSERT_EQ(geometry[0], geometry[1]);  // the same positions: the pair geometry is the same bits either way
+  for (int g = 0; g < n; ++g) {
+    EXPECT_NEAR(rho[1][g], rho[0][g], exact ? 0.0 : 1e-14 * rho[0][g]) << g;
+    EXPECT_NEAR(p[1][g], p[0][g], exact ? 0.0 : 1e-12 * std::fabs(p[0][g]) + 1e-14) << g;
+    for (int c = 0; c < 3; ++c) {
+      EXPECT_NEAR(a[1][3 * g + c], a[0][3 * g + c], exact ? 0.0 : 1e-12 * a_scale) << g;
+      EXPECT_NEAR(v[1][3 * g + c], v[0][3 * g + c], exact ? 0.0 : 1e-12 * a_scale * 1e-3 + 1e-15) << g;
+    }
+  }
+}
+
+TYPED_TEST(Neighbors, MemberItemsEqualRowsHalfList) { expect_member_items_equal_rows<TypeParam>(); }
+
 }  // namespace
