@@ -335,45 +335,31 @@ void build_neighbor_list(const ExecutionSpace& exec, const Batch<MemorySpace>& b
   }
 }
 
-// Largest displacement of each member's particles since its stored list was built and since its pair list
-// was filtered, each relative to the affine shear of the reference positions: D_k = max_i |x_i - A x_ref_i|
-// (nearest image), A = I + e e_z e_x^T with e the strain since the build (x_ref, out(k)) or since the
-// filter (x_filter, out_filter(k)), for member k, computed by its team (kick_drift_and_displacement, kernels/integrate.hpp).
-template <class Member, class Box, class MemorySpace>
-KOKKOS_INLINE_FUNCTION void member_displacements(const Member& team, const MemberData& md, const Box& box, const int n,
-                                                 const int k, const VectorView<MemorySpace>& x,
-                                                 const VectorView<MemorySpace>& x_ref, const ScalarView<MemorySpace>& out,
-                                                 const VectorView<MemorySpace>& x_filter,
-                                                 const ScalarView<MemorySpace>& out_filter) {
-  const double e = md.strain_since_build, ef = md.strain_since_filter;
-  double max2 = 0.0, max2_filter = 0.0;
-  auto largest = [&](const VectorView<MemorySpace>& ref, const double strain, const int g) {
-    double d[3] = {x(g, 0) - ref(g, 0), x(g, 1) - ref(g, 1), x(g, 2) - ref(g, 2) - strain * ref(g, 0)};
-    box.minimum_image(d);
-    return d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-  };
-  Kokkos::parallel_reduce(
-      Kokkos::TeamThreadRange(team, n),
-      [&](const int i, double& m) {
-        const double r2 = largest(x_ref, e, k * n + i);
-        if (r2 > m) m = r2;
-      },
-      Kokkos::Max<double>(max2));
-  Kokkos::parallel_reduce(
-      Kokkos::TeamThreadRange(team, n),
-      [&](const int i, double& m) {
-        const double r2 = largest(x_filter, ef, k * n + i);
-        if (r2 > m) m = r2;
-      },
-      Kokkos::Max<double>(max2_filter));
-  Kokkos::single(Kokkos::PerTeam(team), [&]() {
-    out(k) = math::sqrt(max2);
-    out_filter(k) = math::sqrt(max2_filter);
-  });
+// The squared displacement of particle g since a reference state, relative to the affine shear of its
+// reference position: |x_g - A x_ref_g|^2 (nearest image), A = I + e e_z e_x^T with e the strain since the
+// reference (the stored list's build, x_ref, or the pair list's filter, x_filter). The largest over a
+// member, D^2, goes into the rebuild test (needs_rebuild); kick_drift_and_displacement (kernels/integrate.hpp)
+// computes it in kick_drift's launch.
+template <class Box, class MemorySpace>
+KOKKOS_INLINE_FUNCTION double squared_displacement(const Box& box, const VectorView<MemorySpace>& x,
+                                                   const VectorView<MemorySpace>& ref, const double strain, const int g) {
+  double d[3] = {x(g, 0) - ref(g, 0), x(g, 1) - ref(g, 1), x(g, 2) - ref(g, 2) - strain * ref(g, 0)};
+  box.minimum_image(d);
+  return d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
 }
 
+// The largest squared displacements of a member since its build and since its filter (a reduction value).
+struct DisplacementMax {
+  double build = 0.0, filter = 0.0;
+  KOKKOS_INLINE_FUNCTION DisplacementMax() {}
+  KOKKOS_INLINE_FUNCTION void join(const DisplacementMax& o) {
+    if (o.build > build) build = o.build;
+    if (o.filter > filter) filter = o.filter;
+  }
+};
+
 // Whether a stored list of range `list_cutoff`, built at strain e ago, can miss a pair within `cutoff` now,
-// given the largest displacement D since the build (member_displacements). With d the pair vector now and d0 the
+// given the largest displacement D since the build (squared_displacement). With d the pair vector now and d0 the
 // same image at the build, d = A d0 + (u_i - u_j), |u| <= D, so |d0| <= ||A^-1|| (|d| + 2D), and
 // ||A^-1|| = (|e| + sqrt(e^2 + 4)) / 2 for a simple shear. The list is complete while
 // ||A^-1|| (cutoff + 2D) < list_cutoff.

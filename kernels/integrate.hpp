@@ -1,11 +1,13 @@
 // Velocity Verlet for velocity-dependent forces (docs/physics.md). The step is three launches over the
-// batch (five with half neighbour lists, where density and forces are each a pair launch and a per-particle
-// one), and the filter of the pair list when it is due:
+// batch (five with half neighbour lists run by rows, where density and forces are each a pair launch and a
+// per-particle one; three again with a member per work item, kernels/pair_scatter.hpp), and the filter of
+// the pair list when it is due:
 //   kick_drift:   v_half = v + a dt/2; r += v_half dt; Lees–Edwards remap of the particles that crossed an x
 //                 face (their z shifts by -+delta and the half-step velocity, the only velocity-like field
 //                 alive here, by -+shear_rate L in z), and periodic wrap of y, z;
-//   displacement (kernels/cell_list.hpp): the tests of the stored neighbour list and of the pair list, in
-//                 kick_drift's launch (kick_drift_and_displacement) when the lists have a skin;
+//   displacement (kernels/cell_list.hpp, squared_displacement): the tests of the stored neighbour list and
+//                 of the pair list, in kick_drift's launch and loop (kick_drift_and_displacement) when the
+//                 lists have a skin;
 //   density (kernels/density.hpp, after neighbor_filter when the pair list is due): rho, P and the
 //                 predictor v~ = v_half + a dt/2;
 //   forces:       a(r, v~), then v = v_half + a dt/2 (kernels/forces.hpp).
@@ -17,6 +19,7 @@
 #include "batch.hpp"
 #include "cell_list.hpp"
 #include "math.hpp"
+#include "reducer.hpp"
 #include "types.hpp"
 
 namespace sph {
@@ -57,9 +60,12 @@ void kick_drift(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, con
       });
 }
 
-// kick_drift, then the rebuild test of each member (member_displacements, kernels/cell_list.hpp) from the new
-// positions, in one launch: a team per member moves its particles, waits for all of them, then reduces.
-// The same arithmetic as the two launches, so the same bits; one fork and join fewer per step.
+// kick_drift and the rebuild test of each member in one launch: a team per member moves each of its
+// particles and takes its displacements since the stored list's build and the pair list's filter
+// (squared_displacement, kernels/cell_list.hpp) from the new position, in the same loop (a particle's
+// displacement depends on nothing but its own position), then writes the member's largest, D and D_f, to
+// out(k) and out_filter(k). The same arithmetic as a kick_drift launch followed by the reductions, so the
+// same bits; one pass over the particles.
 template <class Box, class ExecutionSpace, class MemorySpace>
 void kick_drift_and_displacement(const ExecutionSpace& exec, const Batch<MemorySpace>& batch,
                                  const Fields<MemorySpace>& f, const ScalarView<MemorySpace>& out,
@@ -72,10 +78,24 @@ void kick_drift_and_displacement(const ExecutionSpace& exec, const Batch<MemoryS
       "sph::kick_drift_displacement", member_team_policy(exec, b.n_tasks), KOKKOS_LAMBDA(const Member& team) {
         const int k = b.tasks(team.league_rank());
         const MemberData md = b.members(k);
-        Kokkos::parallel_for(Kokkos::TeamThreadRange(team, n), [&](const int i) { kick_drift_particle(md, fields, k * n + i); });
-        team.team_barrier();
-        member_displacements(team, md, BoxOf<Box>::make(md), n, k, fields.x, fields.x_ref, out, fields.x_filter,
-                             out_filter);
+        const Box box = BoxOf<Box>::make(md);
+        const double e = md.strain_since_build, ef = md.strain_since_filter;
+        DisplacementMax largest;
+        Kokkos::parallel_reduce(
+            Kokkos::TeamThreadRange(team, n),
+            [&](const int i, DisplacementMax& m) {
+              const int g = k * n + i;
+              kick_drift_particle(md, fields, g);
+              const double r2 = squared_displacement(box, fields.x, fields.x_ref, e, g);
+              const double r2_filter = squared_displacement(box, fields.x, fields.x_filter, ef, g);
+              if (r2 > m.build) m.build = r2;
+              if (r2_filter > m.filter) m.filter = r2_filter;
+            },
+            JoinReducer<DisplacementMax, MemorySpace>(largest));
+        Kokkos::single(Kokkos::PerTeam(team), [&]() {
+          out(k) = math::sqrt(largest.build);
+          out_filter(k) = math::sqrt(largest.filter);
+        });
       });
 }
 
