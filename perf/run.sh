@@ -11,7 +11,7 @@
 # Environment: SPHSHEAR_BENCH_THREADS (thread counts, default "1 2"), SPHSHEAR_BENCH_MIN_TIME (seconds per
 # Google Benchmark benchmark, default 0.5), OMP_PROC_BIND / OMP_PLACES (default spread / threads).
 # On a GPU build (the default execution space is not the host) each benchmark runs once, on the device.
-# Takes about 2 minutes on 2 cores. Measure on a quiet machine: the load average is printed and recorded.
+# Takes about 3 minutes on 2 cores. Measure on a quiet machine: the load average is printed and recorded.
 set -euo pipefail
 
 say() { printf '[perf] %s\n' "$*" >&2; }
