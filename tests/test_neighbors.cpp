@@ -433,7 +433,12 @@ void expect_member_items_equal_rows() {
     p[form] = to_vector(c.f.p);
     a[form] = to_vector(c.f.a);
     v[form] = to_vector(c.f.v);
-    geometry[form] = to_vector(pairs.geometry);
+    // The kept pair geometry of the entries in use (the rest of each row is not initialised).
+    auto geometry_host = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), pairs.geometry);
+    auto counts = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), pairs.counts);
+    for (int g = 0; g < n; ++g)
+      for (int c = 0; c < 5; ++c)
+        for (int q = 0; q < counts(g); ++q) geometry[form].push_back(geometry_host(g, c, q));
     // The scatters are zero again after use.
     const std::vector<double> left_d = to_vector(density_scatter.copies), left_f = to_vector(force_scatter.copies);
     EXPECT_EQ(*std::max_element(left_d.begin(), left_d.end()), 0.0);
@@ -444,6 +449,7 @@ void expect_member_items_equal_rows() {
   double a_scale = 0.0;
   for (double x : a[0]) a_scale = std::max(a_scale, std::fabs(x));
   ASSERT_GT(a_scale, 0.0);
+  ASSERT_GT(geometry[0].size(), 5u * 8u * n);
   ASSERT_EQ(geometry[0], geometry[1]);  // the same positions: the pair geometry is the same bits either way
   for (int g = 0; g < n; ++g) {
     EXPECT_NEAR(rho[1][g], rho[0][g], exact ? 0.0 : 1e-14 * rho[0][g]) << g;
