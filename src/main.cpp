@@ -237,13 +237,15 @@ int main(int argc, char* argv[]) {
 
   auto* sweep = app.add_subcommand("sweep", "run a parameter sweep (inputs/paper-table1.toml: the paper's Table 1)");
   std::string sweep_file, tier;
-  int jobs = 0, threads = 1;
+  int jobs = 0, threads = 0;  // threads 0: --threads-per-run not given
   bool dry_run = false;
   std::string sweep_progress = "auto";
   sweep->add_option("FILE", sweep_file, "sweep TOML (docs/sweep.md)")->required()->check(CLI::ExistingFile);
   sweep->add_option("--tier", tier, "tier to run (default: the file's default_tier)");
   sweep->add_option("--jobs", jobs, "runs at once (default: one per core)")->check(CLI::Range(0, 1024));
-  sweep->add_option("--threads-per-run", threads, "Kokkos threads of each run")->check(CLI::Range(1, 1024));
+  sweep->add_option("--threads-per-run", threads,
+                    "Kokkos threads of each run (default: 1 with processes, all cores with the ensemble engine)")
+      ->check(CLI::Range(1, 1024));
   std::string engine = "ensemble";
   sweep->add_option("--engine", engine, "ensemble (default: members stepped together in one process on all cores) or "
                                         "processes (one process per run, --jobs at once)")

@@ -555,7 +555,7 @@ SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
   const auto t_start = std::chrono::steady_clock::now();
   const SweepPlan plan = plan_sweep(spec, options.tier);
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  const int jobs_at_once = options.jobs > 0 ? options.jobs : std::max(1, cores / std::max(1, options.threads_per_run));
+  const int jobs_at_once = options.jobs > 0 ? options.jobs : std::max(1, cores / std::max(1, options.threads_per_run));  // 0: 1
   const double sps = calibrate_seconds_per_step(spec.base);
   log << format_plan(plan, sps, jobs_at_once);
   SweepOutcome outcome;
@@ -644,7 +644,9 @@ SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
       }
   }
   const int children_at_once = ensemble ? 1 : jobs_at_once;
-  const int threads = ensemble ? (options.threads_per_run > 1 ? options.threads_per_run : cores) : options.threads_per_run;
+  // Threads of each child: --threads-per-run when given; otherwise all cores for the ensemble's one child, one
+  // for each process of the process engine.
+  const int threads = options.threads_per_run > 0 ? options.threads_per_run : (ensemble ? cores : 1);
 
   g_sweep_signal = 0;
   auto old_int = std::signal(SIGINT, on_sweep_signal);

@@ -64,7 +64,7 @@ SweepPlan plan_sweep(const SweepSpec& spec, const std::string& tier);
 struct SweepOptions {
   std::string tier;                // empty: the spec's default tier
   int jobs = 0;                    // runs at once (0: one per core)
-  int threads_per_run = 1;         // Kokkos threads of each run (process engine; ensemble engine: > 1 sets its threads)
+  int threads_per_run = 0;         // Kokkos threads of each run; 0: one per run (processes), all cores (ensemble)
   std::string engine = "ensemble"; // "ensemble": compatible members in one process, stepped together (all cores);
                                    // "processes": one process per member, `jobs` at once
   bool dry_run = false;            // print the plan only

@@ -1,11 +1,16 @@
 // Sweeps: the paper's Table 1 grid (72 combinations in 27 classes, the tiers), input errors, a small sweep
 // with a similarity check that is interrupted and resumed, and the smoke tier of the paper's sweep.
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <sstream>
+#include <string>
+#include <thread>
+#include <type_traits>
 
+#include <Kokkos_Core.hpp>
 #include <gtest/gtest.h>
 
 #include "h5io.hpp"
@@ -74,6 +79,18 @@ TEST(Sweep, InputErrorsNameTheKey) {
   }
 }
 
+// What a child run's execution_space attribute says for `threads` Kokkos threads ("OpenMP (2 threads)"):
+// OpenMP takes them, Serial has one; empty (not checked) for device backends.
+std::string expected_threads(const int threads) {
+  using Default = Kokkos::DefaultExecutionSpace;
+  if (std::is_same<Default, Kokkos::Serial>::value) return "(1 thread)";
+#ifdef KOKKOS_ENABLE_OPENMP
+  if (std::is_same<Default, Kokkos::OpenMP>::value)
+    return "(" + std::to_string(threads) + (threads == 1 ? " thread)" : " threads)");
+#endif
+  return "";
+}
+
 std::string small_sweep(const std::string& dir) {
   // Six kept combinations; (1e-4, 1000, 0.1, 4e4) and (1e-3, 10, 0.1, 400) share Re = 0.1, Ma = 0.005976.
   // Strain 0.05 (10, 34 and 335 steps); the tier cap leaves out the two slow classes (Re = 0.001, 1000 steps).
@@ -95,6 +112,7 @@ TEST(Sweep, ProcessEngineGivesTheEnsembleEngineResults) {
     options.executable = kExe;
     options.engine = engine;
     options.jobs = 2;
+    if (engine == "ensemble") options.threads_per_run = 1;  // the ensemble's child on one thread, as asked
     options.progress = sph::ProgressMode::None;
     std::ostringstream log;
     options.log = &log;
@@ -104,7 +122,11 @@ TEST(Sweep, ProcessEngineGivesTheEnsembleEngineResults) {
     for (const auto& e : fs::directory_iterator(dir + "/runs"))
       if (e.path().extension() == ".h5") files.push_back(e.path().string());
     std::sort(files.begin(), files.end());
-    for (const std::string& f : files) by_engine[engine].push_back(sph::read_results(f).S_diss.value);
+    for (const std::string& f : files) {
+      by_engine[engine].push_back(sph::read_results(f).S_diss.value);
+      const std::string space = sph::h5::File::open(f).read_attribute_string("execution_space");
+      EXPECT_NE(space.find(expected_threads(1)), std::string::npos) << engine << ": " << space;
+    }
   }
   ASSERT_EQ(by_engine["processes"].size(), 4u);
   for (std::size_t k = 0; k < 4; ++k)
@@ -153,6 +175,12 @@ TEST(Sweep, ResumeKeepsCompleteRunsAndRedoesTheRest) {
   EXPECT_EQ(fs::last_write_time(files[2]), kept_time_2);  // nothing recomputed that had finished
   EXPECT_EQ(fs::last_write_time(files[3]), kept_time_3);
   for (const std::string& f : files) EXPECT_TRUE(sph::validate_run_file(f, true).empty()) << f;
+  // The ensemble engine's child took all cores (--threads-per-run not given).
+  const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  for (const std::string& f : {files[0], files[1]}) {
+    const std::string space = sph::h5::File::open(f).read_attribute_string("execution_space");
+    EXPECT_NE(space.find(expected_threads(cores)), std::string::npos) << space;
+  }
 
   // The sweep file: every selected class complete, members of a class share its normalised results.
   const sph::h5::File sweep = sph::h5::File::open(second.sweep_file);
