@@ -270,8 +270,9 @@ std::string format_plan(const SweepPlan& plan, double seconds_per_step, int jobs
   }
   const double serial = steps * seconds_per_step;
   const double wall = std::max(serial / std::max(1, jobs), longest * seconds_per_step);
-  out << fmt::format("estimated time: {} with {} runs at once ({:.0f} steps/s per run measured here)\n",
-                     format_duration(wall), jobs, seconds_per_step > 0 ? 1.0 / seconds_per_step : 0.0);
+  out << fmt::format("estimated time: {} with {} run{} at once ({:.0f} steps/s per run measured here)\n",
+                     format_duration(wall), jobs, jobs == 1 ? "" : "s",
+                     seconds_per_step > 0 ? 1.0 / seconds_per_step : 0.0);
   return out.str();
 }
 
@@ -555,9 +556,14 @@ SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
   const auto t_start = std::chrono::steady_clock::now();
   const SweepPlan plan = plan_sweep(spec, options.tier);
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  const int jobs_at_once = options.jobs > 0 ? options.jobs : std::max(1, cores / std::max(1, options.threads_per_run));  // 0: 1
+  const bool ensemble = options.engine != "processes";
+  // Threads of each child: --threads-per-run when given; otherwise all cores for the ensemble's one child, one
+  // for each process of the process engine.
+  const int threads = options.threads_per_run > 0 ? options.threads_per_run : (ensemble ? cores : 1);
+  const int jobs_at_once = options.jobs > 0 ? options.jobs : std::max(1, cores / threads);
   const double sps = calibrate_seconds_per_step(spec.base);
-  log << format_plan(plan, sps, jobs_at_once);
+  // The estimate counts the ensemble's threads as that many runs at once at the speed of one run on one thread.
+  log << format_plan(plan, sps, ensemble ? threads : jobs_at_once);
   SweepOutcome outcome;
   outcome.sweep_file = (fs::path(spec.output_dir) / "sweep.h5").string();
   if (options.dry_run) return outcome;
@@ -615,10 +621,9 @@ SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
   write_sweep_file(outcome.sweep_file, spec, plan, jobs);
 
   // Children: the ensemble engine runs the pending members of each compatible group (same n_per_side,
-  // h_over_s, neighbour skin and pair list) as one `sphshear ensemble` process on all cores; the process engine runs
+  // h_over_s, neighbour skin and pair list) as one `sphshear ensemble` process (all cores, or --threads-per-run); the process engine runs
   // one `sphshear run` per member, several at once.
   std::vector<Child> children;
-  const bool ensemble = options.engine != "processes";
   if (ensemble) {
     for (std::size_t j = 0; j < jobs.size(); ++j) {
       if (jobs[j].status != 0) continue;
@@ -644,9 +649,7 @@ SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
       }
   }
   const int children_at_once = ensemble ? 1 : jobs_at_once;
-  // Threads of each child: --threads-per-run when given; otherwise all cores for the ensemble's one child, one
-  // for each process of the process engine.
-  const int threads = options.threads_per_run > 0 ? options.threads_per_run : (ensemble ? cores : 1);
+
 
   g_sweep_signal = 0;
   auto old_int = std::signal(SIGINT, on_sweep_signal);
