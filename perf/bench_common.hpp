@@ -12,10 +12,12 @@
 #include <set>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <type_traits>
 #include <utility>
 #include <vector>
 
+#include <sched.h>
 #include <sys/resource.h>
 #include <unistd.h>
 
@@ -266,6 +268,53 @@ inline double measure_clock_mhz() {
 #else
   return 0.0;
 #endif
+}
+
+// The speed of each online CPU: the step of the default 1000-particle benchmark state on the Serial
+// backend, with the calling thread pinned to each CPU in turn (CPUs it may not run on are left out) (best of `batches` batches of 20
+// steps after 5 to warm up; the affinity is restored after). The virtual CPUs of a VM can differ when the
+// host shares a core with other work: a 2-thread run is then bound by the slower one, and no `others%`
+// shows it. Empty where it cannot be measured (no Serial backend, not Linux).
+struct CpuSpeed {
+  int cpu = 0;
+  double us_per_step = 0.0;
+};
+inline std::vector<CpuSpeed> cpu_step_speeds(int batches) {
+  std::vector<CpuSpeed> out;
+#if defined(KOKKOS_ENABLE_SERIAL) && defined(__linux__)
+  cpu_set_t original;
+  if (sched_getaffinity(0, sizeof original, &original) != 0) return out;
+  // Idle OpenMP workers spin for a while after a launch before they sleep: let them, so that none shares
+  // the CPU being measured.
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  const sph::Config c = bench_config(10);
+  sph::Simulation<Kokkos::Serial> sim(c, sph::Boundary::LeesEdwards);
+  sim.perturb(kPerturbation, kSeed);
+  sim.set_streaming_velocity();
+  sim.set_step(offset_step(c, sim.derived()));
+  sim.prepare();
+  // Every online CPU, not only the calling thread's mask (OMP_PROC_BIND may have bound it to one).
+  const long online = sysconf(_SC_NPROCESSORS_ONLN);
+  for (int cpu = 0; cpu < online && cpu < CPU_SETSIZE; ++cpu) {
+    cpu_set_t one;
+    CPU_ZERO(&one);
+    CPU_SET(cpu, &one);
+    if (sched_setaffinity(0, sizeof one, &one) != 0) continue;
+    for (int k = 0; k < 5; ++k) sim.step();
+    double best = 0.0;
+    for (int b = 0; b < batches; ++b) {
+      const auto t0 = Clock::now();
+      for (int k = 0; k < 20; ++k) sim.step();
+      const double us = 1e6 * seconds_since(t0) / 20.0;
+      if (b == 0 || us < best) best = us;
+    }
+    out.push_back(CpuSpeed{cpu, best});
+  }
+  sched_setaffinity(0, sizeof original, &original);
+#else
+  (void)batches;
+#endif
+  return out;
 }
 
 // How much of the machine other processes used while a measurement ran: the busy CPU time of the whole

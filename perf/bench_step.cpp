@@ -398,6 +398,7 @@ int main(int argc, char** argv) {
   const int threads = Exec().concurrency();
   const std::string load = load_average();
   const double measured_mhz = m.on_host && !opt.quick ? measure_clock_mhz() : 0.0;
+  const std::vector<CpuSpeed> cpu_speeds = cpu_step_speeds(opt.quick ? 1 : 3);
   const int peak_cores = std::min(threads, m.physical_cores);
   const double peak_threads = m.on_host ? m.peak_gflops(peak_cores) : 0.0;
   const double peak_machine = m.peak_gflops(m.physical_cores);
@@ -409,6 +410,7 @@ int main(int argc, char** argv) {
   std::vector<EnsembleResult> ensembles;
   for (const int k : opt.ensemble) ensembles.push_back(run_ensemble(k, opt.skins.front(), opt));
   const std::string load_end = load_average();
+  const std::vector<CpuSpeed> cpu_speeds_end = cpu_step_speeds(opt.quick ? 1 : 3);
 
   // ---- Tables ----
   std::printf("bench_step: Simulation<%s>::step(), %d thread%s, Kokkos %s, %s\n", Exec::name(), threads,
@@ -424,6 +426,23 @@ int main(int argc, char** argv) {
               m.physical_cores, m.mhz * 1e-3, m.dp_flop_per_cycle, m.isa.c_str(), peak_machine, peak_cores,
               peak_cores == 1 ? "" : "s", peak_threads, m.on_host ? "" : " (not comparable: device execution space)");
   std::printf("compiled for: %s\n", compiled_isa().c_str());
+  bool uneven = false;
+  for (const auto* speeds : {&cpu_speeds, &cpu_speeds_end}) {
+    if (speeds->empty()) continue;
+    double fastest = 0.0, slowest = 0.0;
+    for (const CpuSpeed& c : *speeds) {
+      if (fastest == 0.0 || c.us_per_step < fastest) fastest = c.us_per_step;
+      if (c.us_per_step > slowest) slowest = c.us_per_step;
+    }
+    uneven = uneven || fastest < 0.9 * slowest;
+    std::printf("CPU speeds at the %s (default step on the Serial backend, one CPU at a time, us/step):",
+                speeds == &cpu_speeds ? "start" : "end");
+    for (const CpuSpeed& c : *speeds) std::printf(" cpu%d %.1f", c.cpu, c.us_per_step);
+    std::printf(" (fastest / slowest %.2f)\n", fastest / slowest);
+  }
+  if (uneven)
+    std::printf("warning: the CPUs differed in speed by more than 10 %%: threaded figures are bound by the slowest,\n"
+                "         and 1-thread ones depend on where the thread ran\n");
   std::printf("state: sc lattice h = s, perturbed +-0.2 s (no packing), streaming velocity, Lees-Edwards offset 0.37 L\n\n");
   std::printf("%-22s %8s %6s %10s %10s %9s %14s %10s %9s %8s %7s %8s\n", "case", "N", "steps", "us/step", "median",
               "steps/s", "particle-st/s", "pairs/step", "rebuild%", "GFLOP/s", "%peak", "others%");
@@ -535,6 +554,13 @@ int main(int argc, char** argv) {
         << "    \"dp_flop_per_cycle_per_core\": " << m.dp_flop_per_cycle << ",\n"
         << "    \"peak_gflops_machine\": " << json_number(peak_machine) << ",\n"
         << "    \"peak_gflops_threads\": " << json_number(m.on_host ? peak_threads : NAN) << ",\n"
+        << "    \"cpu_us_per_step_at_start\": {";
+  for (std::size_t c = 0; c < cpu_speeds.size(); ++c)
+    out << (c ? ", " : "") << "\"cpu" << cpu_speeds[c].cpu << "\": " << json_number(cpu_speeds[c].us_per_step);
+  out << "},\n    \"cpu_us_per_step_at_end\": {";
+  for (std::size_t c = 0; c < cpu_speeds_end.size(); ++c)
+    out << (c ? ", " : "") << "\"cpu" << cpu_speeds_end[c].cpu << "\": " << json_number(cpu_speeds_end[c].us_per_step);
+  out << "},\n"
         << "    \"load_average_at_start\": " << json_string(load) << ",\n"
         << "    \"load_average_at_end\": " << json_string(load_end) << ",\n"
         << "    \"quick\": " << (opt.quick ? "true" : "false") << ",\n"

@@ -218,10 +218,25 @@ print()
 print(f"other processes used at most {100 * worst_others:.1f}% of the machine during any one benchmark"
       + (" (--quick: too short to tell)" if quick else
          " -- WARNING: other work competed with the benchmarks, re-run on a quiet machine" if worst_others > 0.05 else ""))
+# The speed of each CPU alone (bench_step's probe: the default step on the Serial backend, pinned), at the
+# start and the end of each bench_step run. A VM's CPUs can differ without any process of this machine
+# showing it: threaded figures are then bound by the slowest.
+worst_ratio = 1.0
+for t in threads:
+    for when in ("start", "end"):
+        speeds = step[t]["context"].get(f"cpu_us_per_step_at_{when}") or {}
+        if speeds:
+            worst_ratio = min(worst_ratio, min(speeds.values()) / max(speeds.values()))
+            print(f"CPU speeds, bench_step {t} thread(s), at the {when}: "
+                  + ", ".join(f"{cpu} {us:.1f} us/step" for cpu, us in speeds.items()))
+if worst_ratio < 0.9:
+    print(f"WARNING: the CPUs differed in speed (fastest / slowest down to {worst_ratio:.2f}): threaded figures are "
+          "bound by the slowest CPU; re-run when they agree")
 print()
 
 # ---- Targets (docs/performance.md) ----
-summary = {"load_average_start": load_start, "load_average_end": load_end, "max_others_cpu": worst_others, "targets": []}
+summary = {"load_average_start": load_start, "load_average_end": load_end, "max_others_cpu": worst_others,
+           "cpu_speed_ratio_min": worst_ratio, "targets": []}
 if "2" in threads and ctx["execution_space"] != "Cuda" and ctx["execution_space"] != "HIP":
     print("targets (2 threads)")
     def target(name, what, measured, goal, larger_is_better=True):
