@@ -203,8 +203,7 @@ void density_members(const ExecutionSpace& exec, const Batch<MemorySpace>& b, co
   const auto x = f.x;
   const int n = b.n;
   Kokkos::parallel_for(
-      "sph::density_members",
-      Kokkos::RangePolicy<ExecutionSpace, Kokkos::Schedule<Kokkos::Dynamic>>(exec, 0, b.n_tasks, Kokkos::ChunkSize(1)),
+      "sph::density_members", member_item_policy(exec, b.n_tasks),
       KOKKOS_LAMBDA(const int task) {
         const int k = b.tasks(task), first = k * n, last = first + n;
         const MemberData md = b.members(k);

@@ -253,8 +253,7 @@ void force_members(const ExecutionSpace& exec, const Batch<MemorySpace>& b, cons
   const Fields<MemorySpace> fields = f;
   const int n = b.n;
   Kokkos::parallel_for(
-      "sph::forces_members",
-      Kokkos::RangePolicy<ExecutionSpace, Kokkos::Schedule<Kokkos::Dynamic>>(exec, 0, b.n_tasks, Kokkos::ChunkSize(1)),
+      "sph::forces_members", member_item_policy(exec, b.n_tasks),
       KOKKOS_LAMBDA(const int task) {
         const int k = b.tasks(task), first = k * n, last = first + n;
         const MemberData md = b.members(k);

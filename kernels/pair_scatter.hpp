@@ -35,6 +35,15 @@ struct ScatterRow {
   }
 };
 
+// The launch policy of the half-list passes with a member per work item (PairScatter::member_items): one
+// work item per member of the batch, handed out one at a time (a member's results do not depend on which
+// thread runs it).
+template <class ExecutionSpace>
+Kokkos::RangePolicy<ExecutionSpace, Kokkos::Schedule<Kokkos::Dynamic>> member_item_policy(const ExecutionSpace& exec,
+                                                                                       const int n_tasks) {
+  return Kokkos::RangePolicy<ExecutionSpace, Kokkos::Schedule<Kokkos::Dynamic>>(exec, 0, n_tasks, Kokkos::ChunkSize(1));
+}
+
 template <class ExecutionSpace>
 struct PairScatter {
   using memory_space = typename ExecutionSpace::memory_space;
