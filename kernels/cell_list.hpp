@@ -142,7 +142,16 @@ void build_cell_list(const ExecutionSpace& exec, const Batch<MemorySpace>& batch
 // of the stencil is one run of particles per image in z (two where the window wraps). With nc = 2R + 1 the
 // shifted window's first and last cell are the same cell seen through two images a box length apart, and
 // at most one of them can be within range (2 range < L).
-template <class MemorySpace, class Visitor>
+//
+// HalfShell: only the stencil's forward half, so that each pair of the member is handed over once, to one of
+// its two particles: the columns of x offset ox > 0; in the column ox = 0 those of y offset oy > 0; in the
+// column (0, 0) the cells of z offset oz > 0 and, in g's own cell, the j > g. The cell offsets of a pair
+// are antisymmetric: g sees j at (ox, oy, oz) exactly when j sees g at (-ox, -oy, -oz). In x this holds
+// through the seams because x cells are exact (the Lees–Edwards shift moves only z); the z window is shifted
+// only for ox != 0, where the sign of ox alone decides; and the offsets -R .. R of a periodic axis are
+// distinct cells since nc >= 2R + 1. So the half shell holds each pair within range exactly once, and every
+// row about half of its neighbours, wherever the particle sits in the index order.
+template <bool HalfShell = false, class MemorySpace, class Visitor>
 KOKKOS_INLINE_FUNCTION void for_each_candidate(const CellList<MemorySpace>& cells, const int k, const int g,
                                                const double L, const double seam_shift, Visitor&& visit) {
   const int nc = cells.nc, R = cells.reach;
@@ -150,7 +159,7 @@ KOKKOS_INLINE_FUNCTION void for_each_candidate(const CellList<MemorySpace>& cell
   const int c = cells.cell_of(g);
   const int cx = c / (nc * nc), cy = (c / nc) % nc, cz = c % nc;
   const double shift_cells = seam_shift * nc / L;
-  for (int ox = -R; ox <= R; ++ox) {
+  for (int ox = HalfShell ? 0 : -R; ox <= R; ++ox) {
     int X = cx + ox, cross = 0;
     if (X < 0) { X += nc; cross = -1; }
     if (X >= nc) { X -= nc; cross = 1; }
@@ -166,18 +175,31 @@ KOKKOS_INLINE_FUNCTION void for_each_candidate(const CellList<MemorySpace>& cell
     int zfirst0 = zfirst, wraps0 = 0;
     while (zfirst0 < 0) { zfirst0 += nc; --wraps0; }
     while (zfirst0 >= nc) { zfirst0 -= nc; ++wraps0; }
-    for (int oy = -R; oy <= R; ++oy) {
+    for (int oy = (HalfShell && ox == 0) ? 0 : -R; oy <= R; ++oy) {
       int Y = cy + oy;
       double sy = 0.0;
       if (Y < 0) { Y += nc; sy = -L; }
       if (Y >= nc) { Y -= nc; sy = L; }
       const int column = base + (X * nc + Y) * nc;
-      // The window's zcount cells in runs of one z image each: cells Z .. Z + run - 1 of image `wraps`.
-      for (int Z = zfirst0, wraps = wraps0, left = zcount; left > 0; Z = 0, ++wraps) {
+      // The half shell's column (0, 0): g's own cell and the R cells above it (no shift: cross = 0).
+      const bool own_column = HalfShell && ox == 0 && oy == 0;
+      int Z0 = zfirst0, wraps_first = wraps0, cells_left = zcount;
+      if (own_column) {
+        Z0 = cz;
+        wraps_first = 0;
+        cells_left = R + 1;
+      }
+      // The window's cells in runs of one z image each: cells Z .. Z + run - 1 of image `wraps`.
+      for (int Z = Z0, wraps = wraps_first, left = cells_left; left > 0; Z = 0, ++wraps) {
         const int run = left < nc - Z ? left : nc - Z;
         const double sz = cross * seam_shift + wraps * L;
         const int end = cells.cell_start(column + Z + run);
-        for (int p = cells.cell_start(column + Z); p < end; ++p) {
+        int p = cells.cell_start(column + Z);
+        if (own_column && Z == cz && wraps == 0) {  // g's own cell comes first: only its j > g (sorted by index)
+          const int own_end = cells.cell_start(column + cz + 1);
+          while (p < own_end && cells.particles(p) <= g) ++p;
+        }
+        for (; p < end; ++p) {
           const int j = cells.particles(p);
           if (j != g) visit(j, sx, sy, sz);
         }
@@ -197,9 +219,10 @@ struct NeighborList {
   Kokkos::View<int**, MemorySpace> neighbors;  // K n x capacity
   int capacity = 0;
   int max_neighbors = 0;  // largest count of the last build
-  // Half list: each pair once, in the row of its owner (half_list_owns; the pair kernels add it to both
-  // particles, kernels/pair_scatter.hpp). Full list: every j of g. Set before the build; a list filtered from
-  // a stored one takes the stored kind.
+  // Half list: each pair once, in the row of the particle that sees the other in the forward half of its
+  // cell stencil (for_each_candidate<true>), or by half_list_owns in a box too small for cells; the pair
+  // kernels add it to both particles (kernels/pair_scatter.hpp). Full list: every j of g. Set before the
+  // build; a list filtered from a stored one takes the stored kind.
   bool half = false;
   // A pair list can keep the pair geometry of each entry from the density pass (set keep_geometry):
   // geometry(g, 0..2, q) = d = r_g - r_j of the nearest image, (g, 3, q) = |d|, (g, 4, q) = the velocity
@@ -219,7 +242,7 @@ struct NeighborList {
 };
 
 // Which row of a half list holds the pair (g, j) of a member of n particles (global indices of the same
-// member): g's when j follows g by less than n/2 in the member's circular index order (by exactly n/2: the
+// member) in a box too small for the cell stencil (with cells, the stencil's half shell decides): g's when j follows g by less than n/2 in the member's circular index order (by exactly n/2: the
 // smaller index). Every row then holds about half of its neighbours wherever the particle sits in the
 // index order. (The rule j > g would give the rows of small indices most pairs: the lattice's periodic
 // neighbours of the last planes have small indices, and once shear has mixed the particles, row g holds a
@@ -309,13 +332,15 @@ void build_neighbor_list(const ExecutionSpace& exec, const Batch<MemorySpace>& b
             count += static_cast<int>(r2 < cut2) & static_cast<int>(own);  // & not &&: no branch
           };
           if (cl.reach > 0) {
-            for_each_candidate(cl, k, g, md.L, md.offset, [&](const int j, double sx, double sy, double sz) {
-              // A half list skips the pairs of other rows before the distance: each cell's candidates come
-              // in index order, so this test changes outcome at most twice per cell and predicts well.
-              if (half_list && !half_list_owns(g, j, nm)) return;
+            auto test = [&](const int j, double sx, double sy, double sz) {
               const double dx = xi - x(j, 0) - sx, dy = yi - x(j, 1) - sy, dz = zi - x(j, 2) - sz;
               accept(j, dx * dx + dy * dy + dz * dz, true);
-            });
+            };
+            // A half list takes the stencil's forward half (each pair once, about half of them per row).
+            if (half_list)
+              for_each_candidate<true>(cl, k, g, md.L, md.offset, test);
+            else
+              for_each_candidate<false>(cl, k, g, md.L, md.offset, test);
           } else {  // box too small for the stencil: every particle of the member is a candidate
             const Box box = BoxOf<Box>::make(md);
             for (int j = k * nm; j < (k + 1) * nm; ++j) {

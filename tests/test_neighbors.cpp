@@ -55,9 +55,12 @@ std::vector<std::vector<Pair>> brute_force(const std::vector<double>& x, const s
   return out;
 }
 
+// The pairs of the cell list's neighbour list, each row sorted by j. A half list (each pair once, in one of
+// its two rows: the stencil's half shell) is unfolded: (i, j) also goes into row j as (j, i), with -d and -dv.
 template <class E>
 std::vector<std::vector<Pair>> cell_list_pairs(const std::vector<double>& x, const std::vector<double>& v, double L,
-                                               double delta, double jump, double cutoff, int* nc_out) {
+                                               double delta, double jump, double cutoff, int* nc_out,
+                                               const bool half = false) {
   using M = typename E::memory_space;
   const int n = static_cast<int>(x.size() / 3);
   sph::VectorView<M> xd("x", n);
@@ -68,6 +71,7 @@ std::vector<std::vector<Pair>> cell_list_pairs(const std::vector<double>& x, con
   const sph::LeesEdwardsBox box{L, delta, jump};
   sph::CellList<M> cells;
   sph::NeighborList<M> list;
+  list.half = half;
   E exec;
   sph::build_cell_list(exec, L, cutoff, xd, cells);
   sph::build_neighbor_list(exec, box, cutoff, xd, cells, list);
@@ -83,9 +87,10 @@ std::vector<std::vector<Pair>> cell_list_pairs(const std::vector<double>& x, con
              {v[3 * i] - v[3 * j], v[3 * i + 1] - v[3 * j + 1], v[3 * i + 2] - v[3 * j + 2]}};
       box.minimum_image(q.d, q.dv);
       out[i].push_back(q);
+      if (half) out[j].push_back(Pair{i, {-q.d[0], -q.d[1], -q.d[2]}, {-q.dv[0], -q.dv[1], -q.dv[2]}});
     }
-    std::sort(out[i].begin(), out[i].end(), [](const Pair& a, const Pair& b) { return a.j < b.j; });
   }
+  for (auto& row : out) std::sort(row.begin(), row.end(), [](const Pair& a, const Pair& b) { return a.j < b.j; });
   return out;
 }
 
@@ -136,6 +141,10 @@ TYPED_TEST(Neighbors, CellListEqualsBruteForceLeesEdwards) {
       SCOPED_TRACE(::testing::Message() << "L = " << c.L << ", nc = " << nc << ", delta = " << delta);
       EXPECT_EQ(nc, c.nc);
       expect_same(cells, brute, c.L, "Lees-Edwards");
+      // The half list, unfolded: every pair exactly once (a pair held twice or missed changes a row's size).
+      int nc_half = 0;
+      expect_same(cell_list_pairs<TypeParam>(x, v, c.L, delta, jump, c.cutoff, &nc_half, true), brute, c.L,
+                  "Lees-Edwards, half list");
     }
   }
 }
@@ -258,9 +267,9 @@ void expect_exact_list_with_geometry(const bool half) {
     }
   EXPECT_GT(entries, 10 * n / (half ? 2 : 1));
   if (half) {
-    // Each row holds about half of its neighbours wherever it sits in the index order (half_list_owns):
-    // the first and the second half of the rows hold about the same number of pairs (with the rule j > i
-    // these random positions would give them 3/4 and 1/4).
+    // Each row holds about half of its neighbours wherever it sits in the index order (the stencil's half
+    // shell): the first and the second half of the rows hold about the same number of pairs (with the rule
+    // j > i these random positions would give them 3/4 and 1/4).
     long first = 0, second = 0;
     for (int i = 0; i < n; ++i) (2 * i < n ? first : second) += counts(i);
     EXPECT_NEAR(static_cast<double>(first) / (first + second), 0.5, 0.05) << first << " against " << second;
