@@ -23,6 +23,7 @@
 
 #include "batch.hpp"
 #include "math.hpp"
+#include "row_chunks.hpp"
 #include "types.hpp"
 
 namespace sph {
@@ -254,10 +255,23 @@ KOKKOS_INLINE_FUNCTION bool half_list_owns(const int g, const int j, const int n
   return 2 * d < n || (2 * d == n && g < j);
 }
 
+// The entries of row g past its count up to the next multiple of kRowPad (within the capacity), set to the
+// row's last partner: the first pass of the host's chunked pair loops reads whole vectors of a row
+// (kernels/row_chunks.hpp, padded_count), and these lanes must hold a valid partner.
+template <class MemorySpace>
+KOKKOS_INLINE_FUNCTION void pad_row(const Kokkos::View<int**, MemorySpace>& neighbors, const int g, const int count,
+                                    const int capacity) {
+  if (count <= 0) return;
+  const int last = neighbors(g, count - 1);
+  for (int q = count; q < capacity && q % kRowPad != 0; ++q) neighbors(g, q) = last;
+}
+
 namespace detail {
-// Makes room for `total` rows of `capacity` entries, keeping the entries already there.
+// Makes room for `total` rows of `capacity` entries (rounded up to a multiple of kRowPad), keeping the entries
+// already there.
 template <class ExecutionSpace, class MemorySpace>
 void reserve_rows(const ExecutionSpace& exec, NeighborList<MemorySpace>& list, int total, int capacity) {
+  capacity = (capacity + kRowPad - 1) / kRowPad * kRowPad;
   if (static_cast<int>(list.counts.extent(0)) != total) {
     list.counts = CountView<MemorySpace>("sph::neighbor_counts", total);
     list.neighbors = Kokkos::View<int**, MemorySpace>();
@@ -351,6 +365,7 @@ void build_neighbor_list(const ExecutionSpace& exec, const Batch<MemorySpace>& b
             }
           }
           counts(g) = count;
+          if (count <= cap) pad_row(neighbors, g, count, cap);
           if (count > m) m = count;
         },
         Kokkos::Max<int>(max_count));

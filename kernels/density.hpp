@@ -72,22 +72,24 @@ int filter_pass(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const V
           count += r2 < cut2 ? 1 : 0;                      // (no branch on the distance)
         }
         counts(g) = count;
+        if (count <= cap) pad_row(neighbors, g, count, cap);
         if (count > m) m = count;
       },
       Kokkos::Max<int>(max_count));
   return max_count;
 }
 
-// The first loop of the host's two passes (kernels/row_chunks.hpp) over m entries: the kernel values W_ij
-// into w and, with Keep, the pair geometry into g0..g4, from the same expressions as the single loop. The
-// pointers are parameters so that their restrict qualifiers hold: the compiler may then vectorise the
-// loop although it gathers from x and stores the geometry.
+// The first loop of the host's two passes (kernels/row_chunks.hpp) over mv entries (a multiple of
+// kHostLanes, padded_count): the kernel values W_ij into w and, with Keep, the pair geometry into g0..g4,
+// from the same expressions as the single loop. The pointers are parameters so that their restrict
+// qualifiers hold: the compiler may then vectorise the loop although it gathers from x and stores the
+// geometry.
 template <bool Keep, class Box>
-KOKKOS_INLINE_FUNCTION void density_chunk(const Box& box, const int m, const int* __restrict__ nb,
+KOKKOS_INLINE_FUNCTION void density_chunk(const Box& box, const int mv, const int* __restrict__ nb,
                                           const double* __restrict__ xp, const double xi[3], const double ih,
                                           double* __restrict__ w, double* __restrict__ g0, double* __restrict__ g1,
                                           double* __restrict__ g2, double* __restrict__ g3, double* __restrict__ g4) {
-  for (int u = 0; u < m; ++u) {
+  for (int u = 0; u < mv; ++u) {
     const int j = nb[u];
     double d[3] = {xi[0] - xp[3 * j], xi[1] - xp[3 * j + 1], xi[2] - xp[3 * j + 2]};
     double shift[3] = {0.0, 0.0, 0.0};
@@ -132,7 +134,8 @@ KOKKOS_INLINE_FUNCTION double density_row(const Box& box, const double ih, const
       double* gq[5] = {nullptr, nullptr, nullptr, nullptr, nullptr};  // entry q0 of each component
       if constexpr (Keep)
         for (int c = 0; c < 5; ++c) gq[c] = gp[c] + q0;
-      density_chunk<Keep>(box, m, nb + q0, vector_pointer(x), xi, ih, wb, gq[0], gq[1], gq[2], gq[3], gq[4]);
+      density_chunk<Keep>(box, padded_count(m), nb + q0, vector_pointer(x), xi, ih, wb, gq[0], gq[1], gq[2], gq[3],
+                          gq[4]);
       for (int u = 0; u < m; ++u) {
         sum += wb[u];
         if constexpr (Half) out.add(nb[q0 + u], wb[u]);

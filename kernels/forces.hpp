@@ -153,8 +153,9 @@ KOKKOS_INLINE_FUNCTION ForceSum force_row(const MemberData& md, const Box& box, 
     }
     double fb[3][kRowChunk];
     for (int q0 = 0; q0 < count; q0 += kRowChunk) {
-      const int m = count - q0 < kRowChunk ? count - q0 : kRowChunk;
-      for (int u = 0; u < m; ++u) {
+      const int m = count - q0 < kRowChunk ? count - q0 : kRowChunk, mv = padded_count(m);
+      // Whole vectors (the lanes past m hold the row's padding and are not summed).
+      for (int u = 0; u < mv; ++u) {
         const int q = q0 + u, j = nb[q];
         double d[3], dv[3], r;
         if constexpr (Cached) {

@@ -34,6 +34,24 @@ inline constexpr bool kTwoPassRows = kHostVectorUnits && std::is_same<MemorySpac
 // pair list (15-60 entries) take one or two chunks.
 inline constexpr int kRowChunk = 32;
 
+// Doubles per vector register of the host build: the first pass of a chunk runs over whole vectors, i.e. over
+// the chunk's entries rounded up to a multiple of kHostLanes (padded_count), so that only the vector loop
+// runs, not the narrower and scalar loops that the compiler adds for the last entries (the rows of a half
+// list are 10-25 entries long, and those loops took about a third of the pair loops' time). The lanes past
+// the row's count compute a pair that is then not used. For that, every neighbour list keeps valid
+// partners in those entries (pad_row, kernels/cell_list.hpp) and has a capacity that is a multiple of
+// kRowPad, so that they exist.
+#if defined(__AVX512F__)
+inline constexpr int kHostLanes = 8;
+#elif defined(__AVX2__)
+inline constexpr int kHostLanes = 4;
+#else
+inline constexpr int kHostLanes = 1;
+#endif
+inline constexpr int kRowPad = 8;
+static_assert(kRowPad % kHostLanes == 0 && kRowChunk % kRowPad == 0, "row_chunks: pads must tile the chunks");
+KOKKOS_INLINE_FUNCTION int padded_count(const int m) { return (m + kHostLanes - 1) / kHostLanes * kHostLanes; }
+
 // Row g of a rank-2 or rank-3 host View with its last index contiguous (LayoutRight), as a pointer:
 // element (g, i) is p[i], and (g, c, i) is p[c * v.stride(1) + i].
 template <class View>

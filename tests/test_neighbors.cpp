@@ -245,6 +245,22 @@ void expect_exact_list_with_geometry(const bool half) {
   ASSERT_TRUE(exact.has_geometry());
   EXPECT_EQ(exact.half, half);
 
+  // Both lists pad each row to the next multiple of kRowPad with its last partner (pad_row), within a capacity
+  // that is a multiple of kRowPad: the host's pair loops read those entries as whole vectors.
+  for (const sph::NeighborList<M>* list : {&stored, &exact}) {
+    ASSERT_EQ(list->capacity % sph::kRowPad, 0);
+    ASSERT_EQ(static_cast<int>(list->neighbors.extent(1)), list->capacity);
+    auto cnt = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), list->counts);
+    auto row = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), list->neighbors);
+    long padded = 0;
+    for (int i = 0; i < n; ++i) {
+      ASSERT_LE(cnt(i), list->capacity);
+      for (int q = cnt(i); q < list->capacity && q % sph::kRowPad != 0 && cnt(i) > 0; ++q, ++padded)
+        ASSERT_EQ(row(i, q), row(i, cnt(i) - 1)) << "row " << i << ", entry " << q << " of " << cnt(i);
+    }
+    EXPECT_GT(padded, n);
+  }
+
   // Exact list and geometry against the brute force within 2h.
   const auto brute = brute_force(x, v, L, delta, jump, params.cutoff());
   auto counts = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), exact.counts);
