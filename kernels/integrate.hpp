@@ -20,6 +20,7 @@
 #include "cell_list.hpp"
 #include "math.hpp"
 #include "reducer.hpp"
+#include "row_chunks.hpp"
 #include "types.hpp"
 
 namespace sph {
@@ -36,12 +37,12 @@ KOKKOS_INLINE_FUNCTION void kick_drift_particle(const MemberData& md, const Fiel
     u[c] = f.v(g, c) + f.a(g, c) * half;
     r[c] = f.x(g, c) + u[c] * dt;
   }
-  const double w = wrap_count(r[0], L);  // +1: left through +x, -1: through -x
-  if (w != 0.0) {
-    r[0] -= w * L;
-    r[2] -= w * md.offset;
-    u[2] -= w * md.jump;
-  }
+  // +1: left through +x, -1: through -x. No branch: with w = 0 the three subtractions take away +0 and
+  // change no bit, and the host's vectorised kick (kick_drift_block) runs the same expressions.
+  const double w = wrap_count(r[0], L);
+  r[0] -= w * L;
+  r[2] -= w * md.offset;
+  u[2] -= w * md.jump;
   r[1] -= L * wrap_count(r[1], L);
   r[2] -= L * wrap_count(r[2], L);
   for (int c = 0; c < 3; ++c) {
@@ -58,6 +59,43 @@ void kick_drift(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, con
       "sph::kick_drift", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
         kick_drift_particle(b.members(b.member(t)), fields, b.particle(t));
       });
+}
+
+// kick_drift_particle and the two squared displacements (squared_displacement) of the m particles from g0
+// on, with the member's fields as host pointers (LayoutRight, component a of particle g at 3 g + a): a loop
+// that the compiler can vectorise (restrict pointers, no branch), the same expressions as the
+// per-particle form.
+template <class Box>
+KOKKOS_INLINE_FUNCTION void kick_drift_block(const MemberData& md, const Box& box, const int g0, const int m,
+                                             double* __restrict__ x,
+                             double* __restrict__ v, const double* __restrict__ a, const double* __restrict__ x_ref,
+                             const double* __restrict__ x_filter, const double e, const double ef,
+                             double* __restrict__ r2_build, double* __restrict__ r2_filter) {
+  const double dt = md.dt, half = 0.5 * dt, L = md.L;
+  for (int u = 0; u < m; ++u) {
+    const int g = g0 + u;
+    double vel[3], r[3];
+    for (int c = 0; c < 3; ++c) {
+      vel[c] = v[3 * g + c] + a[3 * g + c] * half;
+      r[c] = x[3 * g + c] + vel[c] * dt;
+    }
+    const double w = wrap_count(r[0], L);
+    r[0] -= w * L;
+    r[2] -= w * md.offset;
+    vel[2] -= w * md.jump;
+    r[1] -= L * wrap_count(r[1], L);
+    r[2] -= L * wrap_count(r[2], L);
+    for (int c = 0; c < 3; ++c) {
+      x[3 * g + c] = r[c];
+      v[3 * g + c] = vel[c];
+    }
+    double d[3] = {r[0] - x_ref[3 * g], r[1] - x_ref[3 * g + 1], r[2] - x_ref[3 * g + 2] - e * x_ref[3 * g]};
+    box.minimum_image(d);
+    r2_build[u] = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    double df[3] = {r[0] - x_filter[3 * g], r[1] - x_filter[3 * g + 1], r[2] - x_filter[3 * g + 2] - ef * x_filter[3 * g]};
+    box.minimum_image(df);
+    r2_filter[u] = df[0] * df[0] + df[1] * df[1] + df[2] * df[2];
+  }
 }
 
 // kick_drift and the rebuild test of each member in one launch: a team per member moves each of its
@@ -81,17 +119,37 @@ void kick_drift_and_displacement(const ExecutionSpace& exec, const Batch<MemoryS
         const Box box = BoxOf<Box>::make(md);
         const double e = md.strain_since_build, ef = md.strain_since_filter;
         DisplacementMax largest;
-        Kokkos::parallel_reduce(
-            Kokkos::TeamThreadRange(team, n),
-            [&](const int i, DisplacementMax& m) {
-              const int g = k * n + i;
-              kick_drift_particle(md, fields, g);
-              const double r2 = squared_displacement(box, fields.x, fields.x_ref, e, g);
-              const double r2_filter = squared_displacement(box, fields.x, fields.x_filter, ef, g);
-              if (r2 > m.build) m.build = r2;
-              if (r2_filter > m.filter) m.filter = r2_filter;
-            },
-            JoinReducer<DisplacementMax, MemorySpace>(largest));
+        if constexpr (kTwoPassRows<MemorySpace>) {
+          // Host: blocks of kRowChunk particles through the vectorised loop, then their largest (a maximum
+          // is exact in any order, so the same bits).
+          const int blocks = (n + kRowChunk - 1) / kRowChunk;
+          Kokkos::parallel_reduce(
+              Kokkos::TeamThreadRange(team, blocks),
+              [&](const int block, DisplacementMax& m) {
+                const int i0 = block * kRowChunk, len = n - i0 < kRowChunk ? n - i0 : kRowChunk;
+                double r2[kRowChunk], r2_filter[kRowChunk];
+                kick_drift_block(md, box, k * n + i0, len, vector_pointer(fields.x), vector_pointer(fields.v),
+                                 vector_pointer(fields.a), vector_pointer(fields.x_ref), vector_pointer(fields.x_filter),
+                                 e, ef, r2, r2_filter);
+                for (int u = 0; u < len; ++u) {
+                  if (r2[u] > m.build) m.build = r2[u];
+                  if (r2_filter[u] > m.filter) m.filter = r2_filter[u];
+                }
+              },
+              JoinReducer<DisplacementMax, MemorySpace>(largest));
+        } else {
+          Kokkos::parallel_reduce(
+              Kokkos::TeamThreadRange(team, n),
+              [&](const int i, DisplacementMax& m) {
+                const int g = k * n + i;
+                kick_drift_particle(md, fields, g);
+                const double r2 = squared_displacement(box, fields.x, fields.x_ref, e, g);
+                const double r2_filter = squared_displacement(box, fields.x, fields.x_filter, ef, g);
+                if (r2 > m.build) m.build = r2;
+                if (r2_filter > m.filter) m.filter = r2_filter;
+              },
+              JoinReducer<DisplacementMax, MemorySpace>(largest));
+        }
         Kokkos::single(Kokkos::PerTeam(team), [&]() {
           out(k) = math::sqrt(largest.build);
           out_filter(k) = math::sqrt(largest.filter);
