@@ -39,20 +39,6 @@ KOKKOS_INLINE_FUNCTION void finish_density(const MemberData& md, const Fields<Me
 }
 
 namespace detail {
-// The first pass of the host's filter over mv stored entries (a multiple of kHostLanes): 1 where the entry is
-// within the pair range (r^2 < cut2), else 0, by the single loop's expressions.
-template <class Box>
-KOKKOS_INLINE_FUNCTION void filter_chunk(const Box& box, const int mv, const int* __restrict__ nb,
-                                         const double* __restrict__ xp, const double xi[3], const double cut2,
-                                         int* __restrict__ inside) {
-  for (int u = 0; u < mv; ++u) {
-    const int j = nb[u];
-    double d[3] = {xi[0] - xp[3 * j], xi[1] - xp[3 * j + 1], xi[2] - xp[3 * j + 2]};
-    box.minimum_image(d);
-    inside[u] = d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < cut2 ? 1 : 0;
-  }
-}
-
 // The filter: one pass over the stored list of each particle g that keeps the entries within the member's
 // pair range (MemberData::pair_range, 2h if 0), in the stored order, and records the positions it was
 // filtered at (x_filter). Returns the largest count.
@@ -77,31 +63,13 @@ int filter_pass(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const V
         int count = 0;
         const int stored_count = in.count(g);
         const int cap = capacity;  // a local copy: the int stores below could alias the captured one
-        if constexpr (kTwoPassRows<MemorySpace>) {
-          // The host's two passes (kernels/row_chunks.hpp): the distance tests of a chunk in a vectorised
-          // loop over whole vectors (the stored rows are padded), then the kept entries in order.
-          const int* const __restrict__ nb = row_pointer(in.neighbors, g);
-          const double* const __restrict__ xp = vector_pointer(x);
-          int* const __restrict__ out = row_pointer(neighbors, g);
-          const double xg[3] = {xi, yi, zi};
-          int inside[kRowChunk];
-          for (int q0 = 0; q0 < stored_count; q0 += kRowChunk) {
-            const int m = stored_count - q0 < kRowChunk ? stored_count - q0 : kRowChunk;
-            filter_chunk(box, padded_count(m), nb + q0, xp, xg, cut2, inside);
-            for (int u = 0; u < m; ++u) {
-              if (count < cap) out[count] = nb[q0 + u];  // written either way, kept only when inside
-              count += inside[u];
-            }
-          }
-        } else {
-          for (int q = 0; q < stored_count; ++q) {
-            const int j = in.neighbor(g, q);
-            double d[3] = {xi - x(j, 0), yi - x(j, 1), zi - x(j, 2)};
-            box.minimum_image(d);
-            const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-            if (count < cap) neighbors(g, count) = j;  // written either way, kept only when inside
-            count += r2 < cut2 ? 1 : 0;                      // (no branch on the distance)
-          }
+        for (int q = 0; q < stored_count; ++q) {
+          const int j = in.neighbor(g, q);
+          double d[3] = {xi - x(j, 0), yi - x(j, 1), zi - x(j, 2)};
+          box.minimum_image(d);
+          const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+          if (count < cap) neighbors(g, count) = j;  // written either way, kept only when inside
+          count += r2 < cut2 ? 1 : 0;                      // (no branch on the distance)
         }
         counts(g) = count;
         if (count <= cap) pad_row(neighbors, g, count, cap);
