@@ -15,6 +15,7 @@
 #include "cubic_spline.hpp"
 #include "density.hpp"
 #include "forces.hpp"
+#include "integrate.hpp"
 #include "pair_geometry.hpp"
 
 namespace {
@@ -487,5 +488,66 @@ void expect_member_items_equal_rows() {
 }
 
 TYPED_TEST(Neighbors, MemberItemsEqualRowsHalfList) { expect_member_items_equal_rows<TypeParam>(); }
+
+// kick_drift_and_displacement (on host backends: blocks of particles through kick_drift_block) against the
+// per-particle form that GPUs run (kick_drift_particle, then squared_displacement), bit for bit: positions,
+// velocities and the member's largest displacements since the build and the filter, with a time step that
+// carries particles across every face (Lees–Edwards remap included) and a count that leaves a partial block.
+TYPED_TEST(Neighbors, KickDriftBlocksEqualParticleForm) {
+  using E = TypeParam;
+  using M = typename E::memory_space;
+  using H = Kokkos::HostSpace;
+  using Box = sph::LeesEdwardsBox;
+  constexpr int n = 1003;
+  const Box box{10.0, 3.7, 2.5};
+  sph::MemberData md = sph::member_geometry(box, 2.3);
+  md.dt = 0.5;
+  md.strain_since_build = 0.02;
+  md.strain_since_filter = 0.01;
+  std::mt19937_64 gen(2024);
+  std::uniform_real_distribution<double> u(-0.5, 0.5);
+  sph::Fields<H> ref = sph::make_fields<H>(n);
+  for (int g = 0; g < n; ++g)
+    for (int a = 0; a < 3; ++a) {
+      ref.x(g, a) = box.L * u(gen);
+      ref.v(g, a) = 2.0 * u(gen);
+      ref.a(g, a) = 2.0 * u(gen);
+      ref.x_ref(g, a) = ref.x(g, a) + 0.6 * u(gen);
+      ref.x_filter(g, a) = ref.x(g, a) + 0.2 * u(gen);
+    }
+  sph::Fields<M> f = sph::make_fields<M>(n);
+  Kokkos::deep_copy(f.x, ref.x);
+  Kokkos::deep_copy(f.v, ref.v);
+  Kokkos::deep_copy(f.a, ref.a);
+  Kokkos::deep_copy(f.x_ref, ref.x_ref);
+  Kokkos::deep_copy(f.x_filter, ref.x_filter);
+  sph::ScalarView<M> d_build("d_build", 1), d_filter("d_filter", 1);
+  E exec;
+  sph::kick_drift_and_displacement<Box>(exec, sph::single_member_batch<M>(md, n), f, d_build, d_filter);
+  exec.fence();
+
+  double largest = 0.0, largest_filter = 0.0;
+  int crossed = 0;
+  for (int g = 0; g < n; ++g) {
+    const double x0 = ref.x(g, 0);
+    sph::kick_drift_particle(md, ref, g);
+    if (std::fabs(ref.x(g, 0) - x0) > 0.5 * box.L) ++crossed;
+    largest = std::max(largest, sph::squared_displacement(box, ref.x, ref.x_ref, md.strain_since_build, g));
+    largest_filter = std::max(largest_filter, sph::squared_displacement(box, ref.x, ref.x_filter, md.strain_since_filter, g));
+  }
+  EXPECT_GT(crossed, 10);
+  const auto x = Kokkos::create_mirror_view_and_copy(H(), f.x);
+  const auto v = Kokkos::create_mirror_view_and_copy(H(), f.v);
+  for (int g = 0; g < n; ++g)
+    for (int a = 0; a < 3; ++a) {
+      ASSERT_EQ(x(g, a), ref.x(g, a)) << "particle " << g << ", component " << a;
+      ASSERT_EQ(v(g, a), ref.v(g, a)) << "particle " << g << ", component " << a;
+    }
+  const auto db = Kokkos::create_mirror_view_and_copy(H(), d_build);
+  const auto df = Kokkos::create_mirror_view_and_copy(H(), d_filter);
+  EXPECT_EQ(db(0), std::sqrt(largest));
+  EXPECT_EQ(df(0), std::sqrt(largest_filter));
+  EXPECT_GT(df(0), 0.0);
+}
 
 }  // namespace
