@@ -128,9 +128,10 @@ std::int64_t exact_pairs(const std::vector<double>& x, const Box& box, double cu
   return count_pairs(list);
 }
 
-// Number of candidates the cell stencil hands to the neighbour-list distance test (one pass).
+// Number of candidates the cell stencil hands to the neighbour-list distance test (one pass): its whole
+// block (full list) or its forward half (half list, half_shell).
 template <class Box>
-std::int64_t count_candidates(const sph::CellList<Mem>& cells, const Box& box, int n) {
+std::int64_t count_candidates(const sph::CellList<Mem>& cells, const Box& box, int n, const bool half_shell = false) {
   const sph::CellList<Mem> cl = cells;
   const double shift = box.seam_shift(), L = box.L;
   std::int64_t total = 0;
@@ -139,7 +140,11 @@ std::int64_t count_candidates(const sph::CellList<Mem>& cells, const Box& box, i
       "sphbench::count_candidates", Kokkos::RangePolicy<Exec>(0, n),
       KOKKOS_LAMBDA(const int i, std::int64_t& sum) {
         std::int64_t local = 0;  // one member: global index = local index
-        sph::for_each_candidate(cl, 0, i, L, shift, [&](int, double, double, double) { ++local; });
+        auto count = [&](int, double, double, double) { ++local; };
+        if (half_shell)
+          sph::for_each_candidate<true>(cl, 0, i, L, shift, count);
+        else
+          sph::for_each_candidate<false>(cl, 0, i, L, shift, count);
         sum += local;
       },
       total);

@@ -71,6 +71,7 @@ struct KernelState {
   std::int64_t half_pairs = 0;    // entries (pairs) of the exact half list
   std::int64_t stored_half_pairs = 0;
   std::int64_t candidates = 0;    // candidates the stencil hands to the distance test
+  std::int64_t candidates_half = 0;  // the same for a half list (the stencil's forward half)
   Kokkos::View<sph::StateSums*, Mem> sums;
 };
 
@@ -141,6 +142,7 @@ KernelState& state_for(int n_particles) {
   s->half_pairs = count_pairs(s->list_half);
   s->stored_half_pairs = count_pairs(s->stored_half);
   s->candidates = count_candidates(s->cells, s->box, s->n);
+  s->candidates_half = count_candidates(s->cells, s->box, s->n, true);
   s->f_int = s->f;
   s->f_int.x = sph::VectorView<Mem>("sphbench::x_int", s->n);
   s->f_int.v = sph::VectorView<Mem>("sphbench::v_int", s->n);
@@ -232,6 +234,8 @@ void bm_neighbor_list_half(benchmark::State& st, int n) {
   const Exec exec;
   timed_loop(st, [&] { sph::build_neighbor_list<Box>(exec, s.batch, s.f.x, s.cells, s.stored_half, s.f.x_ref); });
   set_counters(st, s, s.stored_half_pairs, 0.0);
+  st.counters["candidates_per_second"] = benchmark::Counter(
+      static_cast<double>(st.iterations()) * static_cast<double>(s.candidates_half), benchmark::Counter::kIsRate);
 }
 
 void bm_density_half(benchmark::State& st, int n) {
