@@ -64,7 +64,9 @@ void kick_drift(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, con
 // kick_drift_particle and the two squared displacements (squared_displacement) of the m particles from g0
 // on, with the member's fields as host pointers (LayoutRight, component a of particle g at 3 g + a): a loop
 // that the compiler can vectorise (restrict pointers, no branch), the same expressions as the
-// per-particle form.
+// per-particle form. They are written out here on purpose: with the kick in a shared function taking the
+// components by pointer, gcc 12 no longer vectorised this loop (the kick phase of N = 1000 went from 7.1 to
+// 14.7 us), and Neighbors.KickDriftBlocksEqualParticleForm holds the two forms to the same bits.
 template <class Box>
 KOKKOS_INLINE_FUNCTION void kick_drift_block(const MemberData& md, const Box& box, const int g0, const int m,
                                              double* __restrict__ x,
