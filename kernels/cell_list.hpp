@@ -243,12 +243,12 @@ struct NeighborList {
 };
 
 // Which row of a half list holds the pair (g, j) of a member of n particles (global indices of the same
-// member) in a box too small for the cell stencil (with cells, the stencil's half shell decides): g's when j follows g by less than n/2 in the member's circular index order (by exactly n/2: the
-// smaller index). Every row then holds about half of its neighbours wherever the particle sits in the
-// index order. (The rule j > g would give the rows of small indices most pairs: the lattice's periodic
-// neighbours of the last planes have small indices, and once shear has mixed the particles, row g holds a
-// fraction 1 - g/n of its neighbours, so a static split between threads gives the first thread 3/4 of the
-// work.)
+// member) in a box too small for the cell stencil (with cells, the stencil's half shell decides): g's when
+// j follows g by less than n/2 in the member's circular index order (by exactly n/2: the smaller index).
+// Every row then holds about half of its neighbours wherever the particle sits in the index order. (The
+// rule j > g would give the rows of small indices most pairs: the lattice's periodic neighbours of the last
+// planes have small indices, and once shear has mixed the particles, row g holds a fraction 1 - g/n of its
+// neighbours, so a static split between threads gives the first thread 3/4 of the work.)
 KOKKOS_INLINE_FUNCTION bool half_list_owns(const int g, const int j, const int n) {
   int d = j - g;
   if (d < 0) d += n;

@@ -69,10 +69,10 @@ void kick_drift(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, con
 // 14.7 us), and Neighbors.KickDriftBlocksEqualParticleForm holds the two forms to the same bits.
 template <class Box>
 KOKKOS_INLINE_FUNCTION void kick_drift_block(const MemberData& md, const Box& box, const int g0, const int m,
-                                             double* __restrict__ x,
-                             double* __restrict__ v, const double* __restrict__ a, const double* __restrict__ x_ref,
-                             const double* __restrict__ x_filter, const double e, const double ef,
-                             double* __restrict__ r2_build, double* __restrict__ r2_filter) {
+                                             double* __restrict__ x, double* __restrict__ v,
+                                             const double* __restrict__ a, const double* __restrict__ x_ref,
+                                             const double* __restrict__ x_filter, const double e, const double ef,
+                                             double* __restrict__ r2_build, double* __restrict__ r2_filter) {
   const double dt = md.dt, half = 0.5 * dt, L = md.L;
   for (int u = 0; u < m; ++u) {
     const int g = g0 + u;
