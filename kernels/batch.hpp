@@ -27,7 +27,30 @@ struct MemberData {
   double strain_since_build = 0.0;  // shear_rate (t - t_build) of the stored list
   double pair_range = 0.0;          // range of the pair list filtered from it: 2h + pair skin (0: 2h)
   double strain_since_filter = 0.0; // shear_rate (t - t_filter) of the pair list
+  int blocks = 1;                   // row blocks of the member's half lists (block_start; 1: none)
 };
+
+// Row blocks of a member of n particles (MemberData::blocks = S): block s holds its particles
+// ceil(s n / S) .. ceil((s + 1) n / S) - 1 (block_start(n, S, s) .. block_start(n, S, s + 1) - 1), and
+// particle i of the member lies in block block_of(i, n, S). A half list built with S > 1 blocks holds each
+// pair of two particles of the same block once (the forward half of the stencil) and each pair of particles
+// of two blocks in both rows (kernels/cell_list.hpp), so that the work item of a block writes only its own
+// particles' sums (kernels/pair_scatter.hpp).
+KOKKOS_INLINE_FUNCTION int block_start(const int n, const int S, const int s) {
+  return static_cast<int>((static_cast<long long>(s) * n + S - 1) / S);
+}
+KOKKOS_INLINE_FUNCTION int block_of(const int i, const int n, const int S) {
+  return static_cast<int>(static_cast<long long>(i) * S / n);
+}
+// The global particle range [first, last) of the block of particle g (global index) of member k.
+struct RowRange {
+  int first, last;
+  KOKKOS_INLINE_FUNCTION bool contains(const int j) const { return first <= j && j < last; }
+};
+KOKKOS_INLINE_FUNCTION RowRange block_range_of(const int g, const int k, const int n, const int S) {
+  const int s = block_of(g - k * n, n, S);
+  return RowRange{k * n + block_start(n, S, s), k * n + block_start(n, S, s + 1)};
+}
 
 // The pair geometry of a member: the box type is a compile-time choice of the launch.
 template <class Box>
@@ -74,6 +97,12 @@ struct Batch {
   Kokkos::View<const MemberData*, MemorySpace> members;  // all K members
   IndexView<MemorySpace> tasks;                          // the members this launch works on
   int n_tasks = 0;
+  // Row blocks (MemberData::blocks): work items per member of the launches by blocks (at least the largest
+  // MemberData::blocks of the task members; items past a member's blocks do nothing), and the blocks of the
+  // task members in all (how many of those items work).
+  int max_blocks = 1;
+  int block_items = 0;
+  bool blocked = false;  // a task member has more than one block
 
   int work() const { return n * n_tasks; }
   KOKKOS_INLINE_FUNCTION int member(const int t) const { return tasks(t / n); }
@@ -93,6 +122,8 @@ Batch<MemorySpace> single_member_batch(const MemberData& m, int n) {
   b.members = members;
   b.tasks = tasks;
   b.n_tasks = 1;
+  b.max_blocks = b.block_items = m.blocks;
+  b.blocked = m.blocks > 1;
   return b;
 }
 

@@ -23,6 +23,7 @@
 
 #include "batch.hpp"
 #include "math.hpp"
+#include "pair_scatter.hpp"
 #include "row_chunks.hpp"
 #include "types.hpp"
 
@@ -236,6 +237,7 @@ struct NeighborList {
   // fastest, so that a warp's loads coalesce, as for `neighbors`.
   bool keep_geometry = false;
   Kokkos::View<double***, MemorySpace> geometry;  // K n x 5 x capacity when kept, else empty
+  CountView<MemorySpace> forward;  // scratch of the build with row blocks (append_block_mirrors)
 
   KOKKOS_INLINE_FUNCTION int count(const int g) const { return counts(g); }
   KOKKOS_INLINE_FUNCTION int neighbor(const int g, const int q) const { return neighbors(g, q); }
@@ -307,8 +309,59 @@ void reserve_rows(const ExecutionSpace& exec, NeighborList<MemorySpace>& list, i
 }
 }  // namespace detail
 
+namespace detail {
+// The rows of a half list with row blocks (MemberData::blocks) after the forward half: each pair (g, j) of
+// two blocks that row g holds is also appended to row j, so that the work item of j's block computes it
+// from j's side (kernels/pair_scatter.hpp). One work item per (member, block) appends to its own rows only:
+// it reads the entries that the first launch gave the other blocks' rows (their counts kept in
+// list.forward), in row order, so the appended entries come in the order of g. Returns the largest count;
+// the rows are padded (pad_row) when they fit.
+template <class ExecutionSpace, class MemorySpace>
+int append_block_mirrors(const ExecutionSpace& exec, const Batch<MemorySpace>& b, NeighborList<MemorySpace>& list) {
+  const int total = static_cast<int>(list.counts.extent(0));
+  if (static_cast<int>(list.forward.extent(0)) != total)
+    list.forward = CountView<MemorySpace>(Kokkos::view_alloc(Kokkos::WithoutInitializing, "sph::forward_counts"), total);
+  const auto counts = list.counts, forward = list.forward;
+  const auto neighbors = list.neighbors;
+  const int capacity = list.capacity, n = b.n, per_member = b.max_blocks;
+  Kokkos::deep_copy(exec, forward, counts);
+  int max_count = 0;
+  Kokkos::parallel_reduce(
+      "sph::neighbor_list_mirrors", member_item_policy(exec, b.n_tasks * per_member),
+      KOKKOS_LAMBDA(const int item, int& m) {
+        const int k = b.tasks(item / per_member), s = item % per_member;
+        const MemberData md = b.members(k);
+        if (s >= md.blocks) return;
+        const RowRange block{k * n + block_start(n, md.blocks, s), k * n + block_start(n, md.blocks, s + 1)};
+        const int cap = capacity;
+        for (int g = k * n; g < (k + 1) * n; ++g) {
+          if (g == block.first) g = block.last;  // the other blocks' rows only
+          if (g >= (k + 1) * n) break;
+          const int held = forward(g) < cap ? forward(g) : cap;  // (an overflowing build runs again)
+          for (int q = 0; q < held; ++q) {
+            const int j = neighbors(g, q);
+            if (!block.contains(j)) continue;
+            const int c = counts(j);
+            if (c < cap) neighbors(j, c) = g;
+            counts(j) = c + 1;
+          }
+        }
+        for (int j = block.first; j < block.last; ++j) {
+          const int c = counts(j);
+          if (c <= cap) pad_row(neighbors, j, c, cap);
+          if (c > m) m = c;
+        }
+      },
+      Kokkos::Max<int>(max_count));
+  return max_count;
+}
+}  // namespace detail
+
 // The stored list of the batch's members: all j within members(k).list_cutoff of g when built, through the
-// cell list. Also records the positions it was built from (x_ref) for the rebuild test.
+// cell list. Also records the positions it was built from (x_ref) for the rebuild test. A half list of a
+// member with row blocks (MemberData::blocks > 1, host backends) then gets the mirror of each pair of two
+// blocks: a second launch with one work item per block appends to the rows of its block, in the order of
+// the rows that hold such a pair (append_block_mirrors).
 template <class Box, class ExecutionSpace, class MemorySpace>
 void build_neighbor_list(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, const VectorView<MemorySpace>& x,
                          const CellList<MemorySpace>& cells, NeighborList<MemorySpace>& list,
@@ -369,6 +422,10 @@ void build_neighbor_list(const ExecutionSpace& exec, const Batch<MemorySpace>& b
           if (count > m) m = count;
         },
         Kokkos::Max<int>(max_count));
+    if (half && b.max_blocks > 1) {
+      const int mirrored = detail::append_block_mirrors(exec, b, list);
+      if (mirrored > max_count) max_count = mirrored;
+    }
     list.max_neighbors = max_count;
     if (max_count <= list.capacity) return;
     detail::reserve_rows(exec, list, total, max_count + max_count / 4 + 8);  // rare: grow with room, fill again

@@ -111,12 +111,13 @@ KOKKOS_INLINE_FUNCTION void density_chunk(const Box& box, const int mv, const in
 // the entries of the pair skin add +0 and change no bit of the sums. With Keep, each entry's pair geometry
 // is stored for the force launch of the same positions.
 // Row g of the density pass: `sum` plus W_ij of g's pair-list entries in entry order, with each W_ij also
-// added to j through `out` (Half) and, with Keep, the entries' pair geometry stored. TwoPass: the host's
+// added to j through `out` (Half) when j lies in g's row block `block` (a partner in another block has g in
+// its own row: MemberData::blocks) and, with Keep, the entries' pair geometry stored. TwoPass: the host's
 // chunked form (kernels/row_chunks.hpp), which must give the same bits as the single loop (tests compare
-// the two).
-template <bool TwoPass, bool Half, bool Atomic, bool Keep, class Box, class MemorySpace>
+// the two). Blocked = false: `block` is the whole member, so every partner is in it (no test per entry).
+template <bool TwoPass, bool Half, bool Atomic, bool Keep, class Box, bool Blocked = true, class MemorySpace>
 KOKKOS_INLINE_FUNCTION double density_row(const Box& box, const double ih, const VectorView<MemorySpace>& x,
-                                          const NeighborList<MemorySpace>& nl, const int g,
+                                          const NeighborList<MemorySpace>& nl, const int g, const RowRange& block,
                                           const ScatterRow<Atomic>& out, double sum) {
   const auto& geometry = nl.geometry;
   const double xi[3] = {x(g, 0), x(g, 1), x(g, 2)};
@@ -138,7 +139,10 @@ KOKKOS_INLINE_FUNCTION double density_row(const Box& box, const double ih, const
                           gq[4]);
       for (int u = 0; u < m; ++u) {
         sum += wb[u];
-        if constexpr (Half) out.add(nb[q0 + u], wb[u]);
+        if constexpr (Half) {
+          const int j = nb[q0 + u];
+          if (!Blocked || block.contains(j)) out.add(j, wb[u]);
+        }
       }
     }
   } else {
@@ -157,7 +161,8 @@ KOKKOS_INLINE_FUNCTION double density_row(const Box& box, const double ih, const
       }
       const double w = CubicSpline::W_inv(r, ih);
       sum += w;
-      if constexpr (Half) out.add(j, w);
+      if constexpr (Half)
+        if (!Blocked || block.contains(j)) out.add(j, w);
     }
   }
   return sum;
@@ -186,7 +191,9 @@ void density_pass(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const
           out = sc.template row<Atomic>(id);
         }
         const double start = Half ? 0.0 : CubicSpline::W_inv(0.0, ih);
-        const double sum = density_row<kTwoPassRows<MemorySpace>, Half, Atomic, Keep, Box>(box, ih, x, nl, g, out, start);
+        const RowRange block = block_range_of(g, k, b.n, md.blocks);
+        const double sum =
+            density_row<kTwoPassRows<MemorySpace>, Half, Atomic, Keep, Box>(box, ih, x, nl, g, block, out, start);
         if constexpr (Half) {
           out.add(g, sum);
           sc.release(id);
@@ -196,27 +203,36 @@ void density_pass(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const
       });
 }
 
-// The half-list density pass with one member per work item (PairScatter::member_items): the rows of the
-// member in order, adding into copy 0 of the scatter, then the member's densities from the sums, in one
-// launch. The same operations in the same order as density_pass and the reading launch on one thread.
+// The half-list density pass with one row block of a member per work item (PairScatter::member_items,
+// MemberData::blocks): the rows of the block in order, adding into copy 0 of the scatter, then the block's
+// densities from the sums, in one launch. A block's sums get additions only from its own rows, so it
+// finishes them without waiting for the others. With one block per member these are the same operations
+// in the same order as density_pass and the reading launch on one thread.
 template <bool Keep, class Box, class ExecutionSpace, class MemorySpace>
 void density_members(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const Fields<MemorySpace>& f,
                      const NeighborList<MemorySpace>& nl, const PairScatter<ExecutionSpace>& sc, const bool predict) {
   const Fields<MemorySpace> fields = f;
   const auto x = f.x;
-  const int n = b.n;
+  const int n = b.n, per_member = b.max_blocks;
   Kokkos::parallel_for(
-      "sph::density_members", member_item_policy(exec, b.n_tasks),
-      KOKKOS_LAMBDA(const int task) {
-        const int k = b.tasks(task), first = k * n, last = first + n;
+      "sph::density_members", member_item_policy(exec, b.n_tasks * per_member),
+      KOKKOS_LAMBDA(const int item) {
+        const int k = b.tasks(item / per_member), s = item % per_member;
         const MemberData md = b.members(k);
+        if (s >= md.blocks) return;
+        const RowRange block{k * n + block_start(n, md.blocks, s), k * n + block_start(n, md.blocks, s + 1)};
         const Box box = BoxOf<Box>::make(md);
         const double ih = 1.0 / md.params.h;
         const ScatterRow<false> out = sc.template row<false>(0);
-        for (int g = first; g < last; ++g)
-          out.add(g, density_row<kTwoPassRows<MemorySpace>, true, false, Keep, Box>(box, ih, x, nl, g, out, 0.0));
+        constexpr bool two_pass = kTwoPassRows<MemorySpace>;
+        if (md.blocks > 1)
+          for (int g = block.first; g < block.last; ++g)
+            out.add(g, density_row<two_pass, true, false, Keep, Box, true>(box, ih, x, nl, g, block, out, 0.0));
+        else
+          for (int g = block.first; g < block.last; ++g)
+            out.add(g, density_row<two_pass, true, false, Keep, Box, false>(box, ih, x, nl, g, block, out, 0.0));
         const double w0 = CubicSpline::W(0.0, md.params.h);
-        for (int g = first; g < last; ++g) finish_density(md, fields, g, w0 + sc.take_first(g), predict);
+        for (int g = block.first; g < block.last; ++g) finish_density(md, fields, g, w0 + sc.take_first(g), predict);
       });
 }
 
@@ -266,7 +282,7 @@ void compute_density(const ExecutionSpace& exec, const Batch<MemorySpace>& batch
     throw std::logic_error("compute_density: the half list's scatter has fewer entries than particles");
   if (pairs.keep_geometry && !pairs.has_geometry()) detail::reserve_rows(exec, pairs, total, pairs.capacity);
   if constexpr (std::is_same<MemorySpace, Kokkos::HostSpace>::value) {
-    if (pairs.half && scatter.member_items(exec, b.n_tasks)) {
+    if (pairs.half && scatter.member_items(exec, b.block_items, b.blocked)) {
       if (pairs.keep_geometry)
         detail::density_members<true, Box>(exec, b, f, pairs, scatter, predict);
       else

@@ -59,7 +59,7 @@ KOKKOS_INLINE_FUNCTION PairTerms pair_terms(const PairConstants& k, const double
   const double vr = dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2];
   PairTerms t;
   t.pot = -k.m2 * (p_rho2_i + p_rho2_j) * g;
-  t.diss = k.visc * inv_rho_i * inv_rho_j * vr * (c * r) * g;
+  t.diss = k.visc * (inv_rho_i * inv_rho_j) * vr * (c * r) * g;  // symmetric in (i, j) bit for bit
   return t;
 }
 KOKKOS_INLINE_FUNCTION PairTerms pair_terms(const PairConstants& k, const double d[3], const double dv[3],
@@ -118,17 +118,19 @@ KOKKOS_INLINE_FUNCTION void finish_acceleration(const MemberData& md, const Fiel
 
 namespace detail {
 // Row g of the force pass: the sum over g's pair-list entries of f_ij (its three components, in entry
-// order), with f_ji = -f_ij added to j through `out` (Half). TwoPass: the host's chunked form
+// order), with f_ji = -f_ij added to j through `out` (Half) when j lies in g's row block `block` (a partner
+// in another block computes f_ji in its own row: MemberData::blocks; Blocked = false: `block` is the whole
+// member, no test per entry). TwoPass: the host's chunked form
 // (kernels/row_chunks.hpp), which must give the same bits as the single loop (tests compare the two).
 // Scalar accumulators (not an array) keep the sums in registers; the coordinates of g are read once (the
 // scatter's stores could alias them for all the compiler knows).
 struct ForceSum {
   double x, y, z;
 };
-template <bool TwoPass, bool Half, bool Atomic, bool Cached, class Box, class MemorySpace>
+template <bool TwoPass, bool Half, bool Atomic, bool Cached, class Box, bool Blocked = true, class MemorySpace>
 KOKKOS_INLINE_FUNCTION ForceSum force_row(const MemberData& md, const Box& box, const Fields<MemorySpace>& f,
                                           const VectorView<MemorySpace>& vel, const NeighborList<MemorySpace>& nl,
-                                          const int g, const ScatterRow<Atomic>& out) {
+                                          const int g, const RowRange& block, const ScatterRow<Atomic>& out) {
   const auto& x = f.x;
   const auto& p_over_rho2 = f.p_over_rho2;
   const auto& inv_rho = f.inv_rho;
@@ -183,9 +185,11 @@ KOKKOS_INLINE_FUNCTION ForceSum force_row(const MemberData& md, const Box& box, 
         sz += fb[2][u];
         if constexpr (Half) {
           const int j = nb[q0 + u];
-          out.add(3 * j, -fb[0][u]);
-          out.add(3 * j + 1, -fb[1][u]);
-          out.add(3 * j + 2, -fb[2][u]);
+          if (!Blocked || block.contains(j)) {
+            out.add(3 * j, -fb[0][u]);
+            out.add(3 * j + 1, -fb[1][u]);
+            out.add(3 * j + 2, -fb[2][u]);
+          }
         }
       }
     }
@@ -201,9 +205,11 @@ KOKKOS_INLINE_FUNCTION ForceSum force_row(const MemberData& md, const Box& box, 
       sy += fy;
       sz += fz;
       if constexpr (Half) {
-        out.add(3 * j, -fx);
-        out.add(3 * j + 1, -fy);
-        out.add(3 * j + 2, -fz);
+        if (!Blocked || block.contains(j)) {
+          out.add(3 * j, -fx);
+          out.add(3 * j + 1, -fy);
+          out.add(3 * j + 2, -fz);
+        }
       }
     }
   }
@@ -230,7 +236,9 @@ void force_pairs(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const 
           id = sc.acquire();
           out = sc.template row<Atomic>(id);
         }
-        const ForceSum s = force_row<kTwoPassRows<MemorySpace>, Half, Atomic, Cached, Box>(md, box, fields, vel, nl, g, out);
+        const RowRange block = block_range_of(g, k, b.n, md.blocks);
+        const ForceSum s =
+            force_row<kTwoPassRows<MemorySpace>, Half, Atomic, Cached, Box>(md, box, fields, vel, nl, g, block, out);
         if constexpr (Half) {
           out.add(3 * g, s.x);
           out.add(3 * g + 1, s.y);
@@ -243,30 +251,36 @@ void force_pairs(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const 
       });
 }
 
-// The half-list force pass with one member per work item (PairScatter::member_items): the rows of the
-// member in order, adding into copy 0 of the scatter, then the member's accelerations (and the kick) from
-// the sums, in one launch. The same operations in the same order as force_pairs and the reading launch on
-// one thread.
+// The half-list force pass with one row block of a member per work item (PairScatter::member_items,
+// MemberData::blocks): the rows of the block in order, adding into copy 0 of the scatter, then the block's
+// accelerations (and the kick) from the sums, in one launch. With one block per member these are the same
+// operations in the same order as force_pairs and the reading launch on one thread.
 template <bool Cached, class Box, class ExecutionSpace, class MemorySpace>
 void force_members(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const Fields<MemorySpace>& f,
                    const VectorView<MemorySpace>& vel, const NeighborList<MemorySpace>& nl,
                    const PairScatter<ExecutionSpace>& sc, const bool kick) {
   const Fields<MemorySpace> fields = f;
-  const int n = b.n;
+  const int n = b.n, per_member = b.max_blocks;
   Kokkos::parallel_for(
-      "sph::forces_members", member_item_policy(exec, b.n_tasks),
-      KOKKOS_LAMBDA(const int task) {
-        const int k = b.tasks(task), first = k * n, last = first + n;
+      "sph::forces_members", member_item_policy(exec, b.n_tasks * per_member),
+      KOKKOS_LAMBDA(const int item) {
+        const int k = b.tasks(item / per_member), s = item % per_member;
         const MemberData md = b.members(k);
+        if (s >= md.blocks) return;
+        const RowRange block{k * n + block_start(n, md.blocks, s), k * n + block_start(n, md.blocks, s + 1)};
         const Box box = BoxOf<Box>::make(md);
         const ScatterRow<false> out = sc.template row<false>(0);
-        for (int g = first; g < last; ++g) {
-          const ForceSum s = force_row<kTwoPassRows<MemorySpace>, true, false, Cached, Box>(md, box, fields, vel, nl, g, out);
+        constexpr bool two_pass = kTwoPassRows<MemorySpace>;
+        for (int g = block.first; g < block.last; ++g) {
+          const ForceSum s =
+              md.blocks > 1
+                  ? force_row<two_pass, true, false, Cached, Box, true>(md, box, fields, vel, nl, g, block, out)
+                  : force_row<two_pass, true, false, Cached, Box, false>(md, box, fields, vel, nl, g, block, out);
           out.add(3 * g, s.x);
           out.add(3 * g + 1, s.y);
           out.add(3 * g + 2, s.z);
         }
-        for (int g = first; g < last; ++g) {
+        for (int g = block.first; g < block.last; ++g) {
           const double sum[3] = {sc.take_first(3 * g), sc.take_first(3 * g + 1), sc.take_first(3 * g + 2)};
           finish_acceleration(md, fields, g, sum, kick);
         }
@@ -296,7 +310,7 @@ void compute_accelerations(const ExecutionSpace& exec, const Batch<MemorySpace>&
   if (list.half && scatter.entries() < 3 * static_cast<int>(f.x.extent(0)))
     throw std::logic_error("compute_accelerations: the half list's scatter has fewer than 3 entries per particle");
   if constexpr (std::is_same<MemorySpace, Kokkos::HostSpace>::value) {
-    if (list.half && scatter.member_items(exec, b.n_tasks)) {
+    if (list.half && scatter.member_items(exec, b.block_items, b.blocked)) {
       if (list.has_geometry())
         detail::force_members<true, Box>(exec, b, f, vel, list, scatter, kick);
       else

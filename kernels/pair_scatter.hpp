@@ -8,12 +8,14 @@
 // count and batch. Devices, and hosts with more than kMaxCopies threads, use a single copy updated
 // atomically (the order of the additions, and so the last bits, then vary between runs).
 //
-// A batch of several members can instead run its half-list launches with one member per work item
-// (member_items): a member's particles only pair with each other, so the work item that holds the member
-// is the only one to touch its sums. It adds into copy 0 without atomics, then finishes its particles in
-// the same work item: one launch instead of two, and no pass over the other copies. The rows go in the
-// same order as on one thread, so a member's results are the same bits as the same run alone on one
-// thread, whichever thread runs it.
+// A batch can instead run its half-list launches with one row block of a member per work item
+// (member_items): a member's particles only pair with each other, and a half list built with row blocks
+// (MemberData::blocks, kernels/batch.hpp) holds a pair of two blocks in both rows, so the work item that
+// holds a block is the only one to touch its sums. It adds into copy 0 without atomics, then finishes its
+// particles in the same work item: one launch instead of two, no pass over the other copies, and no
+// thread writes another's particles. The rows of a block go in index order whichever thread runs it, so a
+// member's results depend only on its number of blocks: with one block they are the same bits as the same
+// run alone on one thread, and with S blocks the same bits on any thread count.
 #pragma once
 
 #include <type_traits>
@@ -80,12 +82,14 @@ struct PairScatter {
   KOKKOS_INLINE_FUNCTION ScatterRow<Atomic> row(const int id) const {
     return ScatterRow<Atomic>{&copies(id, 0)};
   }
-  // Whether the half-list launches of a batch of `n_tasks` members run one member per work item: on hosts
-  // with a copy per thread, when the members keep the threads busy: at least 80 % of the threads' time
-  // is work with whole members shared out (ceil(K / T) members for each of T threads). One thread: always.
-  bool member_items(const ExecutionSpace& exec, const int n_tasks) const {
+  // Whether the half-list launches of a batch whose members have `n_tasks` row blocks in all
+  // (Batch::block_items) run one block per work item: on hosts with a copy per thread, always when a member
+  // has more than one block (`blocked`: its results are then the same bits on any thread count), else when
+  // the members keep the threads busy: at least 80 % of the threads' time is work with whole members shared
+  // out (ceil(K / T) members for each of T threads). One thread: always.
+  bool member_items(const ExecutionSpace& exec, const int n_tasks, const bool blocked = false) const {
     if (atomic || n_tasks <= 0 || items == Items::Rows) return false;
-    return items == Items::Members || members_keep_threads_busy(exec.concurrency(), n_tasks);
+    return items == Items::Members || blocked || members_keep_threads_busy(exec.concurrency(), n_tasks);
   }
   static bool members_keep_threads_busy(const int threads, const int n_tasks) {
     const int rounds = (n_tasks + threads - 1) / threads;

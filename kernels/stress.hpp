@@ -43,10 +43,13 @@ struct StateSums {
 // Sums of each task member's state (x, v, rho, P of the same time) into out(k); the pair forces are
 // recomputed from this v, so the dissipative stress belongs to the synchronised state, not to the
 // integrator's predicted velocity. One team per member.
-// The sums of particle g (global index) of member md into s.
+// The sums of particle g (global index) of member k (of n particles, constants md) into s. Each pair counts
+// once: a full list holds it in both rows (weight 1/2 each), a half list in one row, except a pair of two
+// row blocks (MemberData::blocks), which sits in both rows (weight 1/2 each).
 template <class Box, class MemorySpace>
 KOKKOS_INLINE_FUNCTION void add_particle_sums(const MemberData& md, const Box& box, const Fields<MemorySpace>& f,
-                                              const NeighborList<MemorySpace>& nl, const int g, StateSums& s) {
+                                              const NeighborList<MemorySpace>& nl, const int k, const int n,
+                                              const int g, StateSums& s) {
   const SPHParams& p = md.params;
   const double c[3] = {f.v(g, 0), f.v(g, 1), f.v(g, 2) - md.shear_rate * f.x(g, 0)};
   s.kinetic.add_outer(c, c, p.mass);
@@ -57,11 +60,12 @@ KOKKOS_INLINE_FUNCTION void add_particle_sums(const MemberData& md, const Box& b
   s.pressure += f.p(g);
   s.internal_energy += p.mass * p.eos.energy_per_mass(rho_i);
   const double pr_i = f.p_over_rho2(g), ir_i = f.inv_rho(g);
-  const double w = nl.half ? 1.0 : 0.5;
+  const RowRange block = block_range_of(g, k, n, nl.half ? md.blocks : 1);
   const PairConstants pc = pair_constants(p);
   const int count = nl.count(g);
   for (int q = 0; q < count; ++q) {
     const int j = nl.neighbor(g, q);
+    const double w = nl.half && block.contains(j) ? 1.0 : 0.5;
     double d[3] = {f.x(g, 0) - f.x(j, 0), f.x(g, 1) - f.x(j, 1), f.x(g, 2) - f.x(j, 2)};
     double dv[3] = {f.v(g, 0) - f.v(j, 0), f.v(g, 1) - f.v(j, 1), f.v(g, 2) - f.v(j, 2)};
     box.minimum_image(d, dv);
@@ -92,7 +96,7 @@ void reduce_states(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, 
         "sph::stress", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, n),
         KOKKOS_LAMBDA(const int i, StateSums& s) {
           const MemberData md = b.members(k);
-          add_particle_sums(md, BoxOf<Box>::make(md), fields, nl, k * n + i, s);
+          add_particle_sums(md, BoxOf<Box>::make(md), fields, nl, k, n, k * n + i, s);
         },
         JoinReducer<StateSums, Kokkos::HostSpace>(total));
     exec.fence();
@@ -108,7 +112,7 @@ void reduce_states(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, 
         StateSums total;
         Kokkos::parallel_reduce(
             Kokkos::TeamThreadRange(team, n),
-            [&](const int i, StateSums& s) { add_particle_sums(md, box, fields, nl, k * n + i, s); },
+            [&](const int i, StateSums& s) { add_particle_sums(md, box, fields, nl, k, n, k * n + i, s); },
             JoinReducer<StateSums, MemorySpace>(total));
         Kokkos::single(Kokkos::PerTeam(team), [&]() { out(k) = total; });
       });

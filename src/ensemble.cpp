@@ -26,6 +26,24 @@ PairGeometry pair_geometry_from_environment() {
       "SPHSHEAR_PAIR_GEOMETRY = '{}' is not allowed: use auto, keep or recompute (or leave it unset)", value));
 }
 
+int row_blocks_from_environment() {
+  const char* value = std::getenv("SPHSHEAR_ROW_BLOCKS");
+  if (!value || std::string(value).empty() || std::string(value) == "auto") return 0;
+  const std::string text(value);
+  std::size_t used = 0;
+  long blocks = -1;
+  try {
+    blocks = std::stol(text, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used != text.size() || blocks < 1 || blocks > 4096)
+    throw std::invalid_argument(fmt::format(
+        "SPHSHEAR_ROW_BLOCKS = '{}' is not allowed: use auto or a whole number of row blocks from 1 to 4096 "
+        "(or leave it unset)", text));
+  return static_cast<int>(blocks);
+}
+
 Tensor to_tensor(const Tensor3& t, double inv_volume) {
   Tensor out;
   for (int k = 0; k < 9; ++k) out[k] = t.t[k] * inv_volume;
@@ -127,7 +145,11 @@ Ensemble<E>::Ensemble(const std::vector<Config>& configs, Boundary boundary, con
   if (half_) {
     density_scatter_ = PairScatter<E>(exec_, K * n_, "sph::density_scatter");
     force_scatter_ = PairScatter<E>(exec_, 3 * K * n_, "sph::force_scatter");
+    // Row blocks need the launches by blocks: host backends with a copy of the sums per thread.
+    if (!density_scatter_.atomic) max_row_blocks_ = std::min(exec_.concurrency(), n_);
   }
+  if (const int blocks = row_blocks_from_environment(); blocks > 1 && half_ && !density_scatter_.atomic)
+    set_row_blocks(std::min(blocks, n_));
 
   // Lattice at rest.
   for (int k = 0; k < K; ++k) {
@@ -150,6 +172,32 @@ double Ensemble<E>::offset(int k) const {
   if (boundary_ == Boundary::Periodic) return 0.0;
   const double gamma = strain(k);
   return members_[k].derived.L * (gamma - std::floor(gamma));
+}
+
+template <class E>
+void Ensemble<E>::set_row_blocks(int blocks) {
+  if (blocks < 0 || blocks > n_)
+    throw std::invalid_argument(fmt::format("set_row_blocks: {} blocks is not allowed: use 0 (automatic) to {} "
+                                            "(the particles of a member)", blocks, n_));
+  if (blocks > 1 && (!half_ || density_scatter_.atomic))
+    throw std::invalid_argument(fmt::format("set_row_blocks: {} blocks need half lists on a host backend "
+                                            "(run.pair_list = \"half\" or \"auto\" on the CPU)", blocks));
+  row_blocks_ = blocks;
+  max_row_blocks_ = std::max(max_row_blocks_, blocks);
+}
+
+// Automatic: one block per member while the members alone keep the threads busy
+// (PairScatter::members_keep_threads_busy), else the fewest blocks per member that do, at most one per
+// thread. Each block's work item writes only its own particles, and a pair of two blocks is computed in
+// both rows (about 15 % more pair terms for two blocks of a fresh 1000-particle lattice).
+template <class E>
+int Ensemble<E>::next_row_blocks() const {
+  if (row_blocks_ > 0) return row_blocks_;
+  if (max_row_blocks_ <= 1) return 1;
+  const int threads = exec_.concurrency(), active = std::max(n_active(), 1);
+  for (int S = 1; S < max_row_blocks_; ++S)
+    if (PairScatter<E>::members_keep_threads_busy(threads, active * S)) return S;
+  return max_row_blocks_;
 }
 
 template <class E>
@@ -194,6 +242,7 @@ void Ensemble<E>::write_member_table() {
     d.strain_since_build = m.rate * m.dt * static_cast<double>(m.step - m.build_step);
     d.pair_range = m.pair_range;
     d.strain_since_filter = m.rate * m.dt * static_cast<double>(m.step - m.filter_step);
+    d.blocks = m.blocks;
     table_host_(k) = d;
   }
   Kokkos::deep_copy(exec_, table_, table_host_);
@@ -210,12 +259,32 @@ Batch<typename E::memory_space> Ensemble<E>::batch_of(const std::vector<int>& me
   b.members = table_;
   b.tasks = storage;
   b.n_tasks = static_cast<int>(members.size());
+  b.max_blocks = max_row_blocks_;  // a rebuild in the same step may change a member's blocks
+  count_blocks(b, members);
   return b;
+}
+
+// The row blocks of the batch's members now (after a rebuild, which may have changed them).
+template <class E>
+void Ensemble<E>::count_blocks(Batch<memory_space>& b, const std::vector<int>& members) const {
+  b.block_items = 0;
+  b.blocked = false;
+  for (int k : members) {
+    b.block_items += members_[k].blocks;
+    b.blocked = b.blocked || members_[k].blocks > 1;
+  }
 }
 
 template <class E>
 void Ensemble<E>::rebuild_lists(const std::vector<int>& members) {
   if (members.empty()) return;
+  const int blocks = next_row_blocks();
+  bool changed = false;
+  for (int k : members) {
+    changed = changed || members_[k].blocks != blocks;
+    members_[k].blocks = blocks;
+  }
+  if (changed) write_member_table();
   const Batch<memory_space> b = batch_of(members, rebuild_storage_);
   build_cell_list(exec_, b, size(), grid_, f_.x, cells_);
   with_box([&](auto box) { build_neighbor_list<decltype(box)>(exec_, b, f_.x, cells_, stored_, f_.x_ref); });
@@ -241,11 +310,13 @@ std::vector<int> Ensemble<E>::update_lists(const std::vector<int>& members, bool
     // D and D_f of every member, from the kick_drift launch of this step (kick_drift_and_displacement).
     auto disp = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), displacement_);
     auto disp_filter = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), displacement_filter_);
+    const int blocks = next_row_blocks();
     for (int k : members) {
       const Member& m = members_[k];
       const double e = m.rate * m.dt * static_cast<double>(m.step - m.build_step);
       const double e_filter = m.rate * m.dt * static_cast<double>(m.step - m.filter_step);
-      if (needs_rebuild(m.pair_range, m.list_cutoff, e, disp(k))) {
+      // A change of the row blocks (the active members or set_row_blocks) takes a rebuild now.
+      if (m.blocks != blocks || needs_rebuild(m.pair_range, m.list_cutoff, e, disp(k))) {
         rebuild.push_back(k);
         refilter.push_back(k);
       } else if (needs_rebuild(m.params.cutoff(), m.pair_range, e_filter, disp_filter(k))) {
@@ -283,8 +354,10 @@ template <class E>
 void Ensemble<E>::prepare() {
   write_member_table();
   const std::vector<int> all = all_members();
-  const Batch<memory_space> b = batch_of(all, task_storage_);
-  exact_lists_and_density(b, update_lists(all, true), false);
+  Batch<memory_space> b = batch_of(all, task_storage_);
+  const std::vector<int> refilter = update_lists(all, true);
+  count_blocks(b, all);
+  exact_lists_and_density(b, refilter, false);
   // Auto: from the size the pair lists have now that they are filled (the next density pass allocates it).
   exact_.keep_geometry = keep_pair_geometry(geometry_mode_, static_cast<double>(exact_.counts.extent(0)),
                                             exact_.capacity, exec_.concurrency(), is_host_backend<E>());
@@ -298,7 +371,7 @@ void Ensemble<E>::step() {
   if (members.empty()) return;
   for (int k : members) ++members_[k].step;
   write_member_table();  // offsets at the new time, for the remap and the pair geometry
-  const Batch<memory_space> b = batch_of(members, task_storage_);
+  Batch<memory_space> b = batch_of(members, task_storage_);
   // With a skin the rebuild test runs in the kick_drift launch (its time counts as kick_drift's).
   const bool measure = skin_ != 0.0;
   timed(exec_, timer_ ? &timer_->kick_drift : nullptr, [&] {
@@ -309,7 +382,9 @@ void Ensemble<E>::step() {
     else
       kick_drift(exec_, b, f_);
   });
-  exact_lists_and_density(b, update_lists(members, false), true);
+  const std::vector<int> refilter = update_lists(members, false);
+  count_blocks(b, members);
+  exact_lists_and_density(b, refilter, true);
   timed(exec_, timer_ ? &timer_->forces : nullptr, [&] {
     with_box([&](auto box) { compute_accelerations<decltype(box)>(exec_, b, f_, f_.v_pred, exact_, true, force_scatter_); });
   });
@@ -428,8 +503,10 @@ Snapshot Ensemble<E>::snapshot(int k) {
 template <class E>
 std::vector<std::vector<int>> Ensemble<E>::neighbor_sets(int k) {
   write_member_table();
-  const Batch<memory_space> b = batch_of({k}, task_storage_);
-  exact_lists_and_density(b, update_lists({k}, true), false);  // the same densities again, same positions
+  Batch<memory_space> b = batch_of({k}, task_storage_);
+  const std::vector<int> refilter = update_lists({k}, true);
+  count_blocks(b, {k});
+  exact_lists_and_density(b, refilter, false);  // the same densities again, same positions
   return current_neighbor_sets(k);
 }
 
@@ -456,7 +533,8 @@ std::vector<std::vector<int>> Ensemble<E>::current_neighbor_sets(int k) const {
         le.minimum_image(d);
       if (!(d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < cut * cut)) continue;
       out[i].push_back(j);
-      if (exact_.half) out[j].push_back(i);  // a half list holds (i, j) once (half_list_owns)
+      // A half list holds (i, j) once, except a pair of two row blocks, which sits in both rows.
+      if (exact_.half && block_range_of(g, k, n_, m.blocks).contains(jg)) out[j].push_back(i);
     }
   }
   for (auto& row : out) std::sort(row.begin(), row.end());

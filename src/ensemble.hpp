@@ -50,6 +50,9 @@ Tensor to_tensor(const Tensor3& t, double inv_volume);
 // The environment variable SPHSHEAR_PAIR_GEOMETRY = auto | keep | recompute chooses (default auto).
 enum class PairGeometry { Auto, Keep, Recompute };
 PairGeometry pair_geometry_from_environment();  // throws std::invalid_argument for another value
+// SPHSHEAR_ROW_BLOCKS: unset, empty or "auto" (0: automatic), or a whole number of row blocks >= 1
+// (Ensemble::set_row_blocks); throws std::invalid_argument for another value.
+int row_blocks_from_environment();
 constexpr double kGeometryBytesPerThread = 16.0 * 1024 * 1024;
 
 // The pair skin of the pair list filtered from a stored list of skin `skin` (both in units of h): the pair
@@ -125,6 +128,13 @@ class Ensemble {
   // One velocity Verlet step of every active member.
   void step();
   void set_step_timer(StepTimer* timer) { timer_ = timer; }
+  // Row blocks of the half lists (MemberData::blocks, kernels/batch.hpp): 0 (the default) chooses them
+  // from the threads and the active members (next_row_blocks); S > 0 fixes them (half lists on host
+  // backends only; 1 = none). A member whose blocks differ from the chosen ones is rebuilt at its next
+  // step. A member's results depend on its blocks, not on the thread count.
+  void set_row_blocks(int blocks);
+  // The row blocks of member k's current lists.
+  int row_blocks(int k) const { return members_[k].blocks; }
 
   // ---- Measurement (on the synchronised state) ----
   std::vector<StateSums> sums(const std::vector<int>& members);
@@ -156,12 +166,16 @@ class Ensemble {
     std::int64_t builds = 0;
     std::int64_t filter_step = 0;
     std::int64_t filters = 0;
+    int blocks = 1;  // row blocks of its current lists (MemberData::blocks)
     bool active = true;
   };
+  // The row blocks for the next rebuild (set_row_blocks).
+  int next_row_blocks() const;
   template <class F>
   void with_box(F&& f) const;
   void write_member_table();
   Batch<memory_space> batch_of(const std::vector<int>& members, IndexView<memory_space>& storage);
+  void count_blocks(Batch<memory_space>& b, const std::vector<int>& members) const;
   // The members whose pair lists are due, after rebuilding the stored lists that are (from the
   // displacements of the step's kick_drift launch unless force or skin 0).
   std::vector<int> update_lists(const std::vector<int>& members, bool force);
@@ -177,6 +191,8 @@ class Ensemble {
   CellGrid grid_{};  // cells of the stored list (the same for every member)
   double skin_ = 0.0;  // in units of h
   bool half_ = false;  // half neighbour lists (run.pair_list, uses_half_list)
+  int row_blocks_ = 0;  // set_row_blocks (0: automatic)
+  int max_row_blocks_ = 1;  // the most row blocks a member can get (threads on hosts with half lists, else 1)
   PairGeometry geometry_mode_ = PairGeometry::Auto;
   StepTimer* timer_ = nullptr;
 

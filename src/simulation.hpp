@@ -61,6 +61,9 @@ class Simulation {
   double offset() const { return ens_.offset(0); }
   std::int64_t list_builds() const { return ens_.list_builds(0); }
   void set_step_timer(StepTimer* timer) { ens_.set_step_timer(timer); }
+  // Row blocks of the half list (Ensemble::set_row_blocks; 0: automatic), from the next rebuild on.
+  void set_row_blocks(int blocks) { ens_.set_row_blocks(blocks); }
+  int row_blocks() const { return ens_.row_blocks(0); }
 
   // ---- Measurement (all on the synchronised state: positions and velocities of the same time) ----
   StateSums sums() { return ens_.sums(0); }

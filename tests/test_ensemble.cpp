@@ -85,10 +85,11 @@ void expect_members_equal_runs_alone(const std::string& pair_list) {
       if (k != 1 || step <= 40) alone[k].step();
   }
   // A full list gathers each particle's sums in its own work item: the same arithmetic in the same order
-  // whatever the batch, bit for bit. A half list scatters the partner's share into one copy per thread
-  // (kernels/pair_scatter.hpp); which thread handles a particle depends on the batch's size, so on more than
-  // one thread the copies add the same terms in another grouping: round-off (about 1e-16 relative per sum),
-  // which 120 steps amplify to at most about 1e-13 here. On one thread the order is the same: bit for bit.
+  // whatever the batch, bit for bit. A half list's row blocks (MemberData::blocks) follow the threads and
+  // the active members: on two threads the ensemble's members take two blocks while three are active and
+  // one once two are (a rebuild each time that changes), the runs alone two. Other blocks add the same
+  // terms in another grouping: round-off (about 1e-16 relative per sum), which 120 steps amplify to at
+  // most about 1e-13 here. On one thread every run has one block: bit for bit.
   const bool exact = pair_list == "full" || E().concurrency() == 1;
   for (int k = 0; k < 3; ++k) {
     SCOPED_TRACE(k);
@@ -98,7 +99,12 @@ void expect_members_equal_runs_alone(const std::string& pair_list) {
     EXPECT_LE(max_abs_diff(ens.positions(k), alone[k].positions()), exact ? 0.0 : 1e-12 * d.L);
     EXPECT_LE(max_abs_diff(ens.velocities(k), alone[k].velocities()), exact ? 0.0 : 1e-11 * v_scale);
     EXPECT_LE(max_abs_diff(ens.densities(k), alone[k].densities()), exact ? 0.0 : 1e-13 * configs[k].fluid.rho0);
-    EXPECT_EQ(ens.list_builds(k), alone[k].list_builds());
+    if (exact || pair_list == "full") {
+      EXPECT_EQ(ens.list_builds(k), alone[k].list_builds());
+    } else {  // up to two rebuilds for a change of the blocks
+      EXPECT_GE(ens.list_builds(k), alone[k].list_builds());
+      EXPECT_LE(ens.list_builds(k), alone[k].list_builds() + 2);
+    }
     // Stress sums: one team per member in the ensemble; alone, a member may get all threads, which changes
     // the order of the reduction (round-off only; equal on one thread).
     const sph::StateSums a = ens.sums(k), b = alone[k].sums();
@@ -160,6 +166,112 @@ TEST(EnsembleMemberItems, OpenMPMembersEqualRunsAloneOnSerial) {
     EXPECT_EQ(max_abs_diff(ens.densities(k), alone[k].densities()), 0.0);
     EXPECT_EQ(max_abs_diff(ens.pressures(k), alone[k].pressures()), 0.0);
   }
+}
+
+// Row blocks (MemberData::blocks): each block's work item writes only its own particles and runs its rows in
+// index order, so a run with S blocks gives the same bits on any thread count: OpenMP (however many threads)
+// against Serial, for S = 2 and 3, through rebuilds and filters. S blocks differ from the classic half list
+// (one block) at round-off only: a pair of two blocks is computed in both rows, with the same terms.
+TEST(RowBlocks, SameBitsOnAnyThreadCount) {
+  sph::Config c = three_members()[0];
+  c.run.pair_list = "half";
+  const sph::Derived d = sph::derive(c);
+  sph::Simulation<Kokkos::Serial> classic = start<Kokkos::Serial>(c, 31);
+  EXPECT_EQ(classic.row_blocks(), 1);
+  for (int step = 1; step <= 150; ++step) classic.step();
+  for (const int blocks : {2, 3}) {
+    SCOPED_TRACE(::testing::Message() << blocks << " row blocks");
+    sph::Simulation<Kokkos::Serial> serial = start<Kokkos::Serial>(c, 31);
+    sph::Simulation<Kokkos::OpenMP> openmp = start<Kokkos::OpenMP>(c, 31);
+    serial.set_row_blocks(blocks);
+    openmp.set_row_blocks(blocks);
+    serial.prepare();
+    openmp.prepare();
+    for (int step = 1; step <= 150; ++step) {
+      serial.step();
+      openmp.step();
+    }
+    EXPECT_EQ(serial.row_blocks(), blocks);
+    EXPECT_EQ(openmp.row_blocks(), blocks);
+    EXPECT_GT(openmp.list_builds(), 2);
+    EXPECT_EQ(openmp.list_builds(), serial.list_builds());
+    EXPECT_EQ(max_abs_diff(openmp.positions(), serial.positions()), 0.0);
+    EXPECT_EQ(max_abs_diff(openmp.velocities(), serial.velocities()), 0.0);
+    EXPECT_EQ(max_abs_diff(openmp.accelerations(), serial.accelerations()), 0.0);
+    EXPECT_EQ(max_abs_diff(openmp.densities(), serial.densities()), 0.0);
+    EXPECT_EQ(max_abs_diff(openmp.pressures(), serial.pressures()), 0.0);
+    EXPECT_EQ(classic.list_builds() + 1, serial.list_builds());  // + the build of the second prepare()
+    EXPECT_LE(max_abs_diff(serial.positions(), classic.positions()), 1e-12 * d.L);
+    EXPECT_LE(max_abs_diff(serial.velocities(), classic.velocities()), 1e-11 * c.shear.shear_rate * d.L);
+    EXPECT_LE(max_abs_diff(serial.densities(), classic.densities()), 1e-13 * c.fluid.rho0);
+    // The stress sums count a pair of two blocks half in each row: the same sums to round-off.
+    const sph::StateSums a = serial.sums(), b = classic.sums();
+    for (int q = 0; q < 9; ++q) {
+      SCOPED_TRACE(q);
+      EXPECT_NEAR(a.potential.t[q], b.potential.t[q], 1e-10 * std::fabs(b.potential.t[0]));
+      EXPECT_NEAR(a.dissipative.t[q], b.dissipative.t[q], 1e-10 * std::fabs(b.dissipative.t[2]));
+    }
+    EXPECT_NEAR(a.dissipation, b.dissipation, 1e-10 * std::fabs(b.dissipation));
+    EXPECT_GT(b.dissipation, 0.0);
+    // Newton's third law holds bit for bit for a pair of two blocks too (the pair terms are symmetric in
+    // (i, j)), so the peculiar momentum stays at round-off.
+    const double p_scale = d.mass * c.shear.shear_rate * d.L * d.n_particles;
+    for (int a2 = 0; a2 < 3; ++a2) EXPECT_LE(std::fabs(a.momentum_peculiar[a2]), 1e-12 * p_scale);
+    // The neighbour sets, unfolded by the blocks' rule (each pair once per particle).
+    const auto sets = serial.neighbor_sets();
+    EXPECT_EQ(sets, openmp.neighbor_sets());
+    std::size_t entries = 0;
+    for (const auto& row : sets) {
+      entries += row.size();
+      EXPECT_TRUE(std::adjacent_find(row.begin(), row.end()) == row.end());
+    }
+    EXPECT_GT(entries, 20u * sets.size());
+  }
+}
+
+// In an ensemble the blocks follow the active members (Ensemble::next_row_blocks): two members on two
+// threads take one block each; once one has finished, the other is rebuilt with two blocks at its next
+// step. Its results are the same bits as a Serial run that switches to two blocks at the same step.
+TEST(RowBlocks, FollowTheActiveMembers) {
+  if (Kokkos::OpenMP().concurrency() != 2) GTEST_SKIP() << "written for 2 threads";
+  std::vector<sph::Config> configs = three_members();
+  configs.resize(2);
+  for (auto& c : configs) c.run.pair_list = "half";
+  sph::Ensemble<Kokkos::OpenMP> ens(configs);
+  sph::Simulation<Kokkos::Serial> alone = start<Kokkos::Serial>(configs[0], 5);
+  sph::Simulation<Kokkos::Serial> other = start<Kokkos::Serial>(configs[1], 6);
+  ens.set_state(0, alone.positions(), alone.velocities());
+  ens.set_state(1, other.positions(), other.velocities());
+  ens.prepare();
+  EXPECT_EQ(ens.row_blocks(0), 1);
+  for (int step = 1; step <= 150; ++step) {
+    if (step == 51) {
+      ens.set_active(1, false);
+      alone.set_row_blocks(2);  // rebuilt at its next step, as the ensemble's member 0
+    }
+    ens.step();
+    alone.step();
+  }
+  EXPECT_EQ(ens.row_blocks(0), 2);
+  EXPECT_EQ(ens.row_blocks(1), 1);
+  EXPECT_EQ(alone.row_blocks(), 2);
+  EXPECT_EQ(ens.list_builds(0), alone.list_builds());
+  EXPECT_EQ(max_abs_diff(ens.positions(0), alone.positions()), 0.0);
+  EXPECT_EQ(max_abs_diff(ens.velocities(0), alone.velocities()), 0.0);
+  EXPECT_EQ(max_abs_diff(ens.accelerations(0), alone.accelerations()), 0.0);
+  EXPECT_EQ(max_abs_diff(ens.densities(0), alone.densities()), 0.0);
+}
+
+TEST(RowBlocks, BadValuesAreRefused) {
+  sph::Config c = three_members()[0];
+  c.run.pair_list = "half";
+  sph::Simulation<Kokkos::Serial> sim(c);
+  EXPECT_THROW(sim.set_row_blocks(-1), std::invalid_argument);
+  EXPECT_THROW(sim.set_row_blocks(1001), std::invalid_argument);
+  c.run.pair_list = "full";
+  sph::Simulation<Kokkos::Serial> full(c);
+  EXPECT_THROW(full.set_row_blocks(2), std::invalid_argument);
+  EXPECT_NO_THROW(full.set_row_blocks(1));
 }
 #endif
 

@@ -58,10 +58,12 @@ std::vector<std::vector<Pair>> brute_force(const std::vector<double>& x, const s
 
 // The pairs of the cell list's neighbour list, each row sorted by j. A half list (each pair once, in one of
 // its two rows: the stencil's half shell) is unfolded: (i, j) also goes into row j as (j, i), with -d and -dv.
+// With row blocks (MemberData::blocks) a pair of two blocks is held in both rows and is not unfolded; the
+// rows' padding is checked too.
 template <class E>
 std::vector<std::vector<Pair>> cell_list_pairs(const std::vector<double>& x, const std::vector<double>& v, double L,
                                                double delta, double jump, double cutoff, int* nc_out,
-                                               const bool half = false) {
+                                               const bool half = false, const int blocks = 1) {
   using M = typename E::memory_space;
   const int n = static_cast<int>(x.size() / 3);
   sph::VectorView<M> xd("x", n);
@@ -75,21 +77,32 @@ std::vector<std::vector<Pair>> cell_list_pairs(const std::vector<double>& x, con
   list.half = half;
   E exec;
   sph::build_cell_list(exec, L, cutoff, xd, cells);
-  sph::build_neighbor_list(exec, box, cutoff, xd, cells, list);
+  if (blocks == 1) {
+    sph::build_neighbor_list(exec, box, cutoff, xd, cells, list);
+  } else {
+    sph::MemberData m = sph::member_geometry(box, cutoff);
+    m.blocks = blocks;
+    sph::VectorView<M> x_ref("x_ref", n);
+    sph::build_neighbor_list<sph::LeesEdwardsBox>(exec, sph::single_member_batch<M>(m, n), xd, cells, list, x_ref);
+  }
   exec.fence();
   *nc_out = cells.nc;
   auto counts = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), list.counts);
   auto nb = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), list.neighbors);
+  EXPECT_EQ(list.capacity % sph::kRowPad, 0);
   std::vector<std::vector<Pair>> out(n);
   for (int i = 0; i < n; ++i) {
+    const sph::RowRange block = sph::block_range_of(i, 0, n, half ? blocks : 1);
     for (int p = 0; p < counts(i); ++p) {
       const int j = nb(i, p);
       Pair q{j, {x[3 * i] - x[3 * j], x[3 * i + 1] - x[3 * j + 1], x[3 * i + 2] - x[3 * j + 2]},
              {v[3 * i] - v[3 * j], v[3 * i + 1] - v[3 * j + 1], v[3 * i + 2] - v[3 * j + 2]}};
       box.minimum_image(q.d, q.dv);
       out[i].push_back(q);
-      if (half) out[j].push_back(Pair{i, {-q.d[0], -q.d[1], -q.d[2]}, {-q.dv[0], -q.dv[1], -q.dv[2]}});
+      if (half && block.contains(j)) out[j].push_back(Pair{i, {-q.d[0], -q.d[1], -q.d[2]}, {-q.dv[0], -q.dv[1], -q.dv[2]}});
     }
+    for (int p = counts(i); counts(i) > 0 && p < list.capacity && p % sph::kRowPad != 0; ++p)
+      EXPECT_EQ(nb(i, p), nb(i, counts(i) - 1)) << "padding of row " << i;
   }
   for (auto& row : out) std::sort(row.begin(), row.end(), [](const Pair& a, const Pair& b) { return a.j < b.j; });
   return out;
@@ -146,6 +159,15 @@ TYPED_TEST(Neighbors, CellListEqualsBruteForceLeesEdwards) {
       int nc_half = 0;
       expect_same(cell_list_pairs<TypeParam>(x, v, c.L, delta, jump, c.cutoff, &nc_half, true), brute, c.L,
                   "Lees-Edwards, half list");
+      // With row blocks (host backends): a pair within a block once, a pair of two blocks in both rows;
+      // unfolded as such, the same pairs again (a pair of two blocks missing its mirror, or a pair within
+      // a block held twice, changes a row's size).
+      if (std::is_same<typename TypeParam::memory_space, Kokkos::HostSpace>::value)
+        for (const int blocks : {2, 3, 7}) {
+          SCOPED_TRACE(::testing::Message() << blocks << " row blocks");
+          expect_same(cell_list_pairs<TypeParam>(x, v, c.L, delta, jump, c.cutoff, &nc_half, true, blocks), brute,
+                      c.L, "Lees-Edwards, half list with row blocks");
+        }
     }
   }
 }
@@ -194,7 +216,7 @@ struct RandomCell {
   sph::CellList<M> cells;
   sph::NeighborList<M> stored;
 
-  RandomCell(const bool half, const unsigned seed) : x(3 * n), v(3 * n) {
+  RandomCell(const bool half, const unsigned seed, const int blocks = 1) : x(3 * n), v(3 * n) {
     std::mt19937_64 gen(seed);
     std::uniform_real_distribution<double> u(-0.5, 0.5);
     for (double& xa : x) xa = L * u(gen);
@@ -207,6 +229,7 @@ struct RandomCell {
     params.eos = sph::TaitEOS{0.7, 2.0, 7.0};
     md = sph::member_geometry(box, range);
     md.params = params;
+    md.blocks = blocks;
     batch = sph::single_member_batch<M>(md, n);
     auto xh = Kokkos::create_mirror_view(f.x);
     auto vh = Kokkos::create_mirror_view(f.v);
@@ -361,6 +384,7 @@ void expect_two_pass_rows_equal_single_loop(const bool half) {
   c.exec.fence();
   ASSERT_TRUE(pairs.has_geometry());
   const double ih = 1.0 / c.h;
+  const sph::RowRange all{0, n};  // one row block: every partner gets its share
   // Density rows with the geometry stored into two separate lists.
   sph::NeighborList<M> list[2] = {pairs, pairs};
   std::vector<double> sums[2], shares[2];
@@ -369,8 +393,8 @@ void expect_two_pass_rows_equal_single_loop(const bool half) {
     shares[pass].assign(n, 0.0);
     const sph::ScatterRow<false> out{shares[pass].data()};
     for (int g = 0; g < n; ++g)
-      sums[pass].push_back(pass == 0 ? sph::detail::density_row<false, true, false, true, Box>(c.box, ih, c.f.x, list[0], g, out, 0.0)
-                                     : sph::detail::density_row<true, true, false, true, Box>(c.box, ih, c.f.x, list[1], g, out, 0.0));
+      sums[pass].push_back(pass == 0 ? sph::detail::density_row<false, true, false, true, Box>(c.box, ih, c.f.x, list[0], g, all, out, 0.0)
+                                     : sph::detail::density_row<true, true, false, true, Box>(c.box, ih, c.f.x, list[1], g, all, out, 0.0));
   }
   long entries = 0;
   for (int g = 0; g < n; ++g) {
@@ -392,11 +416,11 @@ void expect_two_pass_rows_equal_single_loop(const bool half) {
       for (int g = 0; g < n; ++g) {
         sph::detail::ForceSum s;
         if (cached)
-          s = pass == 0 ? sph::detail::force_row<false, true, false, true, Box>(c.md, c.box, c.f, c.f.v_pred, pairs, g, out)
-                        : sph::detail::force_row<true, true, false, true, Box>(c.md, c.box, c.f, c.f.v_pred, pairs, g, out);
+          s = pass == 0 ? sph::detail::force_row<false, true, false, true, Box>(c.md, c.box, c.f, c.f.v_pred, pairs, g, all, out)
+                        : sph::detail::force_row<true, true, false, true, Box>(c.md, c.box, c.f, c.f.v_pred, pairs, g, all, out);
         else
-          s = pass == 0 ? sph::detail::force_row<false, true, false, false, Box>(c.md, c.box, c.f, c.f.v_pred, pairs, g, out)
-                        : sph::detail::force_row<true, true, false, false, Box>(c.md, c.box, c.f, c.f.v_pred, pairs, g, out);
+          s = pass == 0 ? sph::detail::force_row<false, true, false, false, Box>(c.md, c.box, c.f, c.f.v_pred, pairs, g, all, out)
+                        : sph::detail::force_row<true, true, false, false, Box>(c.md, c.box, c.f, c.f.v_pred, pairs, g, all, out);
         rows[pass].push_back(s);
       }
     }
@@ -430,14 +454,16 @@ TYPED_TEST(Neighbors, TwoPassRowsEqualSingleLoopHalfList) { two_pass_rows_test<T
 // the kick. On one thread the rows run in the same order in both, so the results are the same bits; on more
 // threads the rows' sums are split among the threads' copies, which changes the grouping of the additions
 // (round-off only). GPU backends scatter atomically and never use member items: both runs take the rows.
+// With row blocks (MemberData::blocks) the rows skip the scatter of a pair of two blocks, which the
+// partner's row holds too, and the work items are the blocks: the same again.
 template <class E>
-void expect_member_items_equal_rows() {
+void expect_member_items_equal_rows(const int blocks = 1) {
   using M = typename E::memory_space;
   using Box = sph::LeesEdwardsBox;
   constexpr int n = RandomCell<E>::n;
   std::vector<double> rho[2], p[2], a[2], v[2], geometry[2];
   for (int form = 0; form < 2; ++form) {
-    RandomCell<E> c(true, 43);
+    RandomCell<E> c(true, 43, blocks);
     sph::PairScatter<E> density_scatter(c.exec, n, "d"), force_scatter(c.exec, 3 * n, "f");
     const auto items = form == 0 ? sph::PairScatter<E>::Items::Rows : sph::PairScatter<E>::Items::Members;
     density_scatter.items = force_scatter.items = items;
@@ -488,6 +514,11 @@ void expect_member_items_equal_rows() {
 }
 
 TYPED_TEST(Neighbors, MemberItemsEqualRowsHalfList) { expect_member_items_equal_rows<TypeParam>(); }
+TYPED_TEST(Neighbors, MemberItemsEqualRowsHalfListRowBlocks) {
+  if (!std::is_same<typename TypeParam::memory_space, Kokkos::HostSpace>::value)
+    GTEST_SKIP() << "row blocks are a host code path";
+  expect_member_items_equal_rows<TypeParam>(3);
+}
 
 // kick_drift_and_displacement (on host backends: blocks of particles through kick_drift_block) against the
 // per-particle form that GPUs run (kick_drift_particle, then squared_displacement), bit for bit: positions,
