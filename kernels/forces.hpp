@@ -101,8 +101,9 @@ KOKKOS_INLINE_FUNCTION double pair_vectors(const Box& box, const VectorView<Memo
 // with `kick`, also v_i += a_i dt/2 (v holds the half-step velocity then; no other particle reads it here).
 // With a full list one launch gathers every pair twice. With a half list (list.half) a pair launch adds f_ij
 // to i and f_ji = -f_ij to j through `scatter` (at least 3 K n entries), then a launch reads the sums (or one
-// launch with a member per work item, PairScatter::member_items): the pair
-// coefficient is symmetric in (i, j) bit for bit, so Newton's third law holds exactly. A list that kept its
+// launch with a row block per work item, PairScatter::member_items): the pair coefficient is symmetric in
+// (i, j) bit for bit, so Newton's third law holds exactly, also for a pair of two row blocks, which both
+// rows compute. A list that kept its
 // pair geometry (NeighborList::has_geometry, from filter_and_density at these positions) is read instead of
 // recomputing the pair vectors.
 template <class MemorySpace>
@@ -271,15 +272,19 @@ void force_members(const ExecutionSpace& exec, const Batch<MemorySpace>& b, cons
         const Box box = BoxOf<Box>::make(md);
         const ScatterRow<false> out = sc.template row<false>(0);
         constexpr bool two_pass = kTwoPassRows<MemorySpace>;
-        for (int g = block.first; g < block.last; ++g) {
-          const ForceSum s =
-              md.blocks > 1
-                  ? force_row<two_pass, true, false, Cached, Box, true>(md, box, fields, vel, nl, g, block, out)
-                  : force_row<two_pass, true, false, Cached, Box, false>(md, box, fields, vel, nl, g, block, out);
-          out.add(3 * g, s.x);
-          out.add(3 * g + 1, s.y);
-          out.add(3 * g + 2, s.z);
-        }
+        auto rows = [&](auto blocked) {
+          for (int g = block.first; g < block.last; ++g) {
+            const ForceSum s =
+                force_row<two_pass, true, false, Cached, Box, decltype(blocked)::value>(md, box, fields, vel, nl, g, block, out);
+            out.add(3 * g, s.x);
+            out.add(3 * g + 1, s.y);
+            out.add(3 * g + 2, s.z);
+          }
+        };
+        if (md.blocks > 1)
+          rows(std::true_type{});
+        else
+          rows(std::false_type{});
         for (int g = block.first; g < block.last; ++g) {
           const double sum[3] = {sc.take_first(3 * g), sc.take_first(3 * g + 1), sc.take_first(3 * g + 2)};
           finish_acceleration(md, fields, g, sum, kick);

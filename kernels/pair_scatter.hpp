@@ -2,13 +2,15 @@
 // its own sum and scatters the partner's share to j. PairScatter holds the scattered sums between the pair
 // launch and the launch that reads them.
 //
-// Host backends (few threads) use one copy of the sums per thread (the thread's UniqueToken), so the pair
-// launch needs no atomics; the reading launch adds the copies in a fixed order (copy 0, 1, ...) and sets
-// them back to zero. With a static schedule the result is then the same from run to run for a given thread
-// count and batch. Devices, and hosts with more than kMaxCopies threads, use a single copy updated
-// atomically (the order of the additions, and so the last bits, then vary between runs).
+// Launches by rows (devices; on hosts only when members of one row block leave threads idle, e.g.
+// set_row_blocks(1) for a lone member on two threads, or when asked, Items::Rows): host backends (few
+// threads) use one copy of the sums per thread (the thread's UniqueToken), so the pair launch needs no
+// atomics; the reading launch adds the copies in a fixed order (copy 0, 1, ...) and sets them back to zero.
+// With a static schedule the result is then the same from run to run for a given thread count and batch.
+// Devices, and hosts with more than kMaxCopies threads, use a single copy updated atomically (the order of
+// the additions, and so the last bits, then vary between runs).
 //
-// A batch can instead run its half-list launches with one row block of a member per work item
+// Host backends normally run the half-list launches with one row block of a member per work item
 // (member_items): a member's particles only pair with each other, and a half list built with row blocks
 // (MemberData::blocks, kernels/batch.hpp) holds a pair of two blocks in both rows, so the work item that
 // holds a block is the only one to touch its sums. It adds into copy 0 without atomics, then finishes its

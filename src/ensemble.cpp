@@ -148,8 +148,12 @@ Ensemble<E>::Ensemble(const std::vector<Config>& configs, Boundary boundary, con
     // Row blocks need the launches by blocks: host backends with a copy of the sums per thread.
     if (!density_scatter_.atomic) max_row_blocks_ = std::min(exec_.concurrency(), n_);
   }
-  if (const int blocks = row_blocks_from_environment(); blocks > 1 && half_ && !density_scatter_.atomic)
-    set_row_blocks(std::min(blocks, n_));
+  if (const int blocks = row_blocks_from_environment(); blocks > 1 && half_ && !density_scatter_.atomic) {
+    if (blocks > n_)
+      throw std::invalid_argument(fmt::format("SPHSHEAR_ROW_BLOCKS = {} is more row blocks than the {} particles "
+                                              "of a member", blocks, n_));
+    set_row_blocks(blocks);
+  }
 
   // Lattice at rest.
   for (int k = 0; k < K; ++k) {
