@@ -225,12 +225,22 @@ void density_members(const ExecutionSpace& exec, const Batch<MemorySpace>& b, co
         const double ih = 1.0 / md.params.h;
         const ScatterRow<false> out = sc.template row<false>(0);
         constexpr bool two_pass = kTwoPassRows<MemorySpace>;
-        if (md.blocks > 1)
+        const int id = sc.acquire();
+        // With row blocks, the positions of the member from a mirror copied here (PairScatter::mirrors;
+        // the same values, so the same bits).
+        double* const mirror = md.blocks > 1 ? sc.mirror(id, 3 * static_cast<std::size_t>(x.extent(0))) : nullptr;
+        if (mirror) {
+          for (int e = 3 * k * n; e < 3 * (k + 1) * n; ++e) mirror[e] = x.data()[e];
+          const VectorView<MemorySpace> xm(mirror, x.extent(0));
+          for (int g = block.first; g < block.last; ++g)
+            out.add(g, density_row<two_pass, true, false, Keep, Box, true>(box, ih, xm, nl, g, block, out, 0.0));
+        } else if (md.blocks > 1)
           for (int g = block.first; g < block.last; ++g)
             out.add(g, density_row<two_pass, true, false, Keep, Box, true>(box, ih, x, nl, g, block, out, 0.0));
         else
           for (int g = block.first; g < block.last; ++g)
             out.add(g, density_row<two_pass, true, false, Keep, Box, false>(box, ih, x, nl, g, block, out, 0.0));
+        sc.release(id);
         const double w0 = CubicSpline::W(0.0, md.params.h);
         for (int g = block.first; g < block.last; ++g) finish_density(md, fields, g, w0 + sc.take_first(g), predict);
       });

@@ -272,19 +272,46 @@ void force_members(const ExecutionSpace& exec, const Batch<MemorySpace>& b, cons
         const Box box = BoxOf<Box>::make(md);
         const ScatterRow<false> out = sc.template row<false>(0);
         constexpr bool two_pass = kTwoPassRows<MemorySpace>;
-        auto rows = [&](auto blocked) {
+        auto rows = [&](auto blocked, const Fields<MemorySpace>& read, const VectorView<MemorySpace>& read_vel) {
           for (int g = block.first; g < block.last; ++g) {
             const ForceSum s =
-                force_row<two_pass, true, false, Cached, Box, decltype(blocked)::value>(md, box, fields, vel, nl, g, block, out);
+                force_row<two_pass, true, false, Cached, Box, decltype(blocked)::value>(md, box, read, read_vel, nl, g, block, out);
             out.add(3 * g, s.x);
             out.add(3 * g + 1, s.y);
             out.add(3 * g + 2, s.z);
           }
         };
-        if (md.blocks > 1)
-          rows(std::true_type{});
-        else
-          rows(std::false_type{});
+        // With row blocks, what the rows read of the member's partners (velocities, P/rho^2, 1/rho and,
+        // without kept geometry, positions) from a mirror copied here (PairScatter::mirrors; the same values,
+        // so the same bits).
+        const int id = sc.acquire();
+        const std::size_t total = vel.extent(0);
+        double* const mirror = md.blocks > 1 ? sc.mirror(id, (Cached ? 5 : 8) * total) : nullptr;
+        if (mirror) {
+          const std::size_t first = static_cast<std::size_t>(k) * n, last = first + n;
+          double* const mv = mirror;
+          double* const mp = mirror + 3 * total;
+          double* const mr = mirror + 4 * total;
+          for (std::size_t e = 3 * first; e < 3 * last; ++e) mv[e] = vel.data()[e];
+          for (std::size_t e = first; e < last; ++e) {
+            mp[e] = fields.p_over_rho2.data()[e];
+            mr[e] = fields.inv_rho.data()[e];
+          }
+          Fields<MemorySpace> read = fields;
+          read.p_over_rho2 = ScalarView<MemorySpace>(mp, total);
+          read.inv_rho = ScalarView<MemorySpace>(mr, total);
+          if constexpr (!Cached) {
+            double* const mx = mirror + 5 * total;
+            for (std::size_t e = 3 * first; e < 3 * last; ++e) mx[e] = fields.x.data()[e];
+            read.x = VectorView<MemorySpace>(mx, total);
+          }
+          rows(std::true_type{}, read, VectorView<MemorySpace>(mv, total));
+        } else if (md.blocks > 1) {
+          rows(std::true_type{}, fields, vel);
+        } else {
+          rows(std::false_type{}, fields, vel);
+        }
+        sc.release(id);
         for (int g = block.first; g < block.last; ++g) {
           const double sum[3] = {sc.take_first(3 * g), sc.take_first(3 * g + 1), sc.take_first(3 * g + 2)};
           finish_acceleration(md, fields, g, sum, kick);

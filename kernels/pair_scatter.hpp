@@ -53,8 +53,18 @@ struct PairScatter {
   using memory_space = typename ExecutionSpace::memory_space;
   using Token = Kokkos::Experimental::UniqueToken<ExecutionSpace, Kokkos::Experimental::UniqueTokenScope::Global>;
   static constexpr int kMaxCopies = 16;
+  // Members of at most this many particles get partner mirrors (reserve_mirrors) when they have row blocks.
+  // A block's work item reads its partners in other blocks from cache lines that another core has just
+  // written, one random miss each (about 220 ns between the two CPUs of the development VM, measured); a
+  // copy of the member's fields made at the start of the item streams them instead. Measured with two
+  // blocks on 2 threads (docs/performance.md, session 8): 10-15 % faster steps at N = 1000, the same at
+  // N = 8000, 1.4 % slower at N = 125 000 (a copy of 5 MB per item).
+  static constexpr int kMirrorParticles = 8192;
 
   Kokkos::View<double**, Kokkos::LayoutRight, memory_space> copies;  // n_copies x (entries); zero between uses
+  // Partner mirrors (host, row blocks): per thread, room for a copy of the fields that a blocked work item
+  // reads of its member's partners (reserve_mirrors; empty if none).
+  Kokkos::View<double**, Kokkos::LayoutRight, memory_space> mirrors;
   Token token;
   int n_copies = 0;
   bool atomic = true;
@@ -73,6 +83,17 @@ struct PairScatter {
     copies = Kokkos::View<double**, Kokkos::LayoutRight, memory_space>(label, n_copies, entries);
   }
   int entries() const { return static_cast<int>(copies.extent(1)); }
+  // Room for `doubles` values of partner mirrors per thread (host backends with a copy per thread only).
+  void reserve_mirrors(const std::size_t doubles) {
+    if (atomic || mirrors.extent(1) >= doubles) return;
+    mirrors = Kokkos::View<double**, Kokkos::LayoutRight, memory_space>(
+        Kokkos::view_alloc(Kokkos::WithoutInitializing, "sph::pair_mirrors"), n_copies, doubles);
+  }
+  // The mirror of copy `id` (acquire()), if one of `doubles` values was reserved (else nullptr). Host only.
+  double* mirror(const int id, const std::size_t doubles) const {
+    if (mirrors.extent(1) < doubles || doubles == 0) return nullptr;
+    return &mirrors(id, 0);
+  }
 
   // The copy this thread adds to, for the duration of one work item (release it at the end).
   KOKKOS_INLINE_FUNCTION int acquire() const { return atomic ? 0 : token.acquire(); }

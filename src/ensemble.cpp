@@ -289,6 +289,12 @@ void Ensemble<E>::rebuild_lists(const std::vector<int>& members) {
     members_[k].blocks = blocks;
   }
   if (changed) write_member_table();
+  // Partner mirrors for members with row blocks (PairScatter::kMirrorParticles).
+  if (blocks > 1 && n_ <= PairScatter<E>::kMirrorParticles) {
+    const std::size_t total = static_cast<std::size_t>(size()) * n_;
+    density_scatter_.reserve_mirrors(3 * total);
+    force_scatter_.reserve_mirrors(8 * total);
+  }
   const Batch<memory_space> b = batch_of(members, rebuild_storage_);
   build_cell_list(exec_, b, size(), grid_, f_.x, cells_);
   with_box([&](auto box) { build_neighbor_list<decltype(box)>(exec_, b, f_.x, cells_, stored_, f_.x_ref); });

@@ -168,6 +168,27 @@ TEST(EnsembleMemberItems, OpenMPMembersEqualRunsAloneOnSerial) {
   }
 }
 
+// Sets an environment variable for the lifetime of the object (and restores it).
+class ScopedEnv {
+ public:
+  ScopedEnv(const char* name, const char* value) : name_(name) {
+    const char* old = std::getenv(name);
+    had_ = old != nullptr;
+    if (had_) old_ = old;
+    ::setenv(name, value, 1);
+  }
+  ~ScopedEnv() {
+    if (had_)
+      ::setenv(name_.c_str(), old_.c_str(), 1);
+    else
+      ::unsetenv(name_.c_str());
+  }
+
+ private:
+  std::string name_, old_;
+  bool had_ = false;
+};
+
 // Row blocks (MemberData::blocks): each block's work item writes only its own particles and runs its rows in
 // index order, so a run with S blocks gives the same bits on any thread count: OpenMP (however many threads)
 // against Serial, for S = 2 and 3, through rebuilds and filters. S blocks differ from the classic half list
@@ -179,8 +200,12 @@ TEST(RowBlocks, SameBitsOnAnyThreadCount) {
   sph::Simulation<Kokkos::Serial> classic = start<Kokkos::Serial>(c, 31);
   EXPECT_EQ(classic.row_blocks(), 1);
   for (int step = 1; step <= 150; ++step) classic.step();
+  // The force rows read the kept pair geometry or recompute it (then the positions come from the partner
+  // mirror too, PairScatter::mirrors).
+  for (const char* geometry : {"keep", "recompute"})
   for (const int blocks : {2, 3}) {
-    SCOPED_TRACE(::testing::Message() << blocks << " row blocks");
+    ScopedEnv env("SPHSHEAR_PAIR_GEOMETRY", geometry);
+    SCOPED_TRACE(::testing::Message() << blocks << " row blocks, pair geometry " << geometry);
     sph::Simulation<Kokkos::Serial> serial = start<Kokkos::Serial>(c, 31);
     sph::Simulation<Kokkos::OpenMP> openmp = start<Kokkos::OpenMP>(c, 31);
     serial.set_row_blocks(blocks);
@@ -309,26 +334,6 @@ TYPED_TEST(EnsembleEngine, HalfListEqualsFullList) {
   for (int a2 = 0; a2 < 3; ++a2) EXPECT_LE(std::fabs(a.momentum_peculiar[a2] - b.momentum_peculiar[a2]), 1e-12 * p_scale);
 }
 
-// Sets an environment variable for the lifetime of the object (and restores it).
-class ScopedEnv {
- public:
-  ScopedEnv(const char* name, const char* value) : name_(name) {
-    const char* old = std::getenv(name);
-    had_ = old != nullptr;
-    if (had_) old_ = old;
-    ::setenv(name, value, 1);
-  }
-  ~ScopedEnv() {
-    if (had_)
-      ::setenv(name_.c_str(), old_.c_str(), 1);
-    else
-      ::unsetenv(name_.c_str());
-  }
-
- private:
-  std::string name_, old_;
-  bool had_ = false;
-};
 
 // Kept pair geometry (SPHSHEAR_PAIR_GEOMETRY = keep) against recomputed (recompute), for both list kinds:
 // the same bits after 100 steps with rebuilds; auto keeps it for a small cell on the host; other values are
