@@ -422,7 +422,7 @@ void build_neighbor_list(const ExecutionSpace& exec, const Batch<MemorySpace>& b
           if (count > m) m = count;
         },
         Kokkos::Max<int>(max_count));
-    if (half && b.max_blocks > 1) {
+    if (half && b.blocked) {
       const int mirrored = detail::append_block_mirrors(exec, b, list);
       if (mirrored > max_count) max_count = mirrored;
     }
