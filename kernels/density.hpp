@@ -116,7 +116,7 @@ KOKKOS_INLINE_FUNCTION void density_chunk(const Box& box, const int mv, const in
 // chunked form (kernels/row_chunks.hpp), which must give the same bits as the single loop (tests compare
 // the two). Blocked = false: `block` is the whole member, so every partner is in it (no test per entry).
 template <bool TwoPass, bool Half, bool Atomic, bool Keep, class Box, bool Blocked = true, class MemorySpace>
-KOKKOS_INLINE_FUNCTION double density_row(const Box& box, const double ih, const VectorView<MemorySpace>& x,
+KOKKOS_FORCEINLINE_FUNCTION double density_row(const Box& box, const double ih, const VectorView<MemorySpace>& x,
                                           const NeighborList<MemorySpace>& nl, const int g, const RowRange& block,
                                           const ScatterRow<Atomic>& out, double sum) {
   const auto& geometry = nl.geometry;

@@ -129,7 +129,7 @@ struct ForceSum {
   double x, y, z;
 };
 template <bool TwoPass, bool Half, bool Atomic, bool Cached, class Box, bool Blocked = true, class MemorySpace>
-KOKKOS_INLINE_FUNCTION ForceSum force_row(const MemberData& md, const Box& box, const Fields<MemorySpace>& f,
+KOKKOS_FORCEINLINE_FUNCTION ForceSum force_row(const MemberData& md, const Box& box, const Fields<MemorySpace>& f,
                                           const VectorView<MemorySpace>& vel, const NeighborList<MemorySpace>& nl,
                                           const int g, const RowRange& block, const ScatterRow<Atomic>& out) {
   const auto& x = f.x;
