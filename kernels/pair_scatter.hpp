@@ -90,7 +90,7 @@ struct PairScatter {
         Kokkos::view_alloc(Kokkos::WithoutInitializing, "sph::pair_mirrors"), n_copies, doubles);
   }
   // The mirror of copy `id` (acquire()), if one of `doubles` values was reserved (else nullptr). Host only.
-  double* mirror(const int id, const std::size_t doubles) const {
+  KOKKOS_INLINE_FUNCTION double* mirror(const int id, const std::size_t doubles) const {
     if (mirrors.extent(1) < doubles || doubles == 0) return nullptr;
     return &mirrors(id, 0);
   }
