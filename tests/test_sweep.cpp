@@ -15,6 +15,7 @@
 
 #include "h5io.hpp"
 #include "run_file.hpp"
+#include "sphshear_config.hpp"
 #include "sweep.hpp"
 
 namespace fs = std::filesystem;
@@ -79,16 +80,20 @@ TEST(Sweep, InputErrorsNameTheKey) {
   }
 }
 
-// What a child run's execution_space attribute says for `threads` Kokkos threads ("OpenMP (2 threads)"):
-// OpenMP takes them, Serial has one; empty (not checked) for device backends.
+// What a child run's execution_space attribute says for `threads` Kokkos threads ("OpenMP (2 threads)"): a
+// child runs on the build's backend (SPHSHEAR_BACKEND, not Kokkos's default space: the serial and asan
+// presets build against a Kokkos with OpenMP too). OpenMP takes the threads, Serial has one; empty (not
+// checked) for device backends.
 std::string expected_threads(const int threads) {
-  using Default = Kokkos::DefaultExecutionSpace;
-  if (std::is_same<Default, Kokkos::Serial>::value) return "(1 thread)";
-#ifdef KOKKOS_ENABLE_OPENMP
-  if (std::is_same<Default, Kokkos::OpenMP>::value)
-    return "(" + std::to_string(threads) + (threads == 1 ? " thread)" : " threads)");
-#endif
+#if defined(SPHSHEAR_BACKEND_SERIAL)
+  (void)threads;
+  return "(1 thread)";
+#elif defined(SPHSHEAR_BACKEND_OPENMP)
+  return "(" + std::to_string(threads) + (threads == 1 ? " thread)" : " threads)");
+#else
+  (void)threads;
   return "";
+#endif
 }
 
 std::string small_sweep(const std::string& dir) {
