@@ -229,14 +229,14 @@ void density_members(const ExecutionSpace& exec, const Batch<MemorySpace>& b, co
         // With row blocks, the positions of the member from a mirror copied here (PairScatter::mirrors;
         // the same values, so the same bits).
         double* const mirror = md.blocks > 1 ? sc.mirror(id, 3 * static_cast<std::size_t>(x.extent(0))) : nullptr;
+        VectorView<MemorySpace> xr = x;
         if (mirror) {
           for (int e = 3 * k * n; e < 3 * (k + 1) * n; ++e) mirror[e] = x.data()[e];
-          const VectorView<MemorySpace> xm(mirror, x.extent(0));
+          xr = VectorView<MemorySpace>(mirror, x.extent(0));
+        }
+        if (md.blocks > 1)
           for (int g = block.first; g < block.last; ++g)
-            out.add(g, density_row<two_pass, true, false, Keep, Box, true>(box, ih, xm, nl, g, block, out, 0.0));
-        } else if (md.blocks > 1)
-          for (int g = block.first; g < block.last; ++g)
-            out.add(g, density_row<two_pass, true, false, Keep, Box, true>(box, ih, x, nl, g, block, out, 0.0));
+            out.add(g, density_row<two_pass, true, false, Keep, Box, true>(box, ih, xr, nl, g, block, out, 0.0));
         else
           for (int g = block.first; g < block.last; ++g)
             out.add(g, density_row<two_pass, true, false, Keep, Box, false>(box, ih, x, nl, g, block, out, 0.0));

@@ -272,7 +272,9 @@ void force_members(const ExecutionSpace& exec, const Batch<MemorySpace>& b, cons
         const Box box = BoxOf<Box>::make(md);
         const ScatterRow<false> out = sc.template row<false>(0);
         constexpr bool two_pass = kTwoPassRows<MemorySpace>;
-        auto rows = [&](auto blocked, const Fields<MemorySpace>& read, const VectorView<MemorySpace>& read_vel) {
+        Fields<MemorySpace> read = fields;  // what the rows read (the mirror's copies, below)
+        VectorView<MemorySpace> read_vel = vel;
+        auto rows = [&](auto blocked) {
           for (int g = block.first; g < block.last; ++g) {
             const ForceSum s =
                 force_row<two_pass, true, false, Cached, Box, decltype(blocked)::value>(md, box, read, read_vel, nl, g, block, out);
@@ -297,20 +299,19 @@ void force_members(const ExecutionSpace& exec, const Batch<MemorySpace>& b, cons
             mp[e] = fields.p_over_rho2.data()[e];
             mr[e] = fields.inv_rho.data()[e];
           }
-          Fields<MemorySpace> read = fields;
           read.p_over_rho2 = ScalarView<MemorySpace>(mp, total);
           read.inv_rho = ScalarView<MemorySpace>(mr, total);
+          read_vel = VectorView<MemorySpace>(mv, total);
           if constexpr (!Cached) {
             double* const mx = mirror + 5 * total;
             for (std::size_t e = 3 * first; e < 3 * last; ++e) mx[e] = fields.x.data()[e];
             read.x = VectorView<MemorySpace>(mx, total);
           }
-          rows(std::true_type{}, read, VectorView<MemorySpace>(mv, total));
-        } else if (md.blocks > 1) {
-          rows(std::true_type{}, fields, vel);
-        } else {
-          rows(std::false_type{}, fields, vel);
         }
+        if (md.blocks > 1)
+          rows(std::true_type{});
+        else
+          rows(std::false_type{});
         sc.release(id);
         for (int g = block.first; g < block.last; ++g) {
           const double sum[3] = {sc.take_first(3 * g), sc.take_first(3 * g + 1), sc.take_first(3 * g + 2)};
