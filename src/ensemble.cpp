@@ -427,6 +427,7 @@ Sample Ensemble<E>::sample_from(int k, const StateSums& s) const {
   out.density_mean = s.density / n_;
   out.pressure_eos_mean = s.pressure / n_;
   out.kinetic_energy_peculiar = s.kinetic_energy_peculiar;
+  out.row_blocks = m.blocks;
   return out;
 }
 

@@ -89,7 +89,10 @@ const SeriesColumn series_columns[] = {
     {"density_mean", nullptr, &Sample::density_mean, nullptr},
     {"pressure_eos_mean", nullptr, &Sample::pressure_eos_mean, nullptr},
     {"kinetic_energy_peculiar", nullptr, &Sample::kinetic_energy_peculiar, nullptr},
+    {"row_blocks", &Sample::row_blocks, nullptr, nullptr},
 };
+// Columns added after the first files were written: a file without them is still valid, and reads as 0.
+bool optional_column(const SeriesColumn& col) { return std::string(col.name) == "row_blocks"; }
 
 const std::pair<const char*, Tensor Snapshot::*> snapshot_tensors[] = {
     {"stress_kinetic", &Snapshot::stress_kinetic},
@@ -361,6 +364,7 @@ std::vector<Sample> read_timeseries(const std::string& path) {
   std::vector<Sample> samples;
   bool first = true;
   for (const SeriesColumn& col : series_columns) {
+    if (optional_column(col) && !ts.has_link(col.name)) continue;  // stays 0 (first is set by step)
     const h5::Dataset d = ts.open_dataset(col.name);
     const Shape shape = d.shape();
     if (shape.empty()) throw std::runtime_error("'" + d.path() + "' is scalar, expected one row per sample");
@@ -609,16 +613,26 @@ void Validator::check_timeseries(const h5::Group& ts) {
     }
   }
   for (const SeriesColumn& col : series_columns) {
+    if (optional_column(col) && !ts.has_link(col.name)) continue;
     const Kind kind = col.integer != nullptr ? Kind::Int64 : Kind::Float64;
     const Shape expected = col.tensor != nullptr ? Shape{n, 3, 3} : Shape{n};
     h5::Dataset d;
     const std::string note = n_from.empty() ? "" : " (n_samples from /timeseries/" + n_from + ")";
-    if (dataset(ts, "/timeseries", col.name, kind, expected, note, &d) && col.integer != nullptr && n != unknown) {
-      const std::vector<std::int64_t> steps = d.read_int64s();
-      for (std::size_t i = 1; i < steps.size(); ++i)
-        if (steps[i] <= steps[i - 1]) {
+    if (!dataset(ts, "/timeseries", col.name, kind, expected, note, &d) || col.integer == nullptr || n == unknown)
+      continue;
+    const std::vector<std::int64_t> values = d.read_int64s();
+    if (std::string(col.name) == "step") {
+      for (std::size_t i = 1; i < values.size(); ++i)
+        if (values[i] <= values[i - 1]) {
           problem("dataset /timeseries/step is not strictly increasing (row " + std::to_string(i) + ": " +
-                  std::to_string(steps[i - 1]) + " then " + std::to_string(steps[i]) + ")");
+                  std::to_string(values[i - 1]) + " then " + std::to_string(values[i]) + ")");
+          break;
+        }
+    } else {
+      for (std::size_t i = 0; i < values.size(); ++i)
+        if (values[i] < 0) {
+          problem("dataset /timeseries/" + std::string(col.name) + " holds " + std::to_string(values[i]) +
+                  " at row " + std::to_string(i) + ", expected at least 0 (0: not recorded)");
           break;
         }
     }

@@ -42,6 +42,10 @@ struct Sample {
   double density_mean = 0.0;            // <rho_i> [kg/m^3]
   double pressure_eos_mean = 0.0;       // <P_i> [Pa]
   double kinetic_energy_peculiar = 0.0; // sum_i m |c_i|^2 / 2 [J]
+  // Row blocks of the run's half lists when the sample was taken (MemberData::blocks, docs/physics.md §4;
+  // 1 for full lists): the run's last bits depend on them. 0 = not recorded (samples that did not come from
+  // the engine, and files written before the column existed).
+  std::int64_t row_blocks = 0;
 };
 
 // A stored state; every field is evaluated on exactly these positions and velocities.

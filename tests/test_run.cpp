@@ -51,7 +51,15 @@ TEST(Run, EmbeddedDefaultToStrain50) {
   const sph::Results stored = sph::read_results(c.output.file);
   EXPECT_EQ(stored.S_diss.value, r.results.S_diss.value);
   EXPECT_EQ(stored.P_tot.stderr_, r.results.P_tot.stderr_);
-  EXPECT_EQ(sph::read_timeseries(c.output.file).size(), 1001u);
+  const auto samples = sph::read_timeseries(c.output.file);
+  EXPECT_EQ(samples.size(), 1001u);
+  // The row blocks of the run's half lists are recorded with every sample; a lone run keeps its own: one
+  // on one thread, one per thread on two (docs/physics.md §4).
+  ASSERT_FALSE(samples.empty());
+  for (const auto& s : samples) EXPECT_EQ(s.row_blocks, samples.front().row_blocks);
+  EXPECT_GE(samples.front().row_blocks, 1);
+  if (r.execution_space.find("(1 thread)") != std::string::npos) EXPECT_EQ(samples.front().row_blocks, 1);
+  if (r.execution_space.rfind("OpenMP (2 threads)", 0) == 0) EXPECT_EQ(samples.front().row_blocks, 2);
   const auto steps = sph::read_snapshot_steps(c.output.file);
   ASSERT_EQ(steps.size(), 2u);
   EXPECT_EQ(steps.front(), 0);

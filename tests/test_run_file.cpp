@@ -96,6 +96,7 @@ std::vector<Sample> make_samples(std::int64_t first, int count) {
     s.density_mean = 1000.0 - 0.01 * i;
     s.pressure_eos_mean = -0.5 + 0.25 * i;
     s.kinetic_energy_peculiar = 1.0e-12 * (i + 1);
+    s.row_blocks = 1 + i % 2;
     out.push_back(s);
   }
   return out;
@@ -362,12 +363,15 @@ TEST(RunFile, RoundTripOfEveryRecord) {
     EXPECT_EQ(ts[i].density_mean, expected[i].density_mean);
     EXPECT_EQ(ts[i].pressure_eos_mean, expected[i].pressure_eos_mean);
     EXPECT_EQ(ts[i].kinetic_energy_peculiar, expected[i].kinetic_energy_peculiar);
+    EXPECT_EQ(ts[i].row_blocks, expected[i].row_blocks);
   }
   const h5::Group tsg = f.open_group("timeseries");
   EXPECT_EQ(tsg.open_dataset("step").shape(), (h5::Shape{5}));
   EXPECT_EQ(h5::describe(tsg.open_dataset("step").type()), "int64");
   EXPECT_EQ(tsg.open_dataset("stress_potential").shape(), (h5::Shape{5, 3, 3}));
   EXPECT_EQ(tsg.open_dataset("kinetic_energy_peculiar").shape(), (h5::Shape{5}));
+  EXPECT_EQ(h5::describe(tsg.open_dataset("row_blocks").type()), "int64");
+  EXPECT_EQ(tsg.open_dataset("row_blocks").read_int64s(), (std::vector<std::int64_t>{1, 2, 1, 1, 2}));
   // Element [a][b] of a stored tensor is T_ab: row-major with axes x, y, z.
   const std::vector<double> raw = tsg.open_dataset("stress_kinetic").read_doubles();
   EXPECT_EQ(raw[9 * 4 + 3 * 0 + 2], batch2[1].stress_kinetic[2]);
@@ -530,6 +534,36 @@ TEST(RunFile, ValidateReportsBrokenFiles) {
 
   // Without require_complete a "complete" file still needs its results.
   EXPECT_TRUE(reports(validate_run_file(tmp.path(), false), {"/results"}));
+}
+
+// /timeseries/row_blocks came after the first run files: a file without it is valid and reads as 0 (not
+// recorded); a negative value is reported.
+TEST(RunFile, RowBlocksColumnIsOptionalAndChecked) {
+  TempFile tmp("row_blocks");
+  write_complete_file(tmp.path());
+  {
+    const h5::File f = h5::File::open(tmp.path(), true);
+    f.delete_link("timeseries/row_blocks");
+  }
+  EXPECT_TRUE(validate_run_file(tmp.path(), true).empty()) << joined(validate_run_file(tmp.path(), true));
+  const std::vector<Sample> ts = read_timeseries(tmp.path());
+  ASSERT_EQ(ts.size(), 5u);
+  for (const Sample& s : ts) EXPECT_EQ(s.row_blocks, 0);
+  EXPECT_EQ(ts[4].step, 40);
+
+  TempFile bad("row_blocks_bad");
+  {
+    RunFileWriter w(bad.path(), make_header());
+    std::vector<Sample> samples = make_samples(0, 3);
+    samples[2].row_blocks = -1;
+    w.append_samples(samples);
+    w.write_results(make_results());
+    w.write_snapshot(make_snapshot(20, 8));
+    w.set_status("complete");
+  }
+  const std::vector<std::string> problems = validate_run_file(bad.path(), true);
+  EXPECT_TRUE(reports(problems, {"/timeseries/row_blocks", "-1", "row 2"})) << joined(problems);
+  EXPECT_EQ(problems.size(), 1u) << joined(problems);
 }
 
 TEST(RunFile, ValidateReportsMissingDatasetsAndSnapshots) {
