@@ -17,6 +17,10 @@ if(SPHSHEAR_ENABLE_TESTS)
   add_test(NAME benchmark.step.smoke
     COMMAND bench_step --kokkos-threads=2 --quick --n-per-side 10,20
             --json ${CMAKE_CURRENT_BINARY_DIR}/bench_step.smoke.json)
-  set_tests_properties(benchmark.kernels.smoke benchmark.step.smoke PROPERTIES
+  # perf/compare.py, the paired comparison of two builds (here the same one twice), once and briefly.
+  add_test(NAME benchmark.compare.smoke
+    COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/compare.py --quick --rounds 1 --threads 2
+            --ensemble 1,2 $<TARGET_FILE:bench_step> SPHSHEAR_ROW_BLOCKS=1@$<TARGET_FILE:bench_step>)
+  set_tests_properties(benchmark.kernels.smoke benchmark.step.smoke benchmark.compare.smoke PROPERTIES
     LABELS "benchmark" ENVIRONMENT "OMP_PROC_BIND=false" TIMEOUT 120)
 endif()
