@@ -13,6 +13,7 @@
 #include "cell_list.hpp"
 #include "forces.hpp"
 #include "reducer.hpp"
+#include "row_chunks.hpp"
 #include "types.hpp"
 
 namespace sph {
@@ -63,6 +64,49 @@ KOKKOS_INLINE_FUNCTION void add_particle_sums(const MemberData& md, const Box& b
   const RowRange block = block_range_of(g, k, n, nl.half ? md.blocks : 1);
   const PairConstants pc = pair_constants(p);
   const int count = nl.count(g);
+  if constexpr (kTwoPassRows<MemorySpace>) {
+    // Host: the row in whole vectors (kernels/row_chunks.hpp). Lane l adds entries l, l + L, ... into its
+    // own 19 sums (sigma^pot, sigma^diss, dissipation), and the lanes are then added pairwise in a fixed
+    // order: the same terms as the loop below, summed in another order (round-off). The lanes past the
+    // row's count hold its padding (valid partners) and add 0 (weight 0).
+    constexpr int L = kHostLanes;
+    const int* const __restrict__ nb = row_pointer(nl.neighbors, g);
+    const double* const __restrict__ xp = vector_pointer(f.x);
+    const double* const __restrict__ vp = vector_pointer(f.v);
+    const double* const __restrict__ prp = f.p_over_rho2.data();
+    const double* const __restrict__ irp = f.inv_rho.data();
+    const double xi[3] = {xp[3 * g], xp[3 * g + 1], xp[3 * g + 2]}, vi[3] = {vp[3 * g], vp[3 * g + 1], vp[3 * g + 2]};
+    double acc[19][L];
+    for (int c = 0; c < 19; ++c)
+      for (int l = 0; l < L; ++l) acc[c][l] = 0.0;
+    const int mv = padded_count(count);
+    for (int u0 = 0; u0 < mv; u0 += L)
+      for (int l = 0; l < L; ++l) {
+        const int q = u0 + l, j = nb[q];
+        const double w = q < count ? (nl.half && block.contains(j) ? 1.0 : 0.5) : 0.0;
+        double d[3] = {xi[0] - xp[3 * j], xi[1] - xp[3 * j + 1], xi[2] - xp[3 * j + 2]};
+        double dv[3] = {vi[0] - vp[3 * j], vi[1] - vp[3 * j + 1], vi[2] - vp[3 * j + 2]};
+        box.minimum_image(d, dv);
+        const PairTerms t = pair_terms(pc, d, dv, pr_i, prp[j], ir_i, irp[j]);
+        const double f_pot[3] = {t.pot * d[0], t.pot * d[1], t.pot * d[2]};
+        const double f_diss[3] = {t.diss * d[0], t.diss * d[1], t.diss * d[2]};
+        for (int a = 0; a < 3; ++a)
+          for (int c = 0; c < 3; ++c) {
+            acc[3 * a + c][l] += w * d[a] * f_pot[c];
+            acc[9 + 3 * a + c][l] += w * d[a] * f_diss[c];
+          }
+        acc[18][l] -= w * t.diss * (dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2]);
+      }
+    for (int h = L / 2; h > 0; h /= 2)
+      for (int c = 0; c < 19; ++c)
+        for (int l = 0; l < h; ++l) acc[c][l] += acc[c][l + h];
+    for (int c = 0; c < 9; ++c) {
+      s.potential.t[c] += acc[c][0];
+      s.dissipative.t[c] += acc[9 + c][0];
+    }
+    s.dissipation += acc[18][0];
+    return;
+  }
   for (int q = 0; q < count; ++q) {
     const int j = nl.neighbor(g, q);
     const double w = nl.half && block.contains(j) ? 1.0 : 0.5;

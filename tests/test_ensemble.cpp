@@ -447,6 +447,57 @@ std::pair<std::int64_t, std::int64_t> expect_lists_exact(double strain_per_step,
   return {sim.list_builds(), sim.ensemble().pair_list_filters(0)};
 }
 
+// The stress sums of a sample (kernels/stress.hpp: half lists, on the host in lane sums) against a direct sum
+// over every pair within 2h, found by explicit image search with its own Lees–Edwards shifts (the velocity
+// jump included), for a disordered, sheared state after some steps: the potential and dissipative tensors and
+// the dissipation, to round-off.
+TYPED_TEST(EnsembleEngine, SampleStressEqualsADirectPairSum) {
+  sph::Config c = sph::default_config();
+  sph::Simulation<TypeParam> sim = start<TypeParam>(c, 23);
+  for (int step = 0; step < 37; ++step) sim.step();
+  const sph::Sample got = sim.sample();
+  const std::vector<double> x = sim.positions(), v = sim.velocities(), rho = sim.densities(), P = sim.pressures();
+  const sph::Derived& d = sim.derived();
+  const sph::SPHParams params = sim.params();
+  const sph::PairConstants pc = sph::pair_constants(params);
+  const double L = d.L, delta = sim.offset(), jump = c.shear.shear_rate * L, cut = 2.0 * d.h;
+  ASSERT_GT(delta, 0.0);
+  const int n = static_cast<int>(rho.size());
+  double pot[9] = {}, diss[9] = {}, dissipation = 0.0;
+  int pairs = 0;
+  for (int i = 0; i < n; ++i)
+    for (int j = i + 1; j < n; ++j)
+      for (int kx = -1; kx <= 1; ++kx)
+        for (int ky = -1; ky <= 1; ++ky)
+          for (int kz = -2; kz <= 2; ++kz) {
+            double r[3] = {x[3 * i] - x[3 * j] - kx * L, x[3 * i + 1] - x[3 * j + 1] - ky * L,
+                           x[3 * i + 2] - x[3 * j + 2] - kx * delta - kz * L};
+            if (r[0] * r[0] + r[1] * r[1] + r[2] * r[2] >= cut * cut) continue;
+            double dv[3] = {v[3 * i] - v[3 * j], v[3 * i + 1] - v[3 * j + 1], v[3 * i + 2] - v[3 * j + 2] - kx * jump};
+            const sph::PairTerms t = sph::pair_terms(pc, r, dv, P[i] / (rho[i] * rho[i]), P[j] / (rho[j] * rho[j]),
+                                                     1.0 / rho[i], 1.0 / rho[j]);
+            for (int a = 0; a < 3; ++a)
+              for (int b = 0; b < 3; ++b) {
+                pot[3 * a + b] += r[a] * t.pot * r[b];
+                diss[3 * a + b] += r[a] * t.diss * r[b];
+              }
+            dissipation -= t.diss * (dv[0] * r[0] + dv[1] * r[1] + dv[2] * r[2]);
+            ++pairs;
+          }
+  EXPECT_GT(pairs, 14 * n);
+  const double V = L * L * L;
+  const double pot_scale = std::fabs(pot[0]) / V, diss_scale = std::fabs(diss[2]) / V;
+  ASSERT_GT(diss_scale, 0.0);
+  for (int q = 0; q < 9; ++q) {
+    SCOPED_TRACE(q);
+    EXPECT_NEAR(got.stress_potential[q], pot[q] / V, 1e-11 * pot_scale);
+    EXPECT_NEAR(got.stress_dissipative[q], diss[q] / V, 1e-11 * diss_scale);
+  }
+  const sph::StateSums sums = sim.sums();
+  EXPECT_GT(dissipation, 0.0);
+  EXPECT_NEAR(sums.dissipation, dissipation, 1e-11 * dissipation);
+}
+
 TYPED_TEST(EnsembleEngine, StoredListNeverMissesAPairUnderStrongShear) {
   // Strain 0.02 per step and fast random motion: the stored list must be rebuilt often.
   const auto [builds, filters] = expect_lists_exact<TypeParam>(0.02, 0.3, 60);
