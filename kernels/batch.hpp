@@ -42,14 +42,17 @@ KOKKOS_INLINE_FUNCTION int block_start(const int n, const int S, const int s) {
 KOKKOS_INLINE_FUNCTION int block_of(const int i, const int n, const int S) {
   return static_cast<int>(static_cast<long long>(i) * S / n);
 }
-// The global particle range [first, last) of the block of particle g (global index) of member k.
+// The global particle range [first, last) of block s of member k (block_range), or of the block of
+// particle g (global index) of member k (block_range_of).
 struct RowRange {
   int first, last;
   KOKKOS_INLINE_FUNCTION bool contains(const int j) const { return first <= j && j < last; }
 };
-KOKKOS_INLINE_FUNCTION RowRange block_range_of(const int g, const int k, const int n, const int S) {
-  const int s = block_of(g - k * n, n, S);
+KOKKOS_INLINE_FUNCTION RowRange block_range(const int k, const int n, const int S, const int s) {
   return RowRange{k * n + block_start(n, S, s), k * n + block_start(n, S, s + 1)};
+}
+KOKKOS_INLINE_FUNCTION RowRange block_range_of(const int g, const int k, const int n, const int S) {
+  return block_range(k, n, S, block_of(g - k * n, n, S));
 }
 
 // The pair geometry of a member: the box type is a compile-time choice of the launch.

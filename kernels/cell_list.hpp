@@ -332,7 +332,7 @@ int append_block_mirrors(const ExecutionSpace& exec, const Batch<MemorySpace>& b
         const int k = b.tasks(item / per_member), s = item % per_member;
         const MemberData md = b.members(k);
         if (s >= md.blocks) return;
-        const RowRange block{k * n + block_start(n, md.blocks, s), k * n + block_start(n, md.blocks, s + 1)};
+        const RowRange block = block_range(k, n, md.blocks, s);
         const int cap = capacity;
         for (int g = k * n; g < (k + 1) * n; ++g) {
           if (g == block.first) g = block.last;  // the other blocks' rows only

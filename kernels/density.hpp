@@ -220,7 +220,7 @@ void density_members(const ExecutionSpace& exec, const Batch<MemorySpace>& b, co
         const int k = b.tasks(item / per_member), s = item % per_member;
         const MemberData md = b.members(k);
         if (s >= md.blocks) return;
-        const RowRange block{k * n + block_start(n, md.blocks, s), k * n + block_start(n, md.blocks, s + 1)};
+        const RowRange block = block_range(k, n, md.blocks, s);
         const Box box = BoxOf<Box>::make(md);
         const double ih = 1.0 / md.params.h;
         const ScatterRow<false> out = sc.template row<false>(0);

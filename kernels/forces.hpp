@@ -268,7 +268,7 @@ void force_members(const ExecutionSpace& exec, const Batch<MemorySpace>& b, cons
         const int k = b.tasks(item / per_member), s = item % per_member;
         const MemberData md = b.members(k);
         if (s >= md.blocks) return;
-        const RowRange block{k * n + block_start(n, md.blocks, s), k * n + block_start(n, md.blocks, s + 1)};
+        const RowRange block = block_range(k, n, md.blocks, s);
         const Box box = BoxOf<Box>::make(md);
         const ScatterRow<false> out = sc.template row<false>(0);
         constexpr bool two_pass = kTwoPassRows<MemorySpace>;

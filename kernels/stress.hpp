@@ -41,9 +41,6 @@ struct StateSums {
   }
 };
 
-// Sums of each task member's state (x, v, rho, P of the same time) into out(k); the pair forces are
-// recomputed from this v, so the dissipative stress belongs to the synchronised state, not to the
-// integrator's predicted velocity. One team per member.
 // The sums of particle g (global index) of member k (of n particles, constants md) into s. Each pair counts
 // once: a full list holds it in both rows (weight 1/2 each), a half list in one row, except a pair of two
 // row blocks (MemberData::blocks), which sits in both rows (weight 1/2 each).
