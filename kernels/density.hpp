@@ -39,6 +39,42 @@ KOKKOS_INLINE_FUNCTION void finish_density(const MemberData& md, const Fields<Me
 }
 
 namespace detail {
+// Row g of the filter (filter_pass): the entries of g's stored row within sqrt(cut2) of the positions x, in
+// the stored order, into g's row of `neighbors` (at most `capacity` of them, padded: pad_row), with g's
+// position recorded in x_filter. Returns the count, which may exceed the capacity (the row is then
+// incomplete and the caller grows the list).
+template <class Box, class MemorySpace>
+KOKKOS_INLINE_FUNCTION int filter_row(const Box& box, const double cut2, const VectorView<MemorySpace>& x,
+                                      const VectorView<MemorySpace>& x_filter, const NeighborList<MemorySpace>& in,
+                                      const CountView<MemorySpace>& counts,
+                                      const Kokkos::View<int**, MemorySpace>& neighbors, const int capacity,
+                                      const int g) {
+  const double xi = x(g, 0), yi = x(g, 1), zi = x(g, 2);
+  x_filter(g, 0) = xi;
+  x_filter(g, 1) = yi;
+  x_filter(g, 2) = zi;
+  int count = 0;
+  const int stored_count = in.count(g);
+  const int cap = capacity;  // a local copy: the int stores below could alias a captured one
+  for (int q = 0; q < stored_count; ++q) {
+    const int j = in.neighbor(g, q);
+    double d[3] = {xi - x(j, 0), yi - x(j, 1), zi - x(j, 2)};
+    box.minimum_image(d);
+    const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    if (count < cap) neighbors(g, count) = j;  // written either way, kept only when inside
+    count += r2 < cut2 ? 1 : 0;                      // (no branch on the distance)
+  }
+  counts(g) = count;
+  if (count <= cap) pad_row(neighbors, g, count, cap);
+  return count;
+}
+
+// The square of a member's pair range (MemberData::pair_range, 2h if 0): what the filter keeps.
+KOKKOS_INLINE_FUNCTION double filter_range2(const MemberData& md) {
+  const double cut = md.pair_range > 0.0 ? md.pair_range : md.params.cutoff();
+  return cut * cut;
+}
+
 // The filter: one pass over the stored list of each particle g that keeps the entries within the member's
 // pair range (MemberData::pair_range, 2h if 0), in the stored order, and records the positions it was
 // filtered at (x_filter). Returns the largest count.
@@ -55,24 +91,7 @@ int filter_pass(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const V
         const int k = b.member(t), g = b.particle(t);
         const MemberData md = b.members(k);
         const Box box = BoxOf<Box>::make(md);
-        const double cut = md.pair_range > 0.0 ? md.pair_range : md.params.cutoff(), cut2 = cut * cut;
-        const double xi = x(g, 0), yi = x(g, 1), zi = x(g, 2);
-        x_filter(g, 0) = xi;
-        x_filter(g, 1) = yi;
-        x_filter(g, 2) = zi;
-        int count = 0;
-        const int stored_count = in.count(g);
-        const int cap = capacity;  // a local copy: the int stores below could alias the captured one
-        for (int q = 0; q < stored_count; ++q) {
-          const int j = in.neighbor(g, q);
-          double d[3] = {xi - x(j, 0), yi - x(j, 1), zi - x(j, 2)};
-          box.minimum_image(d);
-          const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-          if (count < cap) neighbors(g, count) = j;  // written either way, kept only when inside
-          count += r2 < cut2 ? 1 : 0;                      // (no branch on the distance)
-        }
-        counts(g) = count;
-        if (count <= cap) pad_row(neighbors, g, count, cap);
+        const int count = filter_row(box, filter_range2(md), x, x_filter, in, counts, neighbors, capacity, g);
         if (count > m) m = count;
       },
       Kokkos::Max<int>(max_count));
@@ -203,46 +222,53 @@ void density_pass(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const
       });
 }
 
-// The half-list density pass with one row block of a member per work item (PairScatter::member_items,
-// MemberData::blocks): the rows of the block in order, adding into copy 0 of the scatter, then the block's
-// densities from the sums, in one launch. A block's sums get additions only from its own rows, so it
-// finishes them without waiting for the others. With one block per member these are the same operations
-// in the same order as density_pass and the reading launch on one thread.
+// Row block s of member k of the half-list density pass (PairScatter::member_items, MemberData::blocks; s
+// below the member's blocks): the rows of the block in order, adding into copy 0 of the scatter, then the
+// block's densities from the sums. A block's sums get additions only from its own rows, so it finishes
+// them without waiting for the others. With one block per member these are the same operations in the same
+// order as density_pass and the reading launch on one thread.
+template <bool Keep, class Box, class ExecutionSpace, class MemorySpace>
+KOKKOS_INLINE_FUNCTION void density_block(const Batch<MemorySpace>& b, const Fields<MemorySpace>& fields,
+                                          const NeighborList<MemorySpace>& nl, const PairScatter<ExecutionSpace>& sc,
+                                          const int k, const int s, const bool predict) {
+  const auto& x = fields.x;
+  const MemberData md = b.members(k);
+  const RowRange block = block_range(k, b.n, md.blocks, s);
+  const Box box = BoxOf<Box>::make(md);
+  const double ih = 1.0 / md.params.h;
+  const ScatterRow<false> out = sc.template row<false>(0);
+  constexpr bool two_pass = kTwoPassRows<MemorySpace>;
+  const int id = sc.acquire();
+  // With row blocks, the positions of the member from a mirror copied here (PairScatter::mirrors; the same
+  // values, so the same bits).
+  double* const mirror = md.blocks > 1 ? sc.mirror(id, 3 * static_cast<std::size_t>(x.extent(0))) : nullptr;
+  VectorView<MemorySpace> xr = x;
+  if (mirror) {
+    for (int e = 3 * k * b.n; e < 3 * (k + 1) * b.n; ++e) mirror[e] = x.data()[e];
+    xr = VectorView<MemorySpace>(mirror, x.extent(0));
+  }
+  if (md.blocks > 1)
+    for (int g = block.first; g < block.last; ++g)
+      out.add(g, density_row<two_pass, true, false, Keep, Box, true>(box, ih, xr, nl, g, block, out, 0.0));
+  else
+    for (int g = block.first; g < block.last; ++g)
+      out.add(g, density_row<two_pass, true, false, Keep, Box, false>(box, ih, x, nl, g, block, out, 0.0));
+  sc.release(id);
+  const double w0 = CubicSpline::W(0.0, md.params.h);
+  for (int g = block.first; g < block.last; ++g) finish_density(md, fields, g, w0 + sc.take_first(g), predict);
+}
+
+// The half-list density pass with one row block of a member per work item (density_block), in one launch.
 template <bool Keep, class Box, class ExecutionSpace, class MemorySpace>
 void density_members(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const Fields<MemorySpace>& f,
                      const NeighborList<MemorySpace>& nl, const PairScatter<ExecutionSpace>& sc, const bool predict) {
   const Fields<MemorySpace> fields = f;
-  const auto x = f.x;
-  const int n = b.n, per_member = b.max_blocks;
-  Kokkos::parallel_for(
-      "sph::density_members", member_item_policy(exec, b.n_tasks * per_member),
+  const int per_member = b.max_blocks;
+  for_member_items(
+      "sph::density_members", exec, b.n_tasks * per_member,
       KOKKOS_LAMBDA(const int item) {
         const int k = b.tasks(item / per_member), s = item % per_member;
-        const MemberData md = b.members(k);
-        if (s >= md.blocks) return;
-        const RowRange block = block_range(k, n, md.blocks, s);
-        const Box box = BoxOf<Box>::make(md);
-        const double ih = 1.0 / md.params.h;
-        const ScatterRow<false> out = sc.template row<false>(0);
-        constexpr bool two_pass = kTwoPassRows<MemorySpace>;
-        const int id = sc.acquire();
-        // With row blocks, the positions of the member from a mirror copied here (PairScatter::mirrors;
-        // the same values, so the same bits).
-        double* const mirror = md.blocks > 1 ? sc.mirror(id, 3 * static_cast<std::size_t>(x.extent(0))) : nullptr;
-        VectorView<MemorySpace> xr = x;
-        if (mirror) {
-          for (int e = 3 * k * n; e < 3 * (k + 1) * n; ++e) mirror[e] = x.data()[e];
-          xr = VectorView<MemorySpace>(mirror, x.extent(0));
-        }
-        if (md.blocks > 1)
-          for (int g = block.first; g < block.last; ++g)
-            out.add(g, density_row<two_pass, true, false, Keep, Box, true>(box, ih, xr, nl, g, block, out, 0.0));
-        else
-          for (int g = block.first; g < block.last; ++g)
-            out.add(g, density_row<two_pass, true, false, Keep, Box, false>(box, ih, x, nl, g, block, out, 0.0));
-        sc.release(id);
-        const double w0 = CubicSpline::W(0.0, md.params.h);
-        for (int g = block.first; g < block.last; ++g) finish_density(md, fields, g, w0 + sc.take_first(g), predict);
+        if (s < b.members(k).blocks) density_block<Keep, Box>(b, fields, nl, sc, k, s, predict);
       });
 }
 

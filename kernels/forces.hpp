@@ -252,71 +252,80 @@ void force_pairs(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const 
       });
 }
 
-// The half-list force pass with one row block of a member per work item (PairScatter::member_items,
-// MemberData::blocks): the rows of the block in order, adding into copy 0 of the scatter, then the block's
-// accelerations (and the kick) from the sums, in one launch. With one block per member these are the same
-// operations in the same order as force_pairs and the reading launch on one thread.
+// Row block s of member k of the half-list force pass (PairScatter::member_items, MemberData::blocks; s below
+// the member's blocks): the rows of the block in order, adding into copy 0 of the scatter, then the block's
+// accelerations (and the kick) from the sums. With one block per member these are the same operations in
+// the same order as force_pairs and the reading launch on one thread.
+template <bool Cached, class Box, class ExecutionSpace, class MemorySpace>
+KOKKOS_INLINE_FUNCTION void force_block(const Batch<MemorySpace>& b, const Fields<MemorySpace>& fields,
+                                        const VectorView<MemorySpace>& vel, const NeighborList<MemorySpace>& nl,
+                                        const PairScatter<ExecutionSpace>& sc, const int k, const int s,
+                                        const bool kick) {
+  const int n = b.n;
+  const MemberData md = b.members(k);
+  const RowRange block = block_range(k, n, md.blocks, s);
+  const Box box = BoxOf<Box>::make(md);
+  const ScatterRow<false> out = sc.template row<false>(0);
+  constexpr bool two_pass = kTwoPassRows<MemorySpace>;
+  Fields<MemorySpace> read = fields;  // what the rows read (the mirror's copies, below)
+  VectorView<MemorySpace> read_vel = vel;
+  auto rows = [&](auto blocked) {
+    for (int g = block.first; g < block.last; ++g) {
+      const ForceSum sum =
+          force_row<two_pass, true, false, Cached, Box, decltype(blocked)::value>(md, box, read, read_vel, nl, g, block, out);
+      out.add(3 * g, sum.x);
+      out.add(3 * g + 1, sum.y);
+      out.add(3 * g + 2, sum.z);
+    }
+  };
+  // With row blocks, what the rows read of the member's partners (velocities, P/rho^2, 1/rho and, without
+  // kept geometry, positions) from a mirror copied here (PairScatter::mirrors; the same values, so the same
+  // bits).
+  const int id = sc.acquire();
+  const std::size_t total = vel.extent(0);
+  double* const mirror = md.blocks > 1 ? sc.mirror(id, (Cached ? 5 : 8) * total) : nullptr;
+  if (mirror) {
+    const std::size_t first = static_cast<std::size_t>(k) * n, last = first + n;
+    double* const mv = mirror;
+    double* const mp = mirror + 3 * total;
+    double* const mr = mirror + 4 * total;
+    for (std::size_t e = 3 * first; e < 3 * last; ++e) mv[e] = vel.data()[e];
+    for (std::size_t e = first; e < last; ++e) {
+      mp[e] = fields.p_over_rho2.data()[e];
+      mr[e] = fields.inv_rho.data()[e];
+    }
+    read.p_over_rho2 = ScalarView<MemorySpace>(mp, total);
+    read.inv_rho = ScalarView<MemorySpace>(mr, total);
+    read_vel = VectorView<MemorySpace>(mv, total);
+    if constexpr (!Cached) {
+      double* const mx = mirror + 5 * total;
+      for (std::size_t e = 3 * first; e < 3 * last; ++e) mx[e] = fields.x.data()[e];
+      read.x = VectorView<MemorySpace>(mx, total);
+    }
+  }
+  if (md.blocks > 1)
+    rows(std::true_type{});
+  else
+    rows(std::false_type{});
+  sc.release(id);
+  for (int g = block.first; g < block.last; ++g) {
+    const double sum[3] = {sc.take_first(3 * g), sc.take_first(3 * g + 1), sc.take_first(3 * g + 2)};
+    finish_acceleration(md, fields, g, sum, kick);
+  }
+}
+
+// The half-list force pass with one row block of a member per work item (force_block), in one launch.
 template <bool Cached, class Box, class ExecutionSpace, class MemorySpace>
 void force_members(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const Fields<MemorySpace>& f,
                    const VectorView<MemorySpace>& vel, const NeighborList<MemorySpace>& nl,
                    const PairScatter<ExecutionSpace>& sc, const bool kick) {
   const Fields<MemorySpace> fields = f;
-  const int n = b.n, per_member = b.max_blocks;
-  Kokkos::parallel_for(
-      "sph::forces_members", member_item_policy(exec, b.n_tasks * per_member),
+  const int per_member = b.max_blocks;
+  for_member_items(
+      "sph::forces_members", exec, b.n_tasks * per_member,
       KOKKOS_LAMBDA(const int item) {
         const int k = b.tasks(item / per_member), s = item % per_member;
-        const MemberData md = b.members(k);
-        if (s >= md.blocks) return;
-        const RowRange block = block_range(k, n, md.blocks, s);
-        const Box box = BoxOf<Box>::make(md);
-        const ScatterRow<false> out = sc.template row<false>(0);
-        constexpr bool two_pass = kTwoPassRows<MemorySpace>;
-        Fields<MemorySpace> read = fields;  // what the rows read (the mirror's copies, below)
-        VectorView<MemorySpace> read_vel = vel;
-        auto rows = [&](auto blocked) {
-          for (int g = block.first; g < block.last; ++g) {
-            const ForceSum s =
-                force_row<two_pass, true, false, Cached, Box, decltype(blocked)::value>(md, box, read, read_vel, nl, g, block, out);
-            out.add(3 * g, s.x);
-            out.add(3 * g + 1, s.y);
-            out.add(3 * g + 2, s.z);
-          }
-        };
-        // With row blocks, what the rows read of the member's partners (velocities, P/rho^2, 1/rho and,
-        // without kept geometry, positions) from a mirror copied here (PairScatter::mirrors; the same values,
-        // so the same bits).
-        const int id = sc.acquire();
-        const std::size_t total = vel.extent(0);
-        double* const mirror = md.blocks > 1 ? sc.mirror(id, (Cached ? 5 : 8) * total) : nullptr;
-        if (mirror) {
-          const std::size_t first = static_cast<std::size_t>(k) * n, last = first + n;
-          double* const mv = mirror;
-          double* const mp = mirror + 3 * total;
-          double* const mr = mirror + 4 * total;
-          for (std::size_t e = 3 * first; e < 3 * last; ++e) mv[e] = vel.data()[e];
-          for (std::size_t e = first; e < last; ++e) {
-            mp[e] = fields.p_over_rho2.data()[e];
-            mr[e] = fields.inv_rho.data()[e];
-          }
-          read.p_over_rho2 = ScalarView<MemorySpace>(mp, total);
-          read.inv_rho = ScalarView<MemorySpace>(mr, total);
-          read_vel = VectorView<MemorySpace>(mv, total);
-          if constexpr (!Cached) {
-            double* const mx = mirror + 5 * total;
-            for (std::size_t e = 3 * first; e < 3 * last; ++e) mx[e] = fields.x.data()[e];
-            read.x = VectorView<MemorySpace>(mx, total);
-          }
-        }
-        if (md.blocks > 1)
-          rows(std::true_type{});
-        else
-          rows(std::false_type{});
-        sc.release(id);
-        for (int g = block.first; g < block.last; ++g) {
-          const double sum[3] = {sc.take_first(3 * g), sc.take_first(3 * g + 1), sc.take_first(3 * g + 2)};
-          finish_acceleration(md, fields, g, sum, kick);
-        }
+        if (s < b.members(k).blocks) force_block<Cached, Box>(b, fields, vel, nl, sc, k, s, kick);
       });
 }
 

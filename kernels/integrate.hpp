@@ -100,6 +100,28 @@ KOKKOS_INLINE_FUNCTION void kick_drift_block(const MemberData& md, const Box& bo
   }
 }
 
+// kick_drift_block over particles [first, last) of a member in chunks of kRowChunk, with the largest squared
+// displacements since the stored list's build and the pair list's filter (host; the same bits as the
+// per-particle form, whatever the chunks).
+template <class Box, class MemorySpace>
+KOKKOS_INLINE_FUNCTION DisplacementMax kick_drift_range(const MemberData& md, const Box& box,
+                                                        const Fields<MemorySpace>& f, const int first,
+                                                        const int last) {
+  DisplacementMax m;
+  for (int i0 = first; i0 < last; i0 += kRowChunk) {
+    const int len = last - i0 < kRowChunk ? last - i0 : kRowChunk;
+    double r2[kRowChunk], r2_filter[kRowChunk];
+    kick_drift_block(md, box, i0, len, vector_pointer(f.x), vector_pointer(f.v), vector_pointer(f.a),
+                     vector_pointer(f.x_ref), vector_pointer(f.x_filter), md.strain_since_build,
+                     md.strain_since_filter, r2, r2_filter);
+    for (int u = 0; u < len; ++u) {
+      if (r2[u] > m.build) m.build = r2[u];
+      if (r2_filter[u] > m.filter) m.filter = r2_filter[u];
+    }
+  }
+  return m;
+}
+
 // kick_drift and the rebuild test of each member in one launch: a team per member moves each of its
 // particles and takes its displacements since the stored list's build and the pair list's filter
 // (squared_displacement, kernels/cell_list.hpp) from the new position, in the same loop (a particle's

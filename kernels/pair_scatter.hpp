@@ -48,6 +48,21 @@ Kokkos::RangePolicy<ExecutionSpace, Kokkos::Schedule<Kokkos::Dynamic>> member_it
   return Kokkos::RangePolicy<ExecutionSpace, Kokkos::Schedule<Kokkos::Dynamic>>(exec, 0, n_tasks, Kokkos::ChunkSize(1));
 }
 
+// A launch of `items` such work items: handed out one at a time (member_item_policy) when there are more
+// items than threads, else one fixed item per thread. With no more items than threads nothing is left to
+// balance, and the dynamic hand-out costs an extra barrier of the threads per launch (Kokkos 3.4 OpenMP:
+// 4.6-5.0 against 3.3-3.5 us for an empty launch on the 2-vCPU development VM, docs/performance.md).
+template <class ExecutionSpace, class Functor>
+void for_member_items(const char* label, const ExecutionSpace& exec, const int items, const Functor& f) {
+  if (items <= exec.concurrency())
+    Kokkos::parallel_for(label,
+                         Kokkos::RangePolicy<ExecutionSpace, Kokkos::Schedule<Kokkos::Static>>(exec, 0, items,
+                                                                                              Kokkos::ChunkSize(1)),
+                         f);
+  else
+    Kokkos::parallel_for(label, member_item_policy(exec, items), f);
+}
+
 template <class ExecutionSpace>
 struct PairScatter {
   using memory_space = typename ExecutionSpace::memory_space;

@@ -44,6 +44,14 @@ int row_blocks_from_environment() {
   return static_cast<int>(blocks);
 }
 
+bool one_launch_from_environment() {
+  const char* value = std::getenv("SPHSHEAR_STEP_LAUNCHES");
+  if (!value || std::string(value).empty() || std::string(value) == "auto") return true;
+  if (std::string(value) == "split") return false;
+  throw std::invalid_argument(fmt::format(
+      "SPHSHEAR_STEP_LAUNCHES = '{}' is not allowed: use auto or split (or leave it unset)", value));
+}
+
 Tensor to_tensor(const Tensor3& t, double inv_volume) {
   Tensor out;
   for (int k = 0; k < 9; ++k) out[k] = t.t[k] * inv_volume;
@@ -141,6 +149,9 @@ Ensemble<E>::Ensemble(const std::vector<Config>& configs, Boundary boundary, con
   sums_ = Kokkos::View<StateSums*, memory_space>("sph::state_sums", K);
   stored_.half = half_;
   geometry_mode_ = pair_geometry_from_environment();
+  one_launch_ = one_launch_from_environment();
+  step_scratch_.items = Kokkos::View<double* [3], Kokkos::HostSpace>("sph::step_items", exec_.concurrency());
+  step_scratch_.status = Kokkos::View<int*, Kokkos::HostSpace>("sph::step_status", 1);
   exact_.keep_geometry = geometry_mode_ == PairGeometry::Keep;  // Auto decides in prepare()
   if (half_) {
     density_scatter_ = PairScatter<E>(exec_, K * n_, "sph::density_scatter");
@@ -317,25 +328,50 @@ std::vector<int> Ensemble<E>::update_lists(const std::vector<int>& members, bool
     rebuild = members;
     refilter = members;
   } else {
-    // D and D_f of every member, from the kick_drift launch of this step (kick_drift_and_displacement).
-    auto disp = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), displacement_);
-    auto disp_filter = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), displacement_filter_);
-    const int blocks = next_row_blocks();
-    for (int k : members) {
-      const Member& m = members_[k];
-      const double e = m.rate * m.dt * static_cast<double>(m.step - m.build_step);
-      const double e_filter = m.rate * m.dt * static_cast<double>(m.step - m.filter_step);
-      // A change of the row blocks (the active members or set_row_blocks) takes a rebuild now.
-      if (m.blocks != blocks || needs_rebuild(m.pair_range, m.list_cutoff, e, disp(k))) {
-        rebuild.push_back(k);
-        refilter.push_back(k);
-      } else if (needs_rebuild(m.params.cutoff(), m.pair_range, e_filter, disp_filter(k))) {
-        refilter.push_back(k);
-      }
-    }
+    lists_due(members, rebuild, refilter);
   }
   timed(exec_, timer_ ? &timer_->rebuild : nullptr, [&] { rebuild_lists(rebuild); });
   return refilter;
+}
+
+// The members whose stored list must be rebuilt (`rebuild`) and whose pair list must be filtered
+// (`refilter`, the rebuilt ones included), from D and D_f of this step's kick_drift launch
+// (kick_drift_and_displacement, or the step's single launch: kernels/step_launch.hpp, which makes the same
+// tests).
+template <class E>
+void Ensemble<E>::lists_due(const std::vector<int>& members, std::vector<int>& rebuild,
+                            std::vector<int>& refilter) const {
+  auto disp = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), displacement_);
+  auto disp_filter = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), displacement_filter_);
+  const int blocks = next_row_blocks();
+  for (int k : members) {
+    const Member& m = members_[k];
+    const double e = m.rate * m.dt * static_cast<double>(m.step - m.build_step);
+    const double e_filter = m.rate * m.dt * static_cast<double>(m.step - m.filter_step);
+    // A change of the row blocks (the active members or set_row_blocks) takes a rebuild now.
+    if (m.blocks != blocks || needs_rebuild(m.pair_range, m.list_cutoff, e, disp(k))) {
+      rebuild.push_back(k);
+      refilter.push_back(k);
+    } else if (needs_rebuild(m.params.cutoff(), m.pair_range, e_filter, disp_filter(k))) {
+      refilter.push_back(k);
+    }
+  }
+}
+
+// Whether the whole step of batch b can run as one launch (kernels/step_launch.hpp): a host backend, stored
+// lists with a skin, no step timer (which times the phases one by one), and every member keeping its row
+// blocks (a change takes a rebuild first).
+template <class E>
+bool Ensemble<E>::step_in_one_launch_applies(const Batch<memory_space>& b, const std::vector<int>& members) const {
+  if constexpr (std::is_same<memory_space, Kokkos::HostSpace>::value) {
+    if (!one_launch_ || timer_ || skin_ == 0.0) return false;
+    const int blocks = next_row_blocks();
+    for (int k : members)
+      if (members_[k].blocks != blocks) return false;
+    return step_launch_applies(exec_, b, exact_, density_scatter_, force_scatter_);
+  } else {
+    return false;
+  }
 }
 
 // The pair lists of `refilter` from the stored ones, then density, pressure and (with predict) the predictor
@@ -382,16 +418,49 @@ void Ensemble<E>::step() {
   for (int k : members) ++members_[k].step;
   write_member_table();  // offsets at the new time, for the remap and the pair geometry
   Batch<memory_space> b = batch_of(members, task_storage_);
+  bool kicked = false;
+  if constexpr (std::is_same<memory_space, Kokkos::HostSpace>::value) {
+    // The kept pair geometry gets its room before the density pass of the launch fills it (as
+    // compute_density does; prepare() decides to keep it after its own density pass).
+    if (exact_.keep_geometry && !exact_.has_geometry() && exact_.capacity > 0)
+      detail::reserve_rows(exec_, exact_, size() * n_, exact_.capacity);
+    if (step_in_one_launch_applies(b, members)) {
+      StepLaunchStatus status = kStepListsDue;
+      with_box([&](auto box) {
+        status = step_in_one_launch<decltype(box)>(exec_, b, f_, stored_, exact_, density_scatter_, force_scatter_,
+                                                   displacement_, displacement_filter_, step_scratch_);
+      });
+      if (status == kStepDone) {
+        // No stored list was due; the pair lists that were are filtered.
+        std::vector<int> rebuild, refilter;
+        lists_due(members, rebuild, refilter);
+        if (!refilter.empty()) {
+          int largest = 0;
+          for (int u = 0; u < static_cast<int>(step_scratch_.items.extent(0)); ++u)
+            largest = std::max(largest, static_cast<int>(step_scratch_.items(u, 2)));
+          exact_.max_neighbors = largest;
+        }
+        for (int k : refilter) {
+          members_[k].filter_step = members_[k].step;
+          ++members_[k].filters;
+        }
+        ++one_launch_steps_;
+        return;
+      }
+      kicked = true;  // the launch stopped after kick_drift: the lists and the rest of the step follow
+    }
+  }
   // With a skin the rebuild test runs in the kick_drift launch (its time counts as kick_drift's).
   const bool measure = skin_ != 0.0;
-  timed(exec_, timer_ ? &timer_->kick_drift : nullptr, [&] {
-    if (measure)
-      with_box([&](auto box) {
-        kick_drift_and_displacement<decltype(box)>(exec_, b, f_, displacement_, displacement_filter_);
-      });
-    else
-      kick_drift(exec_, b, f_);
-  });
+  if (!kicked)
+    timed(exec_, timer_ ? &timer_->kick_drift : nullptr, [&] {
+      if (measure)
+        with_box([&](auto box) {
+          kick_drift_and_displacement<decltype(box)>(exec_, b, f_, displacement_, displacement_filter_);
+        });
+      else
+        kick_drift(exec_, b, f_);
+    });
   const std::vector<int> refilter = update_lists(members, false);
   count_blocks(b, members);
   exact_lists_and_density(b, refilter, true);

@@ -23,6 +23,7 @@
 #include "config.hpp"
 #include "pair_scatter.hpp"
 #include "run_record.hpp"
+#include "step_launch.hpp"
 #include "stress.hpp"
 #include "types.hpp"
 
@@ -53,6 +54,10 @@ PairGeometry pair_geometry_from_environment();  // throws std::invalid_argument 
 // SPHSHEAR_ROW_BLOCKS: unset, empty or "auto" (0: automatic), or a whole number of row blocks >= 1
 // (Ensemble::set_row_blocks); throws std::invalid_argument for another value.
 int row_blocks_from_environment();
+// SPHSHEAR_STEP_LAUNCHES: unset, empty or "auto" (true: a step in one launch where it applies,
+// Ensemble::set_one_launch), or "split" (false: a launch per phase); throws std::invalid_argument for another
+// value.
+bool one_launch_from_environment();
 constexpr double kGeometryBytesPerThread = 16.0 * 1024 * 1024;
 
 // The pair skin of the pair list filtered from a stored list of skin `skin` (both in units of h): the pair
@@ -127,7 +132,15 @@ class Ensemble {
   void prepare();
   // One velocity Verlet step of every active member.
   void step();
+  // A step timer times each phase, fenced; the step then runs as a launch per phase (never in one launch).
   void set_step_timer(StepTimer* timer) { timer_ = timer; }
+  // Whether a step may run as one launch where that applies (kernels/step_launch.hpp: host backends with half
+  // lists by row blocks, at most one block per thread, and a skin). The same bits either way. Default: true,
+  // unless SPHSHEAR_STEP_LAUNCHES = split.
+  void set_one_launch(bool on) { one_launch_ = on; }
+  bool one_launch() const { return one_launch_; }
+  // Steps that ran whole in one launch so far (every member of the batch at once counts one).
+  std::int64_t one_launch_steps() const { return one_launch_steps_; }
   // Row blocks of the half lists (MemberData::blocks, kernels/batch.hpp): 0 (the default) chooses them
   // from the threads and the active members (next_row_blocks); S > 0 fixes them (half lists on host
   // backends only; 1 = none). A member whose blocks differ from the chosen ones is rebuilt at its next
@@ -179,6 +192,8 @@ class Ensemble {
   // The members whose pair lists are due, after rebuilding the stored lists that are (from the
   // displacements of the step's kick_drift launch unless force or skin 0).
   std::vector<int> update_lists(const std::vector<int>& members, bool force);
+  void lists_due(const std::vector<int>& members, std::vector<int>& rebuild, std::vector<int>& refilter) const;
+  bool step_in_one_launch_applies(const Batch<memory_space>& b, const std::vector<int>& members) const;
   void rebuild_lists(const std::vector<int>& members);
   void exact_lists_and_density(const Batch<memory_space>& batch, const std::vector<int>& refilter, bool predict);
   std::vector<int> active_members() const;
@@ -195,6 +210,9 @@ class Ensemble {
   int max_row_blocks_ = 1;  // the most row blocks a member can get (threads on hosts with half lists, else 1)
   PairGeometry geometry_mode_ = PairGeometry::Auto;
   StepTimer* timer_ = nullptr;
+  bool one_launch_ = true;
+  std::int64_t one_launch_steps_ = 0;
+  StepLaunchScratch<Kokkos::HostSpace> step_scratch_;  // of the step in one launch (host backends)
 
   Fields<memory_space> f_;
   Kokkos::View<MemberData*, memory_space> table_;

@@ -64,6 +64,10 @@ class Simulation {
   // Row blocks of the half list (Ensemble::set_row_blocks; 0: automatic), from the next rebuild on.
   void set_row_blocks(int blocks) { ens_.set_row_blocks(blocks); }
   int row_blocks() const { return ens_.row_blocks(0); }
+  // A step in one launch where it applies (Ensemble::set_one_launch), and how many steps ran so.
+  void set_one_launch(bool on) { ens_.set_one_launch(on); }
+  std::int64_t one_launch_steps() const { return ens_.one_launch_steps(); }
+  std::int64_t pair_list_filters() const { return ens_.pair_list_filters(0); }
 
   // ---- Measurement (all on the synchronised state: positions and velocities of the same time) ----
   StateSums sums() { return ens_.sums(0); }

@@ -383,6 +383,89 @@ TYPED_TEST(EnsembleEngine, PairGeometryFromTheEnvironment) {
   }
 }
 
+// A step in one launch (kernels/step_launch.hpp: host backends, half lists by row blocks, at most one block
+// per thread) against a launch per phase (set_one_launch(false), as SPHSHEAR_STEP_LAUNCHES = split): the
+// same bits through 150 steps with rebuilds and filters, for a lone member (as many row blocks as threads)
+// and for two members (one block each; in one launch only with two threads or more). Every step without a
+// rebuild runs whole in the one launch; a step with one stops after the kick and runs the rest as separate
+// launches.
+template <class E>
+void expect_one_launch_equals_split(const int members) {
+  std::vector<sph::Config> configs = three_members();
+  configs.resize(members);
+  for (auto& c : configs) c.run.pair_list = "half";
+  sph::Ensemble<E> one(configs), split(configs);
+  split.set_one_launch(false);
+  EXPECT_TRUE(one.one_launch());
+  EXPECT_FALSE(split.one_launch());
+  for (int k = 0; k < members; ++k) {
+    sph::Simulation<E> alone = start<E>(configs[k], 50 + k);
+    one.set_state(k, alone.positions(), alone.velocities());
+    split.set_state(k, alone.positions(), alone.velocities());
+  }
+  one.prepare();
+  split.prepare();
+  const int steps = 150;
+  for (int step = 1; step <= steps; ++step) {
+    one.step();
+    split.step();
+  }
+  const bool host = std::is_same<typename E::memory_space, Kokkos::HostSpace>::value;
+  const int threads = E().concurrency();
+  const bool applies = host && members * one.row_blocks(0) <= threads;
+  std::int64_t rebuild_steps = 0;
+  for (int k = 0; k < members; ++k) {
+    SCOPED_TRACE(k);
+    EXPECT_EQ(one.row_blocks(k), split.row_blocks(k));
+    if (members == 1) EXPECT_EQ(one.row_blocks(k), host ? threads : 1);
+    EXPECT_GT(one.list_builds(k), 2);
+    EXPECT_EQ(one.list_builds(k), split.list_builds(k));
+    EXPECT_GT(one.pair_list_filters(k), one.list_builds(k));  // filters between the rebuilds too
+    EXPECT_EQ(one.pair_list_filters(k), split.pair_list_filters(k));
+    EXPECT_EQ(max_abs_diff(one.positions(k), split.positions(k)), 0.0);
+    EXPECT_EQ(max_abs_diff(one.velocities(k), split.velocities(k)), 0.0);
+    EXPECT_EQ(max_abs_diff(one.accelerations(k), split.accelerations(k)), 0.0);
+    EXPECT_EQ(max_abs_diff(one.densities(k), split.densities(k)), 0.0);
+    EXPECT_EQ(max_abs_diff(one.pressures(k), split.pressures(k)), 0.0);
+    rebuild_steps += one.list_builds(k) - 1;  // the build of prepare() is not a step's
+  }
+  EXPECT_EQ(split.one_launch_steps(), 0);
+  if (applies) {
+    // A step of the batch stops after the kick when any member rebuilds. With two members this is at most
+    // the sum of their rebuilds; with one, exactly its rebuilds (no filtered row outgrew the capacity).
+    if (members == 1)
+      EXPECT_EQ(one.one_launch_steps(), steps - rebuild_steps);
+    else
+      EXPECT_GE(one.one_launch_steps(), steps - rebuild_steps);
+    EXPECT_GT(one.one_launch_steps(), steps / 2);
+  } else {
+    EXPECT_EQ(one.one_launch_steps(), 0);
+  }
+}
+
+TYPED_TEST(EnsembleEngine, StepInOneLaunchEqualsALaunchPerPhaseLoneMember) { expect_one_launch_equals_split<TypeParam>(1); }
+TYPED_TEST(EnsembleEngine, StepInOneLaunchEqualsALaunchPerPhaseTwoMembers) { expect_one_launch_equals_split<TypeParam>(2); }
+
+TYPED_TEST(EnsembleEngine, StepLaunchesFromTheEnvironment) {
+  const sph::Config c = sph::default_config();
+  {
+    const ScopedEnv env("SPHSHEAR_STEP_LAUNCHES", "split");
+    EXPECT_FALSE(sph::Simulation<TypeParam>(c).ensemble().one_launch());
+  }
+  {
+    const ScopedEnv env("SPHSHEAR_STEP_LAUNCHES", "auto");
+    EXPECT_TRUE(sph::Simulation<TypeParam>(c).ensemble().one_launch());
+  }
+  const ScopedEnv env("SPHSHEAR_STEP_LAUNCHES", "one");
+  try {
+    sph::Simulation<TypeParam> sim(c);
+    ADD_FAILURE() << "SPHSHEAR_STEP_LAUNCHES = one was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("SPHSHEAR_STEP_LAUNCHES = 'one'"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("auto or split"), std::string::npos) << e.what();
+  }
+}
+
 TYPED_TEST(EnsembleEngine, MembersMustShareParticleCountAndCells) {
   std::vector<sph::Config> configs = three_members();
   configs[2].particles.n_per_side = 12;

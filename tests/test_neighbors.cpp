@@ -17,6 +17,7 @@
 #include "forces.hpp"
 #include "integrate.hpp"
 #include "pair_geometry.hpp"
+#include "step_launch.hpp"
 
 namespace {
 
@@ -518,6 +519,118 @@ TYPED_TEST(Neighbors, MemberItemsEqualRowsHalfListRowBlocks) {
   if (!std::is_same<typename TypeParam::memory_space, Kokkos::HostSpace>::value)
     GTEST_SKIP() << "row blocks are a host code path";
   expect_member_items_equal_rows<TypeParam>(3);
+}
+
+// The step in one launch (kernels/step_launch.hpp, host backends) against a launch per phase from the same
+// state: kick_drift_and_displacement, the lists when due, the density with the predictor, the forces with
+// the kick. Four cases: nothing due; the pair list due (a particle moved 0.15h since the filter); the stored
+// list due (0.2h since the build: the launch stops after the kick, and the host rebuilds and runs the rest);
+// a filtered row longer than the pair list's capacity (the pairs were filtered within h, now within 2.1h:
+// the launch stops after the filter, and the host filters again with room). Both forms must give the same
+// bits, the same lists and the same displacements, and a stopped launch must leave the densities alone.
+template <class E>
+void expect_step_launch_equals_phases(const int blocks) {
+  using M = typename E::memory_space;
+  using Box = sph::LeesEdwardsBox;
+  using Scatter = sph::PairScatter<E>;
+  constexpr int n = RandomCell<E>::n;
+  enum Due { kNothing, kPairs, kStored, kRowTooLong };
+  auto to_vector = [](const auto& view) {
+    auto h = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), view);
+    return std::vector<double>(h.data(), h.data() + h.size());
+  };
+  for (const Due due : {kNothing, kPairs, kStored, kRowTooLong}) {
+    SCOPED_TRACE(::testing::Message() << "case " << due << ", " << blocks << " row blocks");
+    std::vector<double> x[2], v[2], a[2], rho[2], x_filter[2], disp[2];
+    std::vector<int> counts[2];
+    for (int form = 0; form < 2; ++form) {
+      RandomCell<E> c(true, 61, blocks);
+      c.md.dt = 2.0e-3;
+      c.md.pair_range = (due == kRowTooLong ? 1.0 : 2.1) * c.h;  // of the first filter
+      c.batch = sph::single_member_batch<M>(c.md, n);
+      Scatter ds(c.exec, n, "d"), fs(c.exec, 3 * n, "f");
+      ds.items = fs.items = Scatter::Items::Members;
+      if (blocks > 1) {
+        ds.reserve_mirrors(3 * n);
+        fs.reserve_mirrors(8 * n);
+      }
+      sph::NeighborList<M> pairs;
+      pairs.keep_geometry = true;
+      sph::filter_and_density<Box>(c.exec, c.batch, c.f, c.stored, pairs, false, ds);
+      sph::compute_accelerations<Box>(c.exec, c.batch, c.f, c.f.v, pairs, false, fs);
+      c.exec.fence();
+      const int first_capacity = pairs.capacity;
+      // The step.
+      c.md.pair_range = 2.1 * c.h;
+      c.batch = sph::single_member_batch<M>(c.md, n);
+      if (due == kPairs || due == kRowTooLong) c.f.x_filter(5, 0) -= 0.15 * c.h;
+      if (due == kStored) c.f.x_ref(7, 1) += 0.2 * c.h;
+      sph::ScalarView<M> d_build("d_build", 1), d_filter("d_filter", 1);
+      bool rest = true;  // the host runs the lists and the rest of the step
+      if (form == 0) {
+        sph::StepLaunchScratch<M> scratch;
+        scratch.items = Kokkos::View<double* [3], M>("items", c.exec.concurrency());
+        scratch.status = Kokkos::View<int*, M>("status", 1);
+        ASSERT_TRUE(sph::step_launch_applies(c.exec, c.batch, pairs, ds, fs));
+        const std::vector<double> rho_before = to_vector(c.f.rho);
+        const sph::StepLaunchStatus status = sph::step_in_one_launch<Box>(c.exec, c.batch, c.f, c.stored, pairs, ds,
+                                                                          fs, d_build, d_filter, scratch);
+        rest = status != sph::kStepDone;
+        EXPECT_EQ(rest, due == kStored || due == kRowTooLong);
+        if (rest) {
+          EXPECT_EQ(to_vector(c.f.rho), rho_before);
+        }
+        if (due == kRowTooLong) {
+          auto h = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), pairs.counts);
+          EXPECT_GT(*std::max_element(h.data(), h.data() + n), first_capacity);
+        }
+      } else {
+        sph::kick_drift_and_displacement<Box>(c.exec, c.batch, c.f, d_build, d_filter);
+        c.exec.fence();
+      }
+      if (rest) {
+        const bool stored_due = sph::needs_rebuild(c.md.pair_range, c.md.list_cutoff, 0.0, d_build(0));
+        const bool pairs_due = stored_due || sph::needs_rebuild(c.params.cutoff(), c.md.pair_range, 0.0, d_filter(0));
+        EXPECT_EQ(stored_due, due == kStored);
+        EXPECT_EQ(pairs_due, due != kNothing);
+        if (stored_due) {
+          sph::build_cell_list(c.exec, c.batch, 1, sph::cell_grid(c.L, c.range), c.f.x, c.cells);
+          sph::build_neighbor_list<Box>(c.exec, c.batch, c.f.x, c.cells, c.stored, c.f.x_ref);
+        }
+        if (pairs_due) sph::filter_pairs<Box>(c.exec, c.batch, c.f.x, c.f.x_filter, c.stored, pairs);
+        sph::compute_density<Box>(c.exec, c.batch, c.f, pairs, true, ds);
+        sph::compute_accelerations<Box>(c.exec, c.batch, c.f, c.f.v_pred, pairs, true, fs);
+        c.exec.fence();
+      }
+      if (due == kRowTooLong) EXPECT_GT(pairs.capacity, first_capacity);
+      x[form] = to_vector(c.f.x);
+      v[form] = to_vector(c.f.v);
+      a[form] = to_vector(c.f.a);
+      rho[form] = to_vector(c.f.rho);
+      x_filter[form] = to_vector(c.f.x_filter);
+      disp[form] = {d_build(0), d_filter(0)};
+      auto h = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), pairs.counts);
+      counts[form].assign(h.data(), h.data() + n);
+    }
+    EXPECT_EQ(disp[0], disp[1]);
+    EXPECT_GT(disp[0][due == kStored ? 0 : 1], due == kStored || due != kNothing ? 0.1 : 0.0);
+    EXPECT_EQ(counts[0], counts[1]);
+    EXPECT_EQ(x_filter[0], x_filter[1]);
+    EXPECT_EQ(x[0], x[1]);
+    EXPECT_EQ(v[0], v[1]);
+    EXPECT_EQ(a[0], a[1]);
+    EXPECT_EQ(rho[0], rho[1]);
+    EXPECT_GT(*std::max_element(rho[0].begin(), rho[0].end()), 0.0);
+  }
+}
+
+TYPED_TEST(Neighbors, StepInOneLaunchEqualsALaunchPerPhase) {
+  if constexpr (!std::is_same<typename TypeParam::memory_space, Kokkos::HostSpace>::value) {
+    GTEST_SKIP() << "the step in one launch is a host code path";
+  } else {
+    expect_step_launch_equals_phases<TypeParam>(1);
+    if (const int threads = TypeParam().concurrency(); threads > 1) expect_step_launch_equals_phases<TypeParam>(threads);
+  }
 }
 
 // kick_drift_and_displacement (on host backends: blocks of particles through kick_drift_block) against the
