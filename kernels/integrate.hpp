@@ -1,7 +1,8 @@
 // Velocity Verlet for velocity-dependent forces (docs/physics.md). The step is three launches over the
 // batch (five with half neighbour lists run by rows, where density and forces are each a pair launch and a
-// per-particle one; three again with a row block per work item, kernels/pair_scatter.hpp), and the filter of
-// the pair list when it is due:
+// per-particle one; three again with a row block per work item, kernels/pair_scatter.hpp; one on host
+// backends with at most a block per thread, kernels/step_launch.hpp), and the filter of the pair list when
+// it is due:
 //   kick_drift:   v_half = v + a dt/2; r += v_half dt; Lees–Edwards remap of the particles that crossed an x
 //                 face (their z shifts by -+delta and the half-step velocity, the only velocity-like field
 //                 alive here, by -+shear_rate L in z), and periodic wrap of y, z;

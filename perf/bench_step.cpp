@@ -6,10 +6,12 @@
 // to the machine's peak, the rebuilds of the stored list per 100 steps, and the share of each phase of the
 // step.
 //
-// The shares come from a second timed loop of the very same step() with a StepTimer set
+// The shares come from a second timed loop of the same step() with a StepTimer set
 // (Simulation::set_step_timer, src/ensemble.hpp): step() then fences and times each of its phases
 // (kick_drift, displacement, rebuild, filter, density with the predictor, forces with the final kick). No
-// copy of the kernel sequence is needed.
+// copy of the kernel sequence is needed. With a timer the phases run as separate launches: where the first
+// loop's step() runs in one launch (CPUs, kernels/step_launch.hpp), the phase loop's `fenced` time includes
+// the fork and join that the single launch saves.
 //
 // The ensemble mode times Ensemble<DefaultExecutionSpace>::step() with K members (--ensemble, default
 // 1,2,4,8) of the 1000-particle case, each perturbed with its own seed: the throughput of K cells advanced
@@ -459,8 +461,8 @@ int main(int argc, char** argv) {
               "steps; pairs/step: exact list within 2h;\n others%%: share of the machine used by other processes while "
               "the case ran; above a few %% the figures are low)\n");
 
-  std::printf("\nshare of each phase of step() (StepTimer: the same step() with each phase fenced; us/step and %% of the "
-              "phase sum)\n");
+  std::printf("\nshare of each phase of step() (StepTimer: the same step() with each phase fenced, as a launch per phase; "
+              "us/step and %% of the phase sum)\n");
   std::printf("%-22s", "case");
   for (const auto& k : results.front().kernels.names) std::printf(" %18s", k.c_str());
   std::printf(" %9s %9s %9s %11s\n", "phases", "fenced", "step()", "us/rebuild");

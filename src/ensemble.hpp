@@ -6,11 +6,12 @@
 //
 // Launches per step: kick_drift with the rebuild test (kick_drift alone with skin 0), density (with
 // pressure, predictor and the pair geometry when kept), forces (with the final kick): 3 on the usual step
-// with full lists, 5 with half lists (run.pair_list; density and forces each split into a pair launch and a
-// per-particle launch),
-// independent of K. The pair-list filter (neighbor_filter) adds one when a member's pair list is due, and the
-// list rebuild when a member needs it (bin_count, bin_offsets, bin_fill, bin_sort, neighbor_list and two
-// fills). A sample adds one (stress).
+// with full lists, 5 with half lists run by rows (density and forces each split into a pair launch and a
+// per-particle launch), 3 with half lists by row blocks (host backends), and 1 on host backends with at
+// most one row block per thread (kernels/step_launch.hpp: the whole step in one launch, with barriers),
+// independent of K. The pair-list filter (neighbor_filter) adds one when a member's pair list is due
+// (not in the single launch, which filters in place), and the list rebuild when a member needs it
+// (bin_count, bin_offsets, bin_fill, bin_sort, neighbor_list and two fills). A sample adds one (stress).
 #pragma once
 
 #include <cstdint>
