@@ -385,8 +385,9 @@ TYPED_TEST(EnsembleEngine, PairGeometryFromTheEnvironment) {
 
 // A step in one launch (kernels/step_launch.hpp: host backends, half lists by row blocks, at most one block
 // per thread) against a launch per phase (set_one_launch(false), as SPHSHEAR_STEP_LAUNCHES = split): the
-// same bits through 150 steps with rebuilds and filters, for a lone member (as many row blocks as threads)
-// and for two members (one block each; in one launch only with two threads or more). Every step without a
+// same bits through 150 steps with rebuilds and filters, for a lone member (as many row blocks as threads),
+// two members (one block each; in one launch only with two threads or more) and three (never in one launch
+// on one or two threads). Every step without a
 // rebuild runs whole in the one launch; a step with one stops after the kick and runs the rest as separate
 // launches.
 template <class E>
@@ -445,6 +446,8 @@ void expect_one_launch_equals_split(const int members) {
 
 TYPED_TEST(EnsembleEngine, StepInOneLaunchEqualsALaunchPerPhaseLoneMember) { expect_one_launch_equals_split<TypeParam>(1); }
 TYPED_TEST(EnsembleEngine, StepInOneLaunchEqualsALaunchPerPhaseTwoMembers) { expect_one_launch_equals_split<TypeParam>(2); }
+// Three members on two threads take two blocks each: more blocks than threads, so a launch per phase.
+TYPED_TEST(EnsembleEngine, StepInOneLaunchEqualsALaunchPerPhaseThreeMembers) { expect_one_launch_equals_split<TypeParam>(3); }
 
 TYPED_TEST(EnsembleEngine, StepLaunchesFromTheEnvironment) {
   const sph::Config c = sph::default_config();
