@@ -460,7 +460,7 @@ struct DisplacementMax {
 // same image at the build, d = A d0 + (u_i - u_j), |u| <= D, so |d0| <= ||A^-1|| (|d| + 2D), and
 // ||A^-1|| = (|e| + sqrt(e^2 + 4)) / 2 for a simple shear. The list is complete while
 // ||A^-1|| (cutoff + 2D) < list_cutoff.
-inline bool needs_rebuild(double cutoff, double list_cutoff, double e, double D) {
+KOKKOS_INLINE_FUNCTION bool needs_rebuild(double cutoff, double list_cutoff, double e, double D) {
   const double ae = e < 0 ? -e : e;
   const double norm = 0.5 * (ae + math::sqrt(ae * ae + 4.0));
   return !(norm * (cutoff + 2.0 * D) < list_cutoff);

@@ -418,7 +418,9 @@ void expect_one_launch_equals_split(const int members) {
   for (int k = 0; k < members; ++k) {
     SCOPED_TRACE(k);
     EXPECT_EQ(one.row_blocks(k), split.row_blocks(k));
-    if (members == 1) EXPECT_EQ(one.row_blocks(k), host ? threads : 1);
+    if (members == 1) {
+      EXPECT_EQ(one.row_blocks(k), host ? threads : 1);
+    }
     EXPECT_GT(one.list_builds(k), 2);
     EXPECT_EQ(one.list_builds(k), split.list_builds(k));
     EXPECT_GT(one.pair_list_filters(k), one.list_builds(k));  // filters between the rebuilds too
@@ -434,10 +436,11 @@ void expect_one_launch_equals_split(const int members) {
   if (applies) {
     // A step of the batch stops after the kick when any member rebuilds. With two members this is at most
     // the sum of their rebuilds; with one, exactly its rebuilds (no filtered row outgrew the capacity).
-    if (members == 1)
+    if (members == 1) {
       EXPECT_EQ(one.one_launch_steps(), steps - rebuild_steps);
-    else
+    } else {
       EXPECT_GE(one.one_launch_steps(), steps - rebuild_steps);
+    }
     EXPECT_GT(one.one_launch_steps(), steps / 2);
   } else {
     EXPECT_EQ(one.one_launch_steps(), 0);

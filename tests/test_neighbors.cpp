@@ -602,7 +602,9 @@ void expect_step_launch_equals_phases(const int blocks) {
         sph::compute_accelerations<Box>(c.exec, c.batch, c.f, c.f.v_pred, pairs, true, fs);
         c.exec.fence();
       }
-      if (due == kRowTooLong) EXPECT_GT(pairs.capacity, first_capacity);
+      if (due == kRowTooLong) {
+        EXPECT_GT(pairs.capacity, first_capacity);
+      }
       x[form] = to_vector(c.f.x);
       v[form] = to_vector(c.f.v);
       a[form] = to_vector(c.f.a);
