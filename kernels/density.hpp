@@ -125,10 +125,6 @@ KOKKOS_INLINE_FUNCTION void density_chunk(const Box& box, const int mv, const in
   }
 }
 
-// The density pass over the pair list: sum_j W_ij, finished in the same launch (full list) or also added
-// to j through the scatter (half list). W_ij of an entry beyond 2h is exactly 0 (the spline's support), so
-// the entries of the pair skin add +0 and change no bit of the sums. With Keep, each entry's pair geometry
-// is stored for the force launch of the same positions.
 // Row g of the density pass: `sum` plus W_ij of g's pair-list entries in entry order, with each W_ij also
 // added to j through `out` (Half) when j lies in g's row block `block` (a partner in another block has g in
 // its own row: MemberData::blocks) and, with Keep, the entries' pair geometry stored. TwoPass: the host's
