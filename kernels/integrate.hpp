@@ -151,15 +151,8 @@ void kick_drift_and_displacement(const ExecutionSpace& exec, const Batch<MemoryS
           Kokkos::parallel_reduce(
               Kokkos::TeamThreadRange(team, blocks),
               [&](const int block, DisplacementMax& m) {
-                const int i0 = block * kRowChunk, len = n - i0 < kRowChunk ? n - i0 : kRowChunk;
-                double r2[kRowChunk], r2_filter[kRowChunk];
-                kick_drift_block(md, box, k * n + i0, len, vector_pointer(fields.x), vector_pointer(fields.v),
-                                 vector_pointer(fields.a), vector_pointer(fields.x_ref), vector_pointer(fields.x_filter),
-                                 e, ef, r2, r2_filter);
-                for (int u = 0; u < len; ++u) {
-                  if (r2[u] > m.build) m.build = r2[u];
-                  if (r2_filter[u] > m.filter) m.filter = r2_filter[u];
-                }
+                const int i0 = k * n + block * kRowChunk, i1 = i0 + kRowChunk < (k + 1) * n ? i0 + kRowChunk : (k + 1) * n;
+                m.join(kick_drift_range(md, box, fields, i0, i1));
               },
               JoinReducer<DisplacementMax, MemorySpace>(largest));
         } else {
