@@ -134,6 +134,12 @@ target_link_libraries(sphshear_core
   PRIVATE sphshear_options tomlplusplus::tomlplusplus hdf5::hdf5 CLI11::CLI11)
 target_include_directories(sphshear_core PRIVATE ${HDF5_C_INCLUDE_DIRS})
 target_link_libraries(sphshear_core PRIVATE ${HDF5_C_LIBRARIES})
+# Through Kokkos' nvcc_wrapper every .cpp goes through nvcc, whose front end turns toml++'s table
+# visitors into code that g++ then rejects. The sources that parse TOML hold no Kokkos code, so they go
+# to the host compiler alone (the wrapper's --host-only).
+if(CMAKE_CXX_COMPILER MATCHES "nvcc_wrapper$")
+  set_source_files_properties(src/config.cpp src/predict.cpp src/sweep_spec.cpp PROPERTIES COMPILE_OPTIONS "--host-only")
+endif()
 
 add_executable(sphshear src/main.cpp)
 target_link_libraries(sphshear PRIVATE sphshear_core sphshear_options CLI11::CLI11)

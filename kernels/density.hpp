@@ -201,7 +201,8 @@ void density_pass(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const
         const double ih = 1.0 / md.params.h;
         int id = 0;
         ScatterRow<Atomic> out{nullptr};
-        if constexpr (Half) {
+        // Plain ifs on Half: nvcc does not let an extended lambda capture a variable first inside an if constexpr.
+        if (Half) {
           id = sc.acquire();
           out = sc.template row<Atomic>(id);
         }
@@ -209,7 +210,7 @@ void density_pass(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const
         const RowRange block = block_range_of(g, k, b.n, md.blocks);
         const double sum =
             density_row<kTwoPassRows<MemorySpace>, Half, Atomic, Keep, Box>(box, ih, x, nl, g, block, out, start);
-        if constexpr (Half) {
+        if (Half) {
           out.add(g, sum);
           sc.release(id);
         } else {

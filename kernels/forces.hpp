@@ -233,14 +233,15 @@ void force_pairs(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const 
         const Box box = BoxOf<Box>::make(md);
         int id = 0;
         ScatterRow<Atomic> out{nullptr};
-        if constexpr (Half) {
+        // Plain ifs on Half: nvcc does not let an extended lambda capture a variable first inside an if constexpr.
+        if (Half) {
           id = sc.acquire();
           out = sc.template row<Atomic>(id);
         }
         const RowRange block = block_range_of(g, k, b.n, md.blocks);
         const ForceSum s =
             force_row<kTwoPassRows<MemorySpace>, Half, Atomic, Cached, Box>(md, box, fields, vel, nl, g, block, out);
-        if constexpr (Half) {
+        if (Half) {
           out.add(3 * g, s.x);
           out.add(3 * g + 1, s.y);
           out.add(3 * g + 2, s.z);

@@ -123,6 +123,41 @@ KOKKOS_INLINE_FUNCTION DisplacementMax kick_drift_range(const MemberData& md, co
   return m;
 }
 
+// The particles of member k in kick_drift_and_displacement: each moved, with the largest displacements D^2
+// and D_f^2 since the stored list's build and the pair list's filter. (A function of its own, not a branch of
+// the launch's lambda: nvcc does not let an extended lambda capture a variable first inside an if constexpr.)
+template <class Box, class Member, class MemorySpace>
+KOKKOS_INLINE_FUNCTION DisplacementMax member_kick_drift(const Member& team, const MemberData& md, const Box& box,
+                                                         const Fields<MemorySpace>& fields, const int k, const int n) {
+  const double e = md.strain_since_build, ef = md.strain_since_filter;
+  DisplacementMax largest;
+  if constexpr (kTwoPassRows<MemorySpace>) {
+    // Host: blocks of kRowChunk particles through the vectorised loop, then their largest (a maximum is exact
+    // in any order, so the same bits).
+    const int blocks = (n + kRowChunk - 1) / kRowChunk;
+    Kokkos::parallel_reduce(
+        Kokkos::TeamThreadRange(team, blocks),
+        [&](const int block, DisplacementMax& m) {
+          const int i0 = k * n + block * kRowChunk, i1 = i0 + kRowChunk < (k + 1) * n ? i0 + kRowChunk : (k + 1) * n;
+          m.join(kick_drift_range(md, box, fields, i0, i1));
+        },
+        JoinReducer<DisplacementMax, MemorySpace>(largest));
+  } else {
+    Kokkos::parallel_reduce(
+        Kokkos::TeamThreadRange(team, n),
+        [&](const int i, DisplacementMax& m) {
+          const int g = k * n + i;
+          kick_drift_particle(md, fields, g);
+          const double r2 = squared_displacement(box, fields.x, fields.x_ref, e, g);
+          const double r2_filter = squared_displacement(box, fields.x, fields.x_filter, ef, g);
+          if (r2 > m.build) m.build = r2;
+          if (r2_filter > m.filter) m.filter = r2_filter;
+        },
+        JoinReducer<DisplacementMax, MemorySpace>(largest));
+  }
+  return largest;
+}
+
 // kick_drift and the rebuild test of each member in one launch: a team per member moves each of its
 // particles and takes its displacements since the stored list's build and the pair list's filter
 // (squared_displacement, kernels/cell_list.hpp) from the new position, in the same loop (a particle's
@@ -142,32 +177,7 @@ void kick_drift_and_displacement(const ExecutionSpace& exec, const Batch<MemoryS
         const int k = b.tasks(team.league_rank());
         const MemberData md = b.members(k);
         const Box box = BoxOf<Box>::make(md);
-        const double e = md.strain_since_build, ef = md.strain_since_filter;
-        DisplacementMax largest;
-        if constexpr (kTwoPassRows<MemorySpace>) {
-          // Host: blocks of kRowChunk particles through the vectorised loop, then their largest (a maximum
-          // is exact in any order, so the same bits).
-          const int blocks = (n + kRowChunk - 1) / kRowChunk;
-          Kokkos::parallel_reduce(
-              Kokkos::TeamThreadRange(team, blocks),
-              [&](const int block, DisplacementMax& m) {
-                const int i0 = k * n + block * kRowChunk, i1 = i0 + kRowChunk < (k + 1) * n ? i0 + kRowChunk : (k + 1) * n;
-                m.join(kick_drift_range(md, box, fields, i0, i1));
-              },
-              JoinReducer<DisplacementMax, MemorySpace>(largest));
-        } else {
-          Kokkos::parallel_reduce(
-              Kokkos::TeamThreadRange(team, n),
-              [&](const int i, DisplacementMax& m) {
-                const int g = k * n + i;
-                kick_drift_particle(md, fields, g);
-                const double r2 = squared_displacement(box, fields.x, fields.x_ref, e, g);
-                const double r2_filter = squared_displacement(box, fields.x, fields.x_filter, ef, g);
-                if (r2 > m.build) m.build = r2;
-                if (r2_filter > m.filter) m.filter = r2_filter;
-              },
-              JoinReducer<DisplacementMax, MemorySpace>(largest));
-        }
+        const DisplacementMax largest = member_kick_drift(team, md, box, fields, k, n);
         Kokkos::single(Kokkos::PerTeam(team), [&]() {
           out(k) = math::sqrt(largest.build);
           out_filter(k) = math::sqrt(largest.filter);

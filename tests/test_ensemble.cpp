@@ -125,6 +125,27 @@ void expect_members_equal_runs_alone(const std::string& pair_list) {
 TYPED_TEST(EnsembleEngine, MembersEqualTheSameRunsAloneFullList) { expect_members_equal_runs_alone<TypeParam>("full"); }
 TYPED_TEST(EnsembleEngine, MembersEqualTheSameRunsAloneHalfList) { expect_members_equal_runs_alone<TypeParam>("half"); }
 
+// Sets an environment variable for the lifetime of the object (and restores it).
+class ScopedEnv {
+ public:
+  ScopedEnv(const char* name, const char* value) : name_(name) {
+    const char* old = std::getenv(name);
+    had_ = old != nullptr;
+    if (had_) old_ = old;
+    ::setenv(name, value, 1);
+  }
+  ~ScopedEnv() {
+    if (had_)
+      ::setenv(name_.c_str(), old_.c_str(), 1);
+    else
+      ::unsetenv(name_.c_str());
+  }
+
+ private:
+  std::string name_, old_;
+  bool had_ = false;
+};
+
 #if defined(KOKKOS_ENABLE_OPENMP) && defined(KOKKOS_ENABLE_SERIAL)
 // An ensemble whose half-list launches take a member per work item (PairScatter::member_items: here 4
 // members, then 2 once two have finished, on however many threads) gives each member the same bits as the
@@ -167,27 +188,6 @@ TEST(EnsembleMemberItems, OpenMPMembersEqualRunsAloneOnSerial) {
     EXPECT_EQ(max_abs_diff(ens.pressures(k), alone[k].pressures()), 0.0);
   }
 }
-
-// Sets an environment variable for the lifetime of the object (and restores it).
-class ScopedEnv {
- public:
-  ScopedEnv(const char* name, const char* value) : name_(name) {
-    const char* old = std::getenv(name);
-    had_ = old != nullptr;
-    if (had_) old_ = old;
-    ::setenv(name, value, 1);
-  }
-  ~ScopedEnv() {
-    if (had_)
-      ::setenv(name_.c_str(), old_.c_str(), 1);
-    else
-      ::unsetenv(name_.c_str());
-  }
-
- private:
-  std::string name_, old_;
-  bool had_ = false;
-};
 
 // Row blocks (MemberData::blocks): each block's work item writes only its own particles and runs its rows in
 // index order, so a run with S blocks gives the same bits on any thread count: OpenMP (however many threads)
