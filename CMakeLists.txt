@@ -134,11 +134,15 @@ target_link_libraries(sphshear_core
   PRIVATE sphshear_options tomlplusplus::tomlplusplus hdf5::hdf5 CLI11::CLI11)
 target_include_directories(sphshear_core PRIVATE ${HDF5_C_INCLUDE_DIRS})
 target_link_libraries(sphshear_core PRIVATE ${HDF5_C_LIBRARIES})
-# Through Kokkos' nvcc_wrapper every .cpp goes through nvcc, whose front end turns toml++'s table
-# visitors into code that g++ then rejects. The sources that parse TOML hold no Kokkos code, so they go
-# to the host compiler alone (the wrapper's --host-only).
+# Through Kokkos' nvcc_wrapper every .cpp goes through nvcc, whose front end turns toml++'s table visitors
+# into code that g++ then rejects (and gives g++ member pointers in parentheses to warn about). The sources
+# below include no Kokkos header, directly or not, so they go to the host compiler alone (the wrapper's
+# --host-only). A Kokkos include added to one of them shows up in the CUDA compile check
+# (scripts/cuda-compile-check.sh).
+set(SPHSHEAR_HOST_ONLY_SOURCES src/analysis.cpp src/averaging.cpp src/config.cpp src/h5io.cpp src/predict.cpp
+    src/run_file.cpp src/sweep_spec.cpp)
 if(CMAKE_CXX_COMPILER MATCHES "nvcc_wrapper$")
-  set_source_files_properties(src/config.cpp src/predict.cpp src/sweep_spec.cpp PROPERTIES COMPILE_OPTIONS "--host-only")
+  set_source_files_properties(${SPHSHEAR_HOST_ONLY_SOURCES} PROPERTIES COMPILE_OPTIONS "--host-only")
 endif()
 
 add_executable(sphshear src/main.cpp)

@@ -2,13 +2,16 @@
 # Install what sphshear needs on Debian 12 and build Kokkos + Kokkos Kernels 3.4.1 (OpenMP + Serial)
 # from Debian's own trilinos source package into a cached prefix.
 #
-#   scripts/setup.sh [--prefix DIR] [--no-apt] [--no-kokkos] [--jobs N]
+#   scripts/setup.sh [--prefix DIR] [--no-apt] [--no-kokkos] [--cuda-compile] [--jobs N]
 #
 # The prefix (default: $SPHSHEAR_DEPS, else /opt/sphshear-deps as root, else ~/.cache/sphshear-deps)
 # receives kokkos-3.4.1-openmp/ with a stamp of the versions and options it was built with; a complete,
 # matching install is reused, anything else is rebuilt. Prints the Kokkos_ROOT to use on its last line.
 # --no-apt never calls apt-get (missing packages are an error); --no-kokkos installs only the Debian
 # packages (for GPU builds against your own Kokkos 4.x) and prints nothing on stdout.
+# --cuda-compile builds kokkos-3.4.1-cuda-compile/ instead: Kokkos 3.4.1 with CUDA (Turing, sm_75) and
+# Serial, with three local changes for CUDA 12-13, so that the project's device code can be compiled with
+# the machine's nvcc (scripts/cuda-compile-check.sh). It is for compiling only: run GPU builds on Kokkos 4.x.
 set -euo pipefail
 
 KOKKOS_VERSION=3.4.1
@@ -26,6 +29,7 @@ die() { printf '[setup] error: %s\n' "$*" >&2; exit 1; }
 prefix="${SPHSHEAR_DEPS:-}"
 use_apt=1
 build_kokkos=1
+variant=openmp
 jobs=$(nproc 2>/dev/null || echo 2)
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -33,9 +37,10 @@ while [ $# -gt 0 ]; do
     --prefix=*) prefix="${1#--prefix=}"; shift ;;
     --no-apt) use_apt=0; shift ;;
     --no-kokkos) build_kokkos=0; shift ;;
+    --cuda-compile) variant=cuda-compile; shift ;;
     --jobs) jobs="$2"; shift 2 ;;
-    -h|--help) sed -n '2,11p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
-    *) die "unknown option '$1' (allowed: --prefix DIR, --no-apt, --no-kokkos, --jobs N)" ;;
+    -h|--help) sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    *) die "unknown option '$1' (allowed: --prefix DIR, --no-apt, --no-kokkos, --cuda-compile, --jobs N)" ;;
   esac
 done
 if [ -z "$prefix" ]; then
@@ -66,14 +71,25 @@ if [ "$build_kokkos" = 0 ]; then
 fi
 
 # ---- 2. Kokkos + Kokkos Kernels from Debian's trilinos source ------------------------------------
-kroot="$prefix/kokkos-$KOKKOS_VERSION-openmp"
-stamp_text="kokkos=$KOKKOS_VERSION trilinos=$TRILINOS_VERSION sha256=$TRILINOS_SHA256 cxx=$(g++ -dumpfullversion)
+kokkos_cxx=g++   # the compiler of the Kokkos build; for CUDA its nvcc_wrapper, set once the source is there
+if [ "$variant" = cuda-compile ]; then
+  if ! command -v nvcc >/dev/null && [ -x /usr/local/cuda/bin/nvcc ]; then export PATH="/usr/local/cuda/bin:$PATH"; fi
+  command -v nvcc >/dev/null || die "--cuda-compile needs nvcc (not on PATH, nor in /usr/local/cuda/bin)"
+  nvcc_release=$(nvcc --version | sed -n 's/.*release \([0-9][0-9]*\.[0-9][0-9]*\).*/\1/p')
+  [ -n "$nvcc_release" ] || die "could not read the CUDA release from 'nvcc --version'"
+  KOKKOS_OPTIONS="-DKokkos_ENABLE_CUDA=ON -DKokkos_ENABLE_CUDA_LAMBDA=ON -DKokkos_ENABLE_SERIAL=ON -DKokkos_ARCH_TURING75=ON -DCMAKE_CXX_STANDARD=17 -DCMAKE_BUILD_TYPE=Release"
+  kroot="$prefix/kokkos-$KOKKOS_VERSION-cuda-compile"
+else
+  nvcc_release=""
+  kroot="$prefix/kokkos-$KOKKOS_VERSION-openmp"
+fi
+stamp_text="kokkos=$KOKKOS_VERSION trilinos=$TRILINOS_VERSION sha256=$TRILINOS_SHA256 cxx=$(g++ -dumpfullversion)${nvcc_release:+ cuda=$nvcc_release}
 kokkos: $KOKKOS_OPTIONS
 kokkos-kernels: $KK_OPTIONS"
 if [ -f "$kroot/.sphshear-stamp" ] && [ "$(cat "$kroot/.sphshear-stamp")" = "$stamp_text" ] \
    && [ -f "$kroot/lib/cmake/Kokkos/KokkosConfig.cmake" ] \
    && { [ -f "$kroot/lib/cmake/KokkosKernels/KokkosKernelsConfig.cmake" ] || [ -f "$kroot/lib64/cmake/KokkosKernels/KokkosKernelsConfig.cmake" ]; }; then
-  say "Kokkos $KOKKOS_VERSION (OpenMP+Serial) and Kokkos Kernels already complete in $kroot"
+  say "Kokkos $KOKKOS_VERSION ($variant) and Kokkos Kernels already complete in $kroot"
   echo "$kroot"
   exit 0
 fi
@@ -127,20 +143,56 @@ got=$(sha256sum "$orig" | cut -d' ' -f1)
 say "checksum verified; extracting packages/kokkos and packages/kokkos-kernels"
 tar -xf "$orig" -C "$work/src" --wildcards '*/packages/kokkos/*' '*/packages/kokkos-kernels/*'
 top=$(find "$work/src" -maxdepth 1 -mindepth 1 -type d | head -n 1)
+if [ "$variant" = cuda-compile ]; then
+  # Three changes to Kokkos 3.4.1 for a current CUDA (checked with CUDA 13.0):
+  # - nvcc_wrapper's default architecture, sm_35, which CUDA 12+ no longer knows (CMake's first test
+  #   compile runs before Kokkos' own -arch flag);
+  # - Kokkos_Cuda_Half.hpp: half_t to __half is an explicit conversion, which CUDA 13's conversion
+  #   functions no longer take implicitly, and CUDA 13 does not declare __half2double (via float: exact);
+  # - Kokkos_CudaSpace.cpp, from CUDA 13 on: cudaMemPrefetchAsync takes a cudaMemLocation and flags.
+  say "adapting Kokkos $KOKKOS_VERSION to CUDA $nvcc_release (compile checks only)"
+  python3 - "$top/packages/kokkos" "${nvcc_release%%.*}" <<'PYEOF' || die "could not adapt the Kokkos source to CUDA $nvcc_release"
+import re, sys
+root = sys.argv[1]
+def edit(path, fn):
+    path = f"{root}/{path}"
+    with open(path) as f:
+        old = f.read()
+    new = fn(old)
+    if new == old:
+        sys.exit(f"{path}: nothing to change (not the Kokkos 3.4.1 source?)")
+    with open(path, "w") as f:
+        f.write(new)
+edit("bin/nvcc_wrapper", lambda s: s.replace('default_arch="sm_35"', 'default_arch="sm_75"'))
+def half(s):
+    s = s.replace("return __half2double(val);", "return static_cast<double>(__half2float(static_cast<__half>(val)));")
+    return re.sub(r"return (__half2[a-z_]+)\(val\);", r"return \1(static_cast<__half>(val));", s)
+edit("core/src/Cuda/Kokkos_Cuda_Half.hpp", half)
+if int(sys.argv[2]) >= 13:
+  edit("core/src/Cuda/Kokkos_CudaSpace.cpp", lambda s: s.replace(
+    "CUDA_SAFE_CALL(cudaMemPrefetchAsync(ptr, bytes, space.cuda_device(),",
+    "cudaMemLocation location{};\n    location.type = cudaMemLocationTypeDevice;\n"
+    "    location.id = space.cuda_device();\n"
+    "    CUDA_SAFE_CALL(cudaMemPrefetchAsync(ptr, bytes, location, 0,"))
+PYEOF
+  kokkos_cxx="$top/packages/kokkos/bin/nvcc_wrapper"
+fi
 
 rm -rf "$kroot"
 say "configuring and building Kokkos core"
 # shellcheck disable=SC2086
 cmake -S "$top/packages/kokkos" -B "$work/build-kokkos" -G Ninja -DCMAKE_INSTALL_PREFIX="$kroot" \
-  -DCMAKE_CXX_COMPILER=g++ $KOKKOS_OPTIONS >"$work/kokkos-configure.log" 2>&1 \
+  -DCMAKE_CXX_COMPILER="$kokkos_cxx" $KOKKOS_OPTIONS >"$work/kokkos-configure.log" 2>&1 \
   || { tail -n 40 "$work/kokkos-configure.log" >&2; die "Kokkos configure failed"; }
 cmake --build "$work/build-kokkos" -j "$jobs" >"$work/kokkos-build.log" 2>&1 \
   || { tail -n 40 "$work/kokkos-build.log" >&2; die "Kokkos build failed"; }
 cmake --install "$work/build-kokkos" >/dev/null
+kk_cxx=g++
+if [ "$variant" = cuda-compile ]; then kk_cxx="$kroot/bin/nvcc_wrapper"; fi
 say "configuring and building Kokkos Kernels (no explicit instantiation)"
 # shellcheck disable=SC2086
 cmake -S "$top/packages/kokkos-kernels" -B "$work/build-kk" -G Ninja -DCMAKE_INSTALL_PREFIX="$kroot" \
-  -DCMAKE_CXX_COMPILER=g++ -DKokkos_ROOT="$kroot" $KK_OPTIONS >"$work/kk-configure.log" 2>&1 \
+  -DCMAKE_CXX_COMPILER="$kk_cxx" -DKokkos_ROOT="$kroot" $KK_OPTIONS >"$work/kk-configure.log" 2>&1 \
   || { tail -n 40 "$work/kk-configure.log" >&2; die "Kokkos Kernels configure failed"; }
 cmake --build "$work/build-kk" -j "$jobs" >"$work/kk-build.log" 2>&1 \
   || { tail -n 40 "$work/kk-build.log" >&2; die "Kokkos Kernels build failed"; }
