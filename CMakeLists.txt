@@ -138,7 +138,7 @@ target_link_libraries(sphshear_core PRIVATE ${HDF5_C_LIBRARIES})
 # into code that g++ then rejects (and gives g++ member pointers in parentheses to warn about). The sources
 # below include no Kokkos header, directly or not, so they go to the host compiler alone (the wrapper's
 # --host-only). A Kokkos include added to one of them shows up in the CUDA compile check
-# (scripts/cuda-compile-check.sh).
+# (scripts/gpu-compile-check.sh).
 set(SPHSHEAR_HOST_ONLY_SOURCES src/analysis.cpp src/averaging.cpp src/config.cpp src/h5io.cpp src/predict.cpp
     src/run_file.cpp src/sweep_spec.cpp)
 if(CMAKE_CXX_COMPILER MATCHES "nvcc_wrapper$")

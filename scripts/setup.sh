@@ -2,16 +2,18 @@
 # Install what sphshear needs on Debian 12 and build Kokkos + Kokkos Kernels 3.4.1 (OpenMP + Serial)
 # from Debian's own trilinos source package into a cached prefix.
 #
-#   scripts/setup.sh [--prefix DIR] [--no-apt] [--no-kokkos] [--cuda-compile] [--jobs N]
+#   scripts/setup.sh [--prefix DIR] [--no-apt] [--no-kokkos] [--gpu-compile cuda|hip] [--jobs N]
 #
 # The prefix (default: $SPHSHEAR_DEPS, else /opt/sphshear-deps as root, else ~/.cache/sphshear-deps)
 # receives kokkos-3.4.1-openmp/ with a stamp of the versions and options it was built with; a complete,
 # matching install is reused, anything else is rebuilt. Prints the Kokkos_ROOT to use on its last line.
 # --no-apt never calls apt-get (missing packages are an error); --no-kokkos installs only the Debian
 # packages (for GPU builds against your own Kokkos 4.x) and prints nothing on stdout.
-# --cuda-compile builds kokkos-3.4.1-cuda-compile/ instead: Kokkos 3.4.1 with CUDA (Turing, sm_75) and
-# Serial, with three local changes for CUDA 12-13, so that the project's device code can be compiled with
-# the machine's nvcc (scripts/cuda-compile-check.sh). It is for compiling only: run GPU builds on Kokkos 4.x.
+# --gpu-compile cuda builds kokkos-3.4.1-cuda-compile/ instead: Kokkos 3.4.1 with CUDA (Turing, sm_75) and
+# Serial, with three local changes for CUDA 12-13, compiled with the machine's nvcc. --gpu-compile hip
+# installs Debian's HIP compiler (hipcc, ROCm 5.2) and builds kokkos-3.4.1-hip-compile/: Kokkos 3.4.1 with
+# HIP (MI100, gfx908) and Serial, unchanged. Both serve to compile the project's device code on a machine
+# without a GPU (scripts/gpu-compile-check.sh); run GPU builds on Kokkos 4.x.
 set -euo pipefail
 
 KOKKOS_VERSION=3.4.1
@@ -20,6 +22,7 @@ TRILINOS_SHA256=0ddb47784ba7b8a6b9a07a4822b33be508feb4ccd54301b2a5d10c9e54524b90
 KOKKOS_OPTIONS="-DKokkos_ENABLE_OPENMP=ON -DKokkos_ENABLE_SERIAL=ON -DCMAKE_CXX_STANDARD=17 -DCMAKE_BUILD_TYPE=Release -DCMAKE_POSITION_INDEPENDENT_CODE=ON"
 KK_OPTIONS="-DKokkosKernels_ADD_DEFAULT_ETI=OFF -DKokkosKernels_INST_DOUBLE=OFF -DKokkosKernels_INST_FLOAT=OFF -DKokkosKernels_INST_COMPLEX_DOUBLE=OFF -DKokkosKernels_INST_COMPLEX_FLOAT=OFF -DKokkosKernels_INST_ORDINAL_INT=OFF -DKokkosKernels_INST_ORDINAL_INT64_T=OFF -DKokkosKernels_INST_OFFSET_INT=OFF -DKokkosKernels_INST_OFFSET_SIZE_T=OFF -DKokkosKernels_INST_LAYOUTLEFT=OFF -DKokkosKernels_INST_LAYOUTRIGHT=OFF -DKokkosKernels_ENABLE_TESTS=OFF -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_STANDARD=17"
 
+HIP_PACKAGES="hipcc libamdhip64-dev rocm-device-libs"
 PACKAGES="g++ cmake ninja-build pkg-config xz-utils libhdf5-dev hdf5-tools libgtest-dev libgmock-dev libbenchmark-dev
 libtomlplusplus-dev libcli11-dev libfmt-dev python3 python3-numpy python3-scipy python3-matplotlib python3-h5py"
 
@@ -37,10 +40,13 @@ while [ $# -gt 0 ]; do
     --prefix=*) prefix="${1#--prefix=}"; shift ;;
     --no-apt) use_apt=0; shift ;;
     --no-kokkos) build_kokkos=0; shift ;;
-    --cuda-compile) variant=cuda-compile; shift ;;
+    --gpu-compile)
+      [ $# -ge 2 ] || die "--gpu-compile needs a backend (cuda or hip)"
+      case "$2" in cuda|hip) variant="$2-compile" ;; *) die "--gpu-compile $2: the backend must be cuda or hip" ;; esac
+      shift 2 ;;
     --jobs) jobs="$2"; shift 2 ;;
-    -h|--help) sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
-    *) die "unknown option '$1' (allowed: --prefix DIR, --no-apt, --no-kokkos, --cuda-compile, --jobs N)" ;;
+    -h|--help) sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    *) die "unknown option '$1' (allowed: --prefix DIR, --no-apt, --no-kokkos, --gpu-compile cuda|hip, --jobs N)" ;;
   esac
 done
 if [ -z "$prefix" ]; then
@@ -49,7 +55,9 @@ fi
 
 # ---- 1. Debian packages -------------------------------------------------------------------------
 missing=""
-for p in $PACKAGES; do
+wanted="$PACKAGES"
+if [ "$variant" = hip-compile ]; then wanted="$PACKAGES $HIP_PACKAGES"; fi
+for p in $wanted; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed' || missing="$missing $p"
 done
 if [ -n "$missing" ]; then
@@ -71,19 +79,35 @@ if [ "$build_kokkos" = 0 ]; then
 fi
 
 # ---- 2. Kokkos + Kokkos Kernels from Debian's trilinos source ------------------------------------
-kokkos_cxx=g++   # the compiler of the Kokkos build; for CUDA its nvcc_wrapper, set once the source is there
-if [ "$variant" = cuda-compile ]; then
-  if ! command -v nvcc >/dev/null && [ -x /usr/local/cuda/bin/nvcc ]; then export PATH="/usr/local/cuda/bin:$PATH"; fi
-  command -v nvcc >/dev/null || die "--cuda-compile needs nvcc (not on PATH, nor in /usr/local/cuda/bin)"
-  nvcc_release=$(nvcc --version | sed -n 's/.*release \([0-9][0-9]*\.[0-9][0-9]*\).*/\1/p')
-  [ -n "$nvcc_release" ] || die "could not read the CUDA release from 'nvcc --version'"
-  KOKKOS_OPTIONS="-DKokkos_ENABLE_CUDA=ON -DKokkos_ENABLE_CUDA_LAMBDA=ON -DKokkos_ENABLE_SERIAL=ON -DKokkos_ARCH_TURING75=ON -DCMAKE_CXX_STANDARD=17 -DCMAKE_BUILD_TYPE=Release"
-  kroot="$prefix/kokkos-$KOKKOS_VERSION-cuda-compile"
-else
-  nvcc_release=""
-  kroot="$prefix/kokkos-$KOKKOS_VERSION-openmp"
-fi
-stamp_text="kokkos=$KOKKOS_VERSION trilinos=$TRILINOS_VERSION sha256=$TRILINOS_SHA256 cxx=$(g++ -dumpfullversion)${nvcc_release:+ cuda=$nvcc_release}
+kokkos_cxx=g++   # the compilers of the Kokkos and Kokkos Kernels builds (for CUDA: nvcc_wrapper, below)
+kk_cxx=g++
+gpu_release=""   # the GPU compiler's release, in the stamp
+case "$variant" in
+  cuda-compile)
+    if ! command -v nvcc >/dev/null && [ -x /usr/local/cuda/bin/nvcc ]; then export PATH="/usr/local/cuda/bin:$PATH"; fi
+    command -v nvcc >/dev/null || die "--gpu-compile cuda needs nvcc (not on PATH, nor in /usr/local/cuda/bin)"
+    nvcc_release=$(nvcc --version | sed -n 's/.*release \([0-9][0-9]*\.[0-9][0-9]*\).*/\1/p')
+    [ -n "$nvcc_release" ] || die "could not read the CUDA release from 'nvcc --version'"
+    gpu_release="cuda=$nvcc_release"
+    KOKKOS_OPTIONS="-DKokkos_ENABLE_CUDA=ON -DKokkos_ENABLE_CUDA_LAMBDA=ON -DKokkos_ENABLE_SERIAL=ON -DKokkos_ARCH_TURING75=ON -DCMAKE_CXX_STANDARD=17 -DCMAKE_BUILD_TYPE=Release"
+    kroot="$prefix/kokkos-$KOKKOS_VERSION-cuda-compile"
+    ;;
+  hip-compile)
+    command -v hipcc >/dev/null || die "--gpu-compile hip needs hipcc (Debian package hipcc)"
+    # hipcc asks the (absent) GPU driver for its devices and prints a Python traceback when there is none;
+    # the version line comes anyway.
+    gpu_release="hip=$(hipcc --version 2>/dev/null | sed -n 's/^HIP version: *//p' | head -n 1)"
+    [ "$gpu_release" != "hip=" ] || die "could not read the HIP version from 'hipcc --version'"
+    KOKKOS_OPTIONS="-DKokkos_ENABLE_HIP=ON -DKokkos_ENABLE_SERIAL=ON -DKokkos_ARCH_VEGA908=ON -DCMAKE_CXX_STANDARD=17 -DCMAKE_BUILD_TYPE=Release"
+    kroot="$prefix/kokkos-$KOKKOS_VERSION-hip-compile"
+    kokkos_cxx=hipcc
+    kk_cxx=hipcc
+    ;;
+  *)
+    kroot="$prefix/kokkos-$KOKKOS_VERSION-openmp"
+    ;;
+esac
+stamp_text="kokkos=$KOKKOS_VERSION trilinos=$TRILINOS_VERSION sha256=$TRILINOS_SHA256 cxx=$(g++ -dumpfullversion)${gpu_release:+ $gpu_release}
 kokkos: $KOKKOS_OPTIONS
 kokkos-kernels: $KK_OPTIONS"
 if [ -f "$kroot/.sphshear-stamp" ] && [ "$(cat "$kroot/.sphshear-stamp")" = "$stamp_text" ] \
@@ -187,7 +211,6 @@ cmake -S "$top/packages/kokkos" -B "$work/build-kokkos" -G Ninja -DCMAKE_INSTALL
 cmake --build "$work/build-kokkos" -j "$jobs" >"$work/kokkos-build.log" 2>&1 \
   || { tail -n 40 "$work/kokkos-build.log" >&2; die "Kokkos build failed"; }
 cmake --install "$work/build-kokkos" >/dev/null
-kk_cxx=g++
 if [ "$variant" = cuda-compile ]; then kk_cxx="$kroot/bin/nvcc_wrapper"; fi
 say "configuring and building Kokkos Kernels (no explicit instantiation)"
 # shellcheck disable=SC2086
