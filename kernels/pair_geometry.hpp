@@ -24,6 +24,16 @@ KOKKOS_INLINE_FUNCTION double wrap_difference(double d, double L) {
   return d;
 }
 
+// The same for |d| < 1.5 L, e.g. the difference of two coordinates in the box: one conditional correction each
+// way, where wrap_difference's second ones could not fire (after the first, |d| <= L/2), so the same result,
+// bit for bit, with half the compares.
+KOKKOS_INLINE_FUNCTION double wrap_box_difference(double d, double L) {
+  const double half = 0.5 * L;
+  if (d > half) d -= L;
+  if (d < -half) d += L;
+  return d;
+}
+
 // The image index n of d_x -> d_x - n L for |d_x| < 1.5 L (positions in the box), with the tie rule of
 // wrap_difference: n = +1 means the nearest image of j lies across +x of the box (i near +x, j near -x).
 KOKKOS_INLINE_FUNCTION double image_index(double d, double L) {
@@ -39,13 +49,14 @@ struct LeesEdwardsBox {
 
   // Pair vector d = r_i - r_j (in: raw coordinate differences; out: nearest image) and, when dv != nullptr,
   // velocity difference of the same image. n = image_index(dx) (rint(dx/L) for |dx| < L); dx -= nL;
-  // dz -= n delta; dv_z -= n jump; then plain periodic wrap of dy and dz.
+  // dz -= n delta; dv_z -= n jump; then plain periodic wrap of dy and dz. The raw differences are those of
+  // positions in the box (|d| < L), so dy needs one correction at most; dz, shifted by up to delta < L, two.
   KOKKOS_INLINE_FUNCTION void minimum_image(double d[3], double dv[3]) const {
     const double n = image_index(d[0], L);
     d[0] -= n * L;
     d[2] -= n * offset;
     if (dv) dv[2] -= n * jump;
-    d[1] = wrap_difference(d[1], L);
+    d[1] = wrap_box_difference(d[1], L);
     d[2] = wrap_difference(d[2], L);
   }
   KOKKOS_INLINE_FUNCTION void minimum_image(double d[3]) const { minimum_image(d, nullptr); }
@@ -61,8 +72,8 @@ struct PeriodicBox {
 
   KOKKOS_INLINE_FUNCTION void minimum_image(double d[3], double* /*dv*/) const {
     d[0] -= image_index(d[0], L) * L;
-    d[1] = wrap_difference(d[1], L);
-    d[2] = wrap_difference(d[2], L);
+    d[1] = wrap_box_difference(d[1], L);
+    d[2] = wrap_box_difference(d[2], L);
   }
   KOKKOS_INLINE_FUNCTION void minimum_image(double d[3]) const { minimum_image(d, nullptr); }
   KOKKOS_INLINE_FUNCTION double seam_shift() const { return 0.0; }
