@@ -12,9 +12,9 @@
 # differs from 3.4.1 in places, so this does not replace a build against Kokkos 4.x (perf/gpu-check.sh),
 # but the compilers' rules for device code (extended lambdas, host-only calls in kernels) are the same.
 #   --backend    which to check (default all: HIP, and CUDA where nvcc is installed)
-#   --resources  then compiles src/ensemble.cpp (the engine's kernels) once more for CUDA with nvcc's
-#                --resource-usage and prints, per kernel, the most registers, stack bytes and spill bytes
-#                of its instantiations for sm_75 (about a minute)
+#   --resources  then compiles src/ensemble.cpp (the engine's kernels) once more per backend with the
+#                compiler's resource report and prints, per kernel, the most registers, stack (scratch)
+#                bytes and spills of its instantiations, and for HIP the least occupancy (about a minute)
 # Exit status: 0 if everything compiled and linked, 1 if not, 2 for bad arguments or a missing compiler.
 set -euo pipefail
 
@@ -54,9 +54,6 @@ case "$backend" in
     ;;
   hip) backends=hip ;;
 esac
-if [ "$resources" = 1 ] && [ "${backends#cuda}" = "$backends" ]; then
-  say "error: --resources reads nvcc's report, so it needs the CUDA backend"; exit 2
-fi
 
 # compile BACKEND: configure its preset against the compile-check Kokkos and build every target.
 compile() {
@@ -94,35 +91,66 @@ for b in $backends; do compile "$b" || failed="$failed $b"; done
 if [ -n "$failed" ]; then say "FAILED:$failed"; exit 1; fi
 [ "$resources" = 1 ] || exit 0
 
-bdir=build/cuda-compile
-# The compile command of src/ensemble.cpp, with nvcc's resource report and the object to a scratch file.
-obj=CMakeFiles/sphshear_core.dir/src/ensemble.cpp.o
-cmd=$(cd "$bdir" && ninja -t commands "$obj" | tail -n 1)
-case "$cmd" in *nvcc_wrapper*) ;; *) say "error: no nvcc_wrapper command for $obj in $bdir"; exit 1 ;; esac
-cmd=$(printf '%s' "$cmd" | sed -e 's# -MD -MT [^ ]* -MF [^ ]*##' -e "s# -o $obj# -o resources.o#" -e 's# -arch=# --resource-usage -arch=#')
-say "compiling src/ensemble.cpp with --resource-usage (log: $bdir/resources.log)"
-(cd "$bdir" && eval "$cmd") >"$bdir/resources.log" 2>&1 || { tail -n 20 "$bdir/resources.log" >&2; say "FAILED: the resource build"; exit 1; }
-rm -f "$bdir/resources.o"
-python3 - "$bdir/resources.log" <<'PYEOF'
+# resources BACKEND: src/ensemble.cpp (the engine's kernels) compiled once more with the compiler's resource
+# report (nvcc --resource-usage; clang's kernel-resource-usage remarks for HIP), the object to a scratch
+# file, and a table of the largest figures over each kernel's instantiations.
+resources() {
+  local b=$1 bdir="build/$1-compile" obj=CMakeFiles/sphshear_core.dir/src/ensemble.cpp.o cmd
+  cmd=$(cd "$bdir" && ninja -t commands "$obj" | tail -n 1)
+  cmd=$(printf '%s' "$cmd" | sed -e 's# -MD -MT [^ ]* -MF [^ ]*##' -e "s# -o $obj# -o resources.o#")
+  case "$b" in
+    cuda) case "$cmd" in *nvcc_wrapper*) ;; *) say "error: no nvcc_wrapper command for $obj in $bdir"; return 1 ;; esac
+          cmd=$(printf '%s' "$cmd" | sed -e 's# -arch=# --resource-usage -arch=#') ;;
+    hip)  case "$cmd" in *hipcc*) ;; *) say "error: no hipcc command for $obj in $bdir"; return 1 ;; esac
+          cmd=$(printf '%s' "$cmd" | sed -e 's#hipcc #hipcc -Rpass-analysis=kernel-resource-usage #') ;;
+  esac
+  say "$b: compiling src/ensemble.cpp with the resource report (log: $bdir/resources.log)"
+  (cd "$bdir" && eval "$cmd") >"$bdir/resources.log" 2>&1 || { tail -n 20 "$bdir/resources.log" >&2; say "FAILED: $b: the resource build"; return 1; }
+  rm -f "$bdir/resources.o"
+  python3 - "$b" "$bdir/resources.log" <<'PYEOF'
 import collections, re, subprocess, sys
-entries, current, frame = [], None, ""
-for line in open(sys.argv[1]):
-    m = re.search(r"Compiling entry function '([^']+)'", line)
-    if m:
-        current = m.group(1)
-    elif current and "stack frame" in line:
-        frame = line
-    elif current and "Used" in line and "registers" in line:
-        nums = lambda pat, text: int(m.group(1)) if (m := re.search(pat, text)) else 0
-        entries.append((current, nums(r"Used (\d+) registers", line), nums(r"(\d+) bytes stack frame", frame),
-                        nums(r"(\d+) bytes spill stores", frame) + nums(r"(\d+) bytes spill loads", frame)))
-        current, frame = None, ""
+backend, log = sys.argv[1], sys.argv[2]
+def num(pat, text):
+    m = re.search(pat, text)
+    return int(m.group(1)) if m else 0
+entries = []  # (mangled name, registers, stack or scratch bytes, spills, occupancy or None)
+current, frame = None, ""
+for line in open(log):
+    if backend == "cuda":
+        m = re.search(r"Compiling entry function '([^']+)'", line)
+        if m:
+            current = m.group(1)
+        elif current and "stack frame" in line:
+            frame = line
+        elif current and "Used" in line and "registers" in line:
+            entries.append([current, num(r"Used (\d+) registers", line), num(r"(\d+) bytes stack frame", frame),
+                            num(r"(\d+) bytes spill stores", frame) + num(r"(\d+) bytes spill loads", frame), None])
+            current, frame = None, ""
+    else:
+        m = re.search(r"remark: Function Name: (\S+)", line)
+        if m:
+            entries.append([m.group(1), 0, 0, 0, None])
+        elif entries and "remark:" in line:
+            e = entries[-1]
+            if re.search(r"remark:\s+VGPRs: ", line): e[1] = num(r"VGPRs: (\d+)", line)
+            elif "ScratchSize" in line: e[2] = num(r"\]: (\d+)", line)
+            elif "Spill:" in line: e[3] += num(r"Spill: (\d+)", line)
+            elif "Occupancy" in line: e[4] = num(r"\]: (\d+)", line)
 names = subprocess.run(["c++filt"], input="\n".join(e[0] for e in entries), capture_output=True, text=True).stdout.split("\n")
 kernels = collections.defaultdict(list)
-for (mangled, regs, stack, spill), name in zip(entries, names):
+for e, name in zip(entries, names):
     m = re.search(r"sph::(?:detail::)?(\w+)[<(]", name)
-    kernels[m.group(1) if m else "(Kokkos internal)"].append((regs, stack, spill))
-print(f"{'kernel (sm_75, src/ensemble.cpp)':36s} {'instances':>9s} {'registers':>9s} {'stack B':>8s} {'spill B':>8s}")
+    kernels[m.group(1) if m else "(Kokkos internal)"].append(e[1:])
+if backend == "cuda":
+    print(f"{'kernel (CUDA sm_75, src/ensemble.cpp)':40s} {'instances':>9s} {'registers':>9s} {'stack B':>8s} {'spill B':>8s}")
+else:
+    print(f"{'kernel (HIP gfx908, src/ensemble.cpp)':40s} {'instances':>9s} {'VGPRs':>9s} {'scratch B':>9s} {'spilled':>8s} {'waves/SIMD':>10s}")
 for name, v in sorted(kernels.items(), key=lambda kv: -max(x[0] for x in kv[1])):
-    print(f"{name:36s} {len(v):9d} {max(x[0] for x in v):9d} {max(x[1] for x in v):8d} {max(x[2] for x in v):8d}")
+    row = f"{name:40s} {len(v):9d} {max(x[0] for x in v):9d} {max(x[1] for x in v):9d} {max(x[2] for x in v):8d}"
+    if backend != "cuda":  # occupancy 0: a device function that is not a kernel of its own
+        occupancy = [x[3] for x in v if x[3]]
+        row += f" {min(occupancy):10d}" if occupancy else f" {'-':>10s}"
+    print(row)
 PYEOF
+}
+for b in $backends; do resources "$b" || exit 1; done
