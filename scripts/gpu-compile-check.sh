@@ -73,7 +73,8 @@ compile() {
   say "$b: compiling every target with $jobs jobs (log: $bdir/build.log)"
   status=0
   cmake --build "$bdir" -j "$jobs" -- -k 0 >"$bdir/build.log" 2>&1 || status=$?
-  # hipcc prints a Python traceback of rocm_agent_enumerator when the machine has no AMD GPU: not ours.
+  # (hipcc prints a Python traceback of rocm_agent_enumerator when the machine has no AMD GPU; its
+  # 'FileNotFoundError:' matches neither count.)
   errors=$(grep -c -E ': error|error:' "$bdir/build.log" || true)
   warnings=$(grep -c -E 'warning' "$bdir/build.log" || true)
   elapsed=$(( $(date +%s) - start ))
