@@ -147,15 +147,17 @@ inline MemberData member_geometry(const PeriodicBox& box, double list_cutoff) {
 }
 
 // Team policy over `league` members for per-member reductions: on host backends the threads are shared out
-// among the members (a lone member gets them all), on GPUs the backend picks the team size.
-template <class ExecutionSpace>
-Kokkos::TeamPolicy<ExecutionSpace> member_team_policy(const ExecutionSpace& exec, int league) {
+// among the members (a lone member gets them all), on GPUs the backend picks the team size. Properties are
+// further policy traits (e.g. Kokkos::LaunchBounds).
+template <class... Properties, class ExecutionSpace>
+Kokkos::TeamPolicy<ExecutionSpace, Properties...> member_team_policy(const ExecutionSpace& exec, int league) {
+  using Policy = Kokkos::TeamPolicy<ExecutionSpace, Properties...>;
   if constexpr (Kokkos::SpaceAccessibility<Kokkos::HostSpace, typename ExecutionSpace::memory_space>::accessible) {
     const int threads = exec.concurrency();
     const int team = league >= threads ? 1 : threads / (league > 0 ? league : 1);
-    return Kokkos::TeamPolicy<ExecutionSpace>(exec, league, team);
+    return Policy(exec, league, team);
   } else {
-    return Kokkos::TeamPolicy<ExecutionSpace>(exec, league, Kokkos::AUTO);
+    return Policy(exec, league, Kokkos::AUTO);
   }
 }
 

@@ -119,6 +119,32 @@ KOKKOS_INLINE_FUNCTION void add_particle_sums(const MemberData& md, const Box& b
   }
 }
 
+// The launch bounds of a sample's kernels (reduce_states) on ExecutionSpace. A sample's thread holds the 38 sums
+// of StateSums and a pair's terms at once. Kokkos launches a HIP kernel without bounds of its own with a
+// bound of 1024 threads a block (Kokkos 3.4, and 4.x unless built with
+// Kokkos_ENABLE_HIP_MULTIPLE_KERNEL_INSTANTIATIONS), which leaves it 64 VGPRs on CDNA GPUs: there these
+// kernels spilled up to 571 VGPRs to 584 bytes of scratch per lane (gfx908, hipcc 5.2). A bound of 512
+// threads gives them 128 VGPRs, and they spill at most 2 (at 2 waves per SIMD instead of 4; docs/performance.md,
+// "GPU compile check"). CUDA keeps Kokkos' default, no bound: nvcc fits them in 173 registers without a spill,
+// where a bound of 512 threads would cap them at 128. Host backends ignore launch bounds.
+template <class ExecutionSpace>
+struct StressLaunchBounds {
+  using type = Kokkos::LaunchBounds<>;
+};
+#ifdef KOKKOS_ENABLE_HIP
+#if KOKKOS_VERSION >= 40000
+template <>
+struct StressLaunchBounds<Kokkos::HIP> {
+  using type = Kokkos::LaunchBounds<512, 1>;
+};
+#else
+template <>
+struct StressLaunchBounds<Kokkos::Experimental::HIP> {
+  using type = Kokkos::LaunchBounds<512, 1>;
+};
+#endif
+#endif
+
 // Sums of each task member's state (x, v, rho, P of the same time) into out(k); the pair forces are
 // recomputed from this v, so the dissipative stress belongs to the synchronised state, not to the
 // integrator's predicted velocity. A lone member is one flat reduction over its particles; several members
@@ -130,11 +156,12 @@ void reduce_states(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, 
   const NeighborList<MemorySpace> nl = list;
   const Fields<MemorySpace> fields = f;
   const int n = b.n;
+  using Bounds = typename StressLaunchBounds<ExecutionSpace>::type;
   if (b.n_tasks == 1) {
     const int k = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), b.tasks)(0);
     StateSums total;
     Kokkos::parallel_reduce(
-        "sph::stress", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, n),
+        "sph::stress", Kokkos::RangePolicy<ExecutionSpace, Bounds>(exec, 0, n),
         KOKKOS_LAMBDA(const int i, StateSums& s) {
           const MemberData md = b.members(k);
           add_particle_sums(md, BoxOf<Box>::make(md), fields, nl, k, n, k * n + i, s);
@@ -144,9 +171,9 @@ void reduce_states(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, 
     Kokkos::deep_copy(Kokkos::subview(out, k), total);
     return;
   }
-  using Member = typename Kokkos::TeamPolicy<ExecutionSpace>::member_type;
+  using Member = typename Kokkos::TeamPolicy<ExecutionSpace, Bounds>::member_type;
   Kokkos::parallel_for(
-      "sph::stress", member_team_policy(exec, b.n_tasks), KOKKOS_LAMBDA(const Member& team) {
+      "sph::stress", member_team_policy<Bounds>(exec, b.n_tasks), KOKKOS_LAMBDA(const Member& team) {
         const int k = b.tasks(team.league_rank());
         const MemberData md = b.members(k);
         const Box box = BoxOf<Box>::make(md);

@@ -114,7 +114,7 @@ backend, log = sys.argv[1], sys.argv[2]
 def num(pat, text):
     m = re.search(pat, text)
     return int(m.group(1)) if m else 0
-entries = []  # (mangled name, registers, stack or scratch bytes, spills, occupancy or None)
+entries = []  # (mangled name, registers, stack or scratch bytes, spills, occupancy or None, SGPR spills)
 current, frame = None, ""
 for line in open(log):
     if backend == "cuda":
@@ -125,17 +125,19 @@ for line in open(log):
             frame = line
         elif current and "Used" in line and "registers" in line:
             entries.append([current, num(r"Used (\d+) registers", line), num(r"(\d+) bytes stack frame", frame),
-                            num(r"(\d+) bytes spill stores", frame) + num(r"(\d+) bytes spill loads", frame), None])
+                            num(r"(\d+) bytes spill stores", frame) + num(r"(\d+) bytes spill loads", frame), None, 0])
             current, frame = None, ""
     else:
         m = re.search(r"remark: Function Name: (\S+)", line)
         if m:
-            entries.append([m.group(1), 0, 0, 0, None])
+            entries.append([m.group(1), 0, 0, 0, None, 0])
         elif entries and "remark:" in line:
             e = entries[-1]
             if re.search(r"remark:\s+VGPRs: ", line): e[1] = num(r"VGPRs: (\d+)", line)
             elif "ScratchSize" in line: e[2] = num(r"\]: (\d+)", line)
-            elif "Spill:" in line: e[3] += num(r"Spill: (\d+)", line)
+            # VGPR spills go to scratch memory; SGPR spills to lanes of VGPRs (no memory traffic).
+            elif "VGPRs Spill:" in line: e[3] = num(r"Spill: (\d+)", line)
+            elif "SGPRs Spill:" in line: e[5] = num(r"Spill: (\d+)", line)
             elif "Occupancy" in line: e[4] = num(r"\]: (\d+)", line)
 names = subprocess.run(["c++filt"], input="\n".join(e[0] for e in entries), capture_output=True, text=True).stdout.split("\n")
 kernels = collections.defaultdict(list)
@@ -145,10 +147,13 @@ for e, name in zip(entries, names):
 if backend == "cuda":
     print(f"{'kernel (CUDA sm_75, src/ensemble.cpp)':40s} {'instances':>9s} {'registers':>9s} {'stack B':>8s} {'spill B':>8s}")
 else:
-    print(f"{'kernel (HIP gfx908, src/ensemble.cpp)':40s} {'instances':>9s} {'VGPRs':>9s} {'scratch B':>9s} {'spilled':>8s} {'waves/SIMD':>10s}")
+    print(f"{'kernel (HIP gfx908, src/ensemble.cpp)':40s} {'instances':>9s} {'VGPRs':>9s} {'scratch B':>9s} {'VGPRs spilled':>13s} {'SGPRs spilled':>13s} {'waves/SIMD':>10s}")
 for name, v in sorted(kernels.items(), key=lambda kv: -max(x[0] for x in kv[1])):
-    row = f"{name:40s} {len(v):9d} {max(x[0] for x in v):9d} {max(x[1] for x in v):9d} {max(x[2] for x in v):8d}"
-    if backend != "cuda":  # occupancy 0: a device function that is not a kernel of its own
+    if backend == "cuda":
+        row = f"{name:40s} {len(v):9d} {max(x[0] for x in v):9d} {max(x[1] for x in v):8d} {max(x[2] for x in v):8d}"
+    else:  # occupancy 0: a device function that is not a kernel of its own
+        row = (f"{name:40s} {len(v):9d} {max(x[0] for x in v):9d} {max(x[1] for x in v):9d} {max(x[2] for x in v):13d}"
+               f" {max(x[4] for x in v):13d}")
         occupancy = [x[3] for x in v if x[3]]
         row += f" {min(occupancy):10d}" if occupancy else f" {'-':>10s}"
     print(row)
