@@ -145,6 +145,19 @@ if(CMAKE_CXX_COMPILER MATCHES "nvcc_wrapper$")
   set_source_files_properties(${SPHSHEAR_HOST_ONLY_SOURCES} PROPERTIES COMPILE_OPTIONS "--host-only")
 endif()
 
+# The emulated device of the tests (src/device_emulation.hpp): one more instantiation of the engine, on
+# Serial, that runs the devices' code paths on the host. Built with the tests of a host backend.
+if(SPHSHEAR_ENABLE_TESTS AND (SPHSHEAR_BACKEND STREQUAL "OpenMP" OR SPHSHEAR_BACKEND STREQUAL "Serial"))
+  set(_sphshear_emulation_default ON)
+else()
+  set(_sphshear_emulation_default OFF)
+endif()
+option(SPHSHEAR_DEVICE_EMULATION "Build the emulated device of the tests (host backends with Kokkos' Serial)"
+       ${_sphshear_emulation_default})
+if(SPHSHEAR_DEVICE_EMULATION)
+  target_compile_definitions(sphshear_core PUBLIC SPHSHEAR_DEVICE_EMULATION=1)
+endif()
+
 add_executable(sphshear src/main.cpp)
 target_link_libraries(sphshear PRIVATE sphshear_core sphshear_options CLI11::CLI11)
 

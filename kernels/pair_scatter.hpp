@@ -89,11 +89,14 @@ struct PairScatter {
   Items items = Items::Auto;
 
   PairScatter() = default;
-  // Room for `entries` sums, all zero.
+  // Room for `entries` sums, all zero. A copy per thread on host backends with at most kMaxCopies threads,
+  // else one copy, added to atomically; copies = false asks for the atomic form anyway (the engine's device
+  // paths run on a host: src/device_emulation.hpp).
   template <class Label>  // a string literal or a string object: whatever Kokkos::View takes as a label
-  PairScatter(const ExecutionSpace& exec, int entries, const Label& label) : token(exec) {
+  PairScatter(const ExecutionSpace& exec, int entries, const Label& label, const bool copies_allowed = true)
+      : token(exec) {
     const bool host = std::is_same<memory_space, Kokkos::HostSpace>::value;
-    atomic = !host || token.size() > kMaxCopies;
+    atomic = !host || !copies_allowed || token.size() > kMaxCopies;
     n_copies = atomic ? 1 : token.size();
     copies = Kokkos::View<double**, Kokkos::LayoutRight, memory_space>(label, n_copies, entries);
   }

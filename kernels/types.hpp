@@ -1,14 +1,22 @@
-// View aliases of sphshear. Memory space is a template parameter; the layout is the memory space's default
-// (LayoutRight on host, LayoutLeft on CUDA/HIP: the three components of a vector are then apart by N, so
+// View aliases of sphshear. Memory space is a template parameter; the layout follows it (FieldLayout:
+// LayoutRight on host, LayoutLeft on CUDA/HIP: the three components of a vector are then apart by N, so
 // consecutive particles are consecutive in memory for each component and GPU loads coalesce).
 #pragma once
+
+#include <type_traits>
 
 #include <Kokkos_Core.hpp>
 
 namespace sph {
 
+// The layout of the engine's Views of more than one index in memory space M: LayoutRight in the host's own
+// space, LayoutLeft in any other (the default of the CUDA and HIP spaces, and the tests' emulated device of
+// src/device_emulation.hpp, so that it runs the devices' layout).
+template <class M>
+using FieldLayout = std::conditional_t<std::is_same<M, Kokkos::HostSpace>::value, Kokkos::LayoutRight, Kokkos::LayoutLeft>;
+
 template <class M> using ScalarView = Kokkos::View<double*, M>;
-template <class M> using VectorView = Kokkos::View<double* [3], M>;
+template <class M> using VectorView = Kokkos::View<double* [3], FieldLayout<M>, M>;
 template <class M> using IndexView = Kokkos::View<int*, M>;
 template <class M> using CountView = Kokkos::View<int*, M>;
 

@@ -78,9 +78,12 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-template <class E>
+// Whether an engine with its fields in memory space M takes the host's paths (half lists, kept pair geometry,
+// a copy of the scatter per thread, the vectorised rows): M is the host's own space. A device, or the emulated
+// device of the tests (src/device_emulation.hpp), takes the device paths.
+template <class M>
 constexpr bool is_host_backend() {
-  return std::is_same<typename E::memory_space, Kokkos::HostSpace>::value;
+  return std::is_same<M, Kokkos::HostSpace>::value;
 }
 
 // Times one phase of a step into `slot` when a timer is set (fenced), runs it plainly otherwise.
@@ -99,8 +102,8 @@ void timed(const E& exec, double* slot, F&& f) {
 
 }  // namespace
 
-template <class E>
-Ensemble<E>::Ensemble(const std::vector<Config>& configs, Boundary boundary, const E& exec)
+template <class E, class M>
+Ensemble<E, M>::Ensemble(const std::vector<Config>& configs, Boundary boundary, const E& exec)
     : boundary_(boundary), exec_(exec) {
   if (configs.empty()) throw std::invalid_argument("Ensemble: no members");
   for (std::size_t k = 0; k < configs.size(); ++k) {
@@ -120,7 +123,7 @@ Ensemble<E>::Ensemble(const std::vector<Config>& configs, Boundary boundary, con
     const int n = static_cast<int>(m.derived.n_particles);
     const CellGrid grid = cell_grid(m.derived.L, m.list_cutoff);
     const int nc = grid.nc;
-    const bool half = uses_half_list(m.config, is_host_backend<E>());
+    const bool half = uses_half_list(m.config, is_host_backend<M>());
     if (k == 0) {
       n_ = n;
       grid_ = grid;
@@ -154,8 +157,8 @@ Ensemble<E>::Ensemble(const std::vector<Config>& configs, Boundary boundary, con
   step_scratch_.status = Kokkos::View<int*, Kokkos::HostSpace>("sph::step_status", 1);
   exact_.keep_geometry = geometry_mode_ == PairGeometry::Keep;  // Auto decides in prepare()
   if (half_) {
-    density_scatter_ = PairScatter<E>(exec_, K * n_, "sph::density_scatter");
-    force_scatter_ = PairScatter<E>(exec_, 3 * K * n_, "sph::force_scatter");
+    density_scatter_ = PairScatter<E>(exec_, K * n_, "sph::density_scatter", is_host_backend<M>());
+    force_scatter_ = PairScatter<E>(exec_, 3 * K * n_, "sph::force_scatter", is_host_backend<M>());
     // Row blocks need the launches by blocks: host backends with a copy of the sums per thread.
     if (!density_scatter_.atomic) max_row_blocks_ = std::min(exec_.concurrency(), n_);
   }
@@ -173,24 +176,24 @@ Ensemble<E>::Ensemble(const std::vector<Config>& configs, Boundary boundary, con
   }
 }
 
-template <class E>
+template <class E, class M>
 template <class F>
-void Ensemble<E>::with_box(F&& f) const {
+void Ensemble<E, M>::with_box(F&& f) const {
   if (boundary_ == Boundary::Periodic)
     f(PeriodicBox{0.0});
   else
     f(LeesEdwardsBox{0.0, 0.0, 0.0});
 }
 
-template <class E>
-double Ensemble<E>::offset(int k) const {
+template <class E, class M>
+double Ensemble<E, M>::offset(int k) const {
   if (boundary_ == Boundary::Periodic) return 0.0;
   const double gamma = strain(k);
   return members_[k].derived.L * (gamma - std::floor(gamma));
 }
 
-template <class E>
-void Ensemble<E>::set_row_blocks(int blocks) {
+template <class E, class M>
+void Ensemble<E, M>::set_row_blocks(int blocks) {
   if (blocks < 0 || blocks > n_)
     throw std::invalid_argument(fmt::format("set_row_blocks: {} blocks is not allowed: use 0 (automatic) to {} "
                                             "(the particles of a member)", blocks, n_));
@@ -205,8 +208,8 @@ void Ensemble<E>::set_row_blocks(int blocks) {
 // (PairScatter::members_keep_threads_busy), else the fewest blocks per member that do, at most one per
 // thread. Each block's work item writes only its own particles, and a pair of two blocks is computed in
 // both rows (about 15 % more pair terms for two blocks of a fresh 1000-particle lattice).
-template <class E>
-int Ensemble<E>::next_row_blocks() const {
+template <class E, class M>
+int Ensemble<E, M>::next_row_blocks() const {
   if (row_blocks_ > 0) return row_blocks_;
   if (max_row_blocks_ <= 1) return 1;
   const int threads = exec_.concurrency(), active = std::max(n_active(), 1);
@@ -215,26 +218,26 @@ int Ensemble<E>::next_row_blocks() const {
   return max_row_blocks_;
 }
 
-template <class E>
-void Ensemble<E>::set_active(int k, bool active) {
+template <class E, class M>
+void Ensemble<E, M>::set_active(int k, bool active) {
   members_.at(k).active = active;
 }
 
-template <class E>
-int Ensemble<E>::n_active() const {
+template <class E, class M>
+int Ensemble<E, M>::n_active() const {
   return static_cast<int>(std::count_if(members_.begin(), members_.end(), [](const Member& m) { return m.active; }));
 }
 
-template <class E>
-std::vector<int> Ensemble<E>::active_members() const {
+template <class E, class M>
+std::vector<int> Ensemble<E, M>::active_members() const {
   std::vector<int> out;
   for (int k = 0; k < size(); ++k)
     if (members_[k].active) out.push_back(k);
   return out;
 }
 
-template <class E>
-std::vector<int> Ensemble<E>::all_members() const {
+template <class E, class M>
+std::vector<int> Ensemble<E, M>::all_members() const {
   std::vector<int> out(size());
   for (int k = 0; k < size(); ++k) out[k] = k;
   return out;
@@ -242,8 +245,8 @@ std::vector<int> Ensemble<E>::all_members() const {
 
 // The per-member constants at each member's current step. Host backends write the table in place (the mirror
 // is the View itself); GPU backends copy K small records.
-template <class E>
-void Ensemble<E>::write_member_table() {
+template <class E, class M>
+void Ensemble<E, M>::write_member_table() {
   for (int k = 0; k < size(); ++k) {
     const Member& m = members_[k];
     MemberData d;
@@ -263,8 +266,8 @@ void Ensemble<E>::write_member_table() {
   Kokkos::deep_copy(exec_, table_, table_host_);
 }
 
-template <class E>
-Batch<typename E::memory_space> Ensemble<E>::batch_of(const std::vector<int>& members, IndexView<memory_space>& storage) {
+template <class E, class M>
+Batch<M> Ensemble<E, M>::batch_of(const std::vector<int>& members, IndexView<memory_space>& storage) {
   auto host = Kokkos::create_mirror_view(storage);
   exec_.fence();  // the previous contents may still be in use by a launch
   for (std::size_t t = 0; t < members.size(); ++t) host(t) = members[t];
@@ -280,8 +283,8 @@ Batch<typename E::memory_space> Ensemble<E>::batch_of(const std::vector<int>& me
 }
 
 // The row blocks of the batch's members now (after a rebuild, which may have changed them).
-template <class E>
-void Ensemble<E>::count_blocks(Batch<memory_space>& b, const std::vector<int>& members) const {
+template <class E, class M>
+void Ensemble<E, M>::count_blocks(Batch<memory_space>& b, const std::vector<int>& members) const {
   b.block_items = 0;
   b.blocked = false;
   for (int k : members) {
@@ -290,8 +293,8 @@ void Ensemble<E>::count_blocks(Batch<memory_space>& b, const std::vector<int>& m
   }
 }
 
-template <class E>
-void Ensemble<E>::rebuild_lists(const std::vector<int>& members) {
+template <class E, class M>
+void Ensemble<E, M>::rebuild_lists(const std::vector<int>& members) {
   if (members.empty()) return;
   const int blocks = next_row_blocks();
   bool changed = false;
@@ -321,8 +324,8 @@ void Ensemble<E>::rebuild_lists(const std::vector<int>& members) {
 // miss one (needs_rebuild). The pair list (range 2h + pair skin) must hold every pair within 2h: it is
 // filtered again when it could miss one, and after every rebuild. With force or skin 0 both are redone.
 // Returns the members whose pair list must be filtered (exact_lists_and_density).
-template <class E>
-std::vector<int> Ensemble<E>::update_lists(const std::vector<int>& members, bool force) {
+template <class E, class M>
+std::vector<int> Ensemble<E, M>::update_lists(const std::vector<int>& members, bool force) {
   std::vector<int> rebuild, refilter;
   if (force || skin_ == 0.0) {
     rebuild = members;
@@ -338,8 +341,8 @@ std::vector<int> Ensemble<E>::update_lists(const std::vector<int>& members, bool
 // (`refilter`, the rebuilt ones included), from D and D_f of this step's kick_drift launch
 // (kick_drift_and_displacement, or the step's single launch: kernels/step_launch.hpp, which makes the same
 // tests).
-template <class E>
-void Ensemble<E>::lists_due(const std::vector<int>& members, std::vector<int>& rebuild,
+template <class E, class M>
+void Ensemble<E, M>::lists_due(const std::vector<int>& members, std::vector<int>& rebuild,
                             std::vector<int>& refilter) const {
   auto disp = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), displacement_);
   auto disp_filter = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), displacement_filter_);
@@ -361,8 +364,8 @@ void Ensemble<E>::lists_due(const std::vector<int>& members, std::vector<int>& r
 // Whether the whole step of batch b can run as one launch (kernels/step_launch.hpp): a host backend, stored
 // lists with a skin, no step timer (which times the phases one by one), and every member keeping its row
 // blocks (a change takes a rebuild first).
-template <class E>
-bool Ensemble<E>::step_in_one_launch_applies(const Batch<memory_space>& b, const std::vector<int>& members) const {
+template <class E, class M>
+bool Ensemble<E, M>::step_in_one_launch_applies(const Batch<memory_space>& b, const std::vector<int>& members) const {
   if constexpr (std::is_same<memory_space, Kokkos::HostSpace>::value) {
     if (!one_launch_ || timer_ || skin_ == 0.0) return false;
     const int blocks = next_row_blocks();
@@ -376,8 +379,8 @@ bool Ensemble<E>::step_in_one_launch_applies(const Batch<memory_space>& b, const
 
 // The pair lists of `refilter` from the stored ones, then density, pressure and (with predict) the predictor
 // of the batch's members from their pair lists (with the pair geometry when kept; kernels/density.hpp).
-template <class E>
-void Ensemble<E>::exact_lists_and_density(const Batch<memory_space>& b, const std::vector<int>& refilter, bool predict) {
+template <class E, class M>
+void Ensemble<E, M>::exact_lists_and_density(const Batch<memory_space>& b, const std::vector<int>& refilter, bool predict) {
   with_box([&](auto box) {
     using Box = decltype(box);
     if (!refilter.empty()) {
@@ -396,8 +399,8 @@ void Ensemble<E>::exact_lists_and_density(const Batch<memory_space>& b, const st
   });
 }
 
-template <class E>
-void Ensemble<E>::prepare() {
+template <class E, class M>
+void Ensemble<E, M>::prepare() {
   write_member_table();
   const std::vector<int> all = all_members();
   Batch<memory_space> b = batch_of(all, task_storage_);
@@ -406,13 +409,13 @@ void Ensemble<E>::prepare() {
   exact_lists_and_density(b, refilter, false);
   // Auto: from the size the pair lists have now that they are filled (the next density pass allocates it).
   exact_.keep_geometry = keep_pair_geometry(geometry_mode_, static_cast<double>(exact_.counts.extent(0)),
-                                            exact_.capacity, exec_.concurrency(), is_host_backend<E>());
+                                            exact_.capacity, exec_.concurrency(), is_host_backend<M>());
   with_box([&](auto box) { compute_accelerations<decltype(box)>(exec_, b, f_, f_.v, exact_, false, force_scatter_); });
   exec_.fence();
 }
 
-template <class E>
-void Ensemble<E>::step() {
+template <class E, class M>
+void Ensemble<E, M>::step() {
   const std::vector<int> members = active_members();
   if (members.empty()) return;
   for (int k : members) ++members_[k].step;
@@ -471,8 +474,8 @@ void Ensemble<E>::step() {
   exec_.fence();
 }
 
-template <class E>
-std::vector<StateSums> Ensemble<E>::sums(const std::vector<int>& members) {
+template <class E, class M>
+std::vector<StateSums> Ensemble<E, M>::sums(const std::vector<int>& members) {
   write_member_table();
   const Batch<memory_space> b = batch_of(members, sample_storage_);
   with_box([&](auto box) { reduce_states<decltype(box)>(exec_, b, f_, exact_, sums_); });
@@ -482,8 +485,8 @@ std::vector<StateSums> Ensemble<E>::sums(const std::vector<int>& members) {
   return out;
 }
 
-template <class E>
-Sample Ensemble<E>::sample_from(int k, const StateSums& s) const {
+template <class E, class M>
+Sample Ensemble<E, M>::sample_from(int k, const StateSums& s) const {
   const Member& m = members_[k];
   const double inv_v = 1.0 / m.derived.volume;
   Sample out;
@@ -519,8 +522,8 @@ std::vector<double> copy_rows1(const View& view, int first, int count) {
 
 }  // namespace
 
-template <class E>
-void Ensemble<E>::set_state(int k, const std::vector<double>& x, const std::vector<double>& v) {
+template <class E, class M>
+void Ensemble<E, M>::set_state(int k, const std::vector<double>& x, const std::vector<double>& v) {
   if (x.size() != 3 * static_cast<std::size_t>(n_) || v.size() != x.size())
     throw std::invalid_argument(fmt::format("set_state: expected {} values, got {} and {}", 3 * n_, x.size(), v.size()));
   const double L = members_.at(k).derived.L;
@@ -538,19 +541,19 @@ void Ensemble<E>::set_state(int k, const std::vector<double>& x, const std::vect
   Kokkos::deep_copy(f_.v, vh);
 }
 
-template <class E>
-std::vector<double> Ensemble<E>::positions(int k) const { exec_.fence(); return copy_rows3(f_.x, k * n_, n_); }
-template <class E>
-std::vector<double> Ensemble<E>::velocities(int k) const { exec_.fence(); return copy_rows3(f_.v, k * n_, n_); }
-template <class E>
-std::vector<double> Ensemble<E>::accelerations(int k) const { exec_.fence(); return copy_rows3(f_.a, k * n_, n_); }
-template <class E>
-std::vector<double> Ensemble<E>::densities(int k) const { exec_.fence(); return copy_rows1(f_.rho, k * n_, n_); }
-template <class E>
-std::vector<double> Ensemble<E>::pressures(int k) const { exec_.fence(); return copy_rows1(f_.p, k * n_, n_); }
+template <class E, class M>
+std::vector<double> Ensemble<E, M>::positions(int k) const { exec_.fence(); return copy_rows3(f_.x, k * n_, n_); }
+template <class E, class M>
+std::vector<double> Ensemble<E, M>::velocities(int k) const { exec_.fence(); return copy_rows3(f_.v, k * n_, n_); }
+template <class E, class M>
+std::vector<double> Ensemble<E, M>::accelerations(int k) const { exec_.fence(); return copy_rows3(f_.a, k * n_, n_); }
+template <class E, class M>
+std::vector<double> Ensemble<E, M>::densities(int k) const { exec_.fence(); return copy_rows1(f_.rho, k * n_, n_); }
+template <class E, class M>
+std::vector<double> Ensemble<E, M>::pressures(int k) const { exec_.fence(); return copy_rows1(f_.p, k * n_, n_); }
 
-template <class E>
-Snapshot Ensemble<E>::snapshot(int k) {
+template <class E, class M>
+Snapshot Ensemble<E, M>::snapshot(int k) {
   // Accelerations of the stored state: forces from (x, v) itself, then the integrator's values are restored.
   const std::vector<double> a_keep = accelerations(k);
   write_member_table();
@@ -580,8 +583,8 @@ Snapshot Ensemble<E>::snapshot(int k) {
   return out;
 }
 
-template <class E>
-std::vector<std::vector<int>> Ensemble<E>::neighbor_sets(int k) {
+template <class E, class M>
+std::vector<std::vector<int>> Ensemble<E, M>::neighbor_sets(int k) {
   write_member_table();
   Batch<memory_space> b = batch_of({k}, task_storage_);
   const std::vector<int> refilter = update_lists({k}, true);
@@ -590,8 +593,8 @@ std::vector<std::vector<int>> Ensemble<E>::neighbor_sets(int k) {
   return current_neighbor_sets(k);
 }
 
-template <class E>
-std::vector<std::vector<int>> Ensemble<E>::current_neighbor_sets(int k) const {
+template <class E, class M>
+std::vector<std::vector<int>> Ensemble<E, M>::current_neighbor_sets(int k) const {
   exec_.fence();
   auto counts = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), exact_.counts);
   auto nb = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), exact_.neighbors);
@@ -623,6 +626,9 @@ std::vector<std::vector<int>> Ensemble<E>::current_neighbor_sets(int k) const {
 
 #ifdef KOKKOS_ENABLE_SERIAL
 template class Ensemble<Kokkos::Serial>;
+#endif
+#ifdef SPHSHEAR_HAS_DEVICE_EMULATION
+template class Ensemble<Kokkos::Serial, EmulatedDeviceSpace>;
 #endif
 #ifdef KOKKOS_ENABLE_OPENMP
 template class Ensemble<Kokkos::OpenMP>;

@@ -22,6 +22,7 @@
 #include "batch.hpp"
 #include "cell_list.hpp"
 #include "config.hpp"
+#include "device_emulation.hpp"
 #include "pair_scatter.hpp"
 #include "run_record.hpp"
 #include "step_launch.hpp"
@@ -81,11 +82,13 @@ struct StepTimer {
   double total() const { return kick_drift + displacement + rebuild + filter + density + forces; }
 };
 
-template <class ExecutionSpace>
+// MemorySpace holds the fields and lists: the execution space's own (the default), or, in the tests, an
+// emulated device space on a host (src/device_emulation.hpp) whose engine takes the device paths.
+template <class ExecutionSpace, class MemorySpace = typename ExecutionSpace::memory_space>
 class Ensemble {
  public:
   using execution_space = ExecutionSpace;
-  using memory_space = typename ExecutionSpace::memory_space;
+  using memory_space = MemorySpace;
 
   // All members must have the same particle count and the same number of cells per side (n_per_side,
   // h_over_s and run.neighbor_skin equal); throws std::invalid_argument otherwise. Particles start on the
@@ -165,6 +168,8 @@ class Ensemble {
   // Whether the pair lists keep each entry's pair geometry for the force launch (PairGeometry; decided in
   // prepare() for PairGeometry::Auto).
   bool keeps_pair_geometry() const { return exact_.keep_geometry; }
+  // Whether the lists are half lists (each pair once; run.pair_list and uses_half_list).
+  bool half_lists() const { return half_; }
 
  private:
   struct Member {
@@ -228,6 +233,9 @@ class Ensemble {
 
 #ifdef KOKKOS_ENABLE_SERIAL
 extern template class Ensemble<Kokkos::Serial>;
+#endif
+#ifdef SPHSHEAR_HAS_DEVICE_EMULATION
+extern template class Ensemble<Kokkos::Serial, EmulatedDeviceSpace>;
 #endif
 #ifdef KOKKOS_ENABLE_OPENMP
 extern template class Ensemble<Kokkos::OpenMP>;

@@ -25,6 +25,7 @@
 #include "pair_scatter.hpp"
 #include "run.hpp"
 #include "run_file.hpp"
+#include "scoped_env.hpp"
 #include "simulation.hpp"
 
 namespace fs = std::filesystem;
@@ -125,26 +126,7 @@ void expect_members_equal_runs_alone(const std::string& pair_list) {
 TYPED_TEST(EnsembleEngine, MembersEqualTheSameRunsAloneFullList) { expect_members_equal_runs_alone<TypeParam>("full"); }
 TYPED_TEST(EnsembleEngine, MembersEqualTheSameRunsAloneHalfList) { expect_members_equal_runs_alone<TypeParam>("half"); }
 
-// Sets an environment variable for the lifetime of the object (and restores it).
-class ScopedEnv {
- public:
-  ScopedEnv(const char* name, const char* value) : name_(name) {
-    const char* old = std::getenv(name);
-    had_ = old != nullptr;
-    if (had_) old_ = old;
-    ::setenv(name, value, 1);
-  }
-  ~ScopedEnv() {
-    if (had_)
-      ::setenv(name_.c_str(), old_.c_str(), 1);
-    else
-      ::unsetenv(name_.c_str());
-  }
-
- private:
-  std::string name_, old_;
-  bool had_ = false;
-};
+using sph::test::ScopedEnv;
 
 #if defined(KOKKOS_ENABLE_OPENMP) && defined(KOKKOS_ENABLE_SERIAL)
 // An ensemble whose half-list launches take a member per work item (PairScatter::member_items: here 4

@@ -58,8 +58,12 @@ TEST(Run, EmbeddedDefaultToStrain50) {
   ASSERT_FALSE(samples.empty());
   for (const auto& s : samples) EXPECT_EQ(s.row_blocks, samples.front().row_blocks);
   EXPECT_GE(samples.front().row_blocks, 1);
-  if (r.execution_space.find("(1 thread)") != std::string::npos) EXPECT_EQ(samples.front().row_blocks, 1);
-  if (r.execution_space.rfind("OpenMP (2 threads)", 0) == 0) EXPECT_EQ(samples.front().row_blocks, 2);
+  if (r.execution_space.find("(1 thread)") != std::string::npos) {
+    EXPECT_EQ(samples.front().row_blocks, 1);
+  }
+  if (r.execution_space.rfind("OpenMP (2 threads)", 0) == 0) {
+    EXPECT_EQ(samples.front().row_blocks, 2);
+  }
   const auto steps = sph::read_snapshot_steps(c.output.file);
   ASSERT_EQ(steps.size(), 2u);
   EXPECT_EQ(steps.front(), 0);
