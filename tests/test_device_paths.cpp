@@ -8,8 +8,10 @@
 // round-off.
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <string>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -100,6 +102,7 @@ double relative_sums_difference(const sph::StateSums& a, const sph::StateSums& b
 struct Comparison {
   double x = 0.0, v = 0.0, rho = 0.0, a = 0.0;  // largest differences, relative to the largest value
   double sums = 0.0;                            // relative_sums_difference, the largest over the checks
+  double snapshot_a = 0.0;                      // a snapshot's accelerations (of x and v, not of the predictor)
   std::int64_t builds = 0, filters = 0;         // of the emulated device's member 0
 };
 
@@ -130,12 +133,20 @@ Comparison compare_engines(const std::vector<sph::Config>& configs, int steps) {
     const std::vector<sph::StateSums> sh = host.sums(all), sd = device.sums(all);
     for (int k = 0; k < host.size(); ++k) c.sums = std::max(c.sums, relative_sums_difference(sh[k], sd[k]));
   }
+  for (int k = 0; k < host.size(); ++k) {
+    const sph::Snapshot sh = host.snapshot(k), sd = device.snapshot(k);
+    EXPECT_EQ(sh.step, sd.step);
+    EXPECT_EQ(sh.position, sd.position);
+    EXPECT_EQ(sh.density, sd.density);
+    c.snapshot_a = std::max(c.snapshot_a, max_abs_difference(sh.acceleration, sd.acceleration) / max_abs(sh.acceleration));
+  }
   c.builds = device.list_builds(0);
   c.filters = device.pair_list_filters(0);
   return c;
 }
 
 void expect_same_bits(const Comparison& c) {
+  EXPECT_EQ(c.snapshot_a, 0.0);
   EXPECT_EQ(c.x, 0.0);
   EXPECT_EQ(c.v, 0.0);
   EXPECT_EQ(c.rho, 0.0);
