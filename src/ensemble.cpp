@@ -629,6 +629,9 @@ template class Ensemble<Kokkos::Serial>;
 #endif
 #ifdef SPHSHEAR_HAS_DEVICE_EMULATION
 template class Ensemble<Kokkos::Serial, EmulatedDeviceSpace>;
+#ifdef KOKKOS_ENABLE_OPENMP
+template class Ensemble<Kokkos::OpenMP, EmulatedDeviceSpaceOpenMP>;
+#endif
 #endif
 #ifdef KOKKOS_ENABLE_OPENMP
 template class Ensemble<Kokkos::OpenMP>;

@@ -236,6 +236,9 @@ extern template class Ensemble<Kokkos::Serial>;
 #endif
 #ifdef SPHSHEAR_HAS_DEVICE_EMULATION
 extern template class Ensemble<Kokkos::Serial, EmulatedDeviceSpace>;
+#ifdef KOKKOS_ENABLE_OPENMP
+extern template class Ensemble<Kokkos::OpenMP, EmulatedDeviceSpaceOpenMP>;
+#endif
 #endif
 #ifdef KOKKOS_ENABLE_OPENMP
 extern template class Ensemble<Kokkos::OpenMP>;

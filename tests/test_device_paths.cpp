@@ -102,14 +102,16 @@ double relative_sums_difference(const sph::StateSums& a, const sph::StateSums& b
 struct Comparison {
   double x = 0.0, v = 0.0, rho = 0.0, a = 0.0;  // largest differences, relative to the largest value
   double sums = 0.0;                            // relative_sums_difference, the largest over the checks
+  double snapshot_x = 0.0, snapshot_rho = 0.0;  // the last state's snapshot
   double snapshot_a = 0.0;                      // a snapshot's accelerations (of x and v, not of the predictor)
   std::int64_t builds = 0, filters = 0;         // of the emulated device's member 0
 };
 
 // Both engines from the same start for `steps` steps; the state compared every 10 steps.
+template <class DeviceEngine = Device>
 Comparison compare_engines(const std::vector<sph::Config>& configs, int steps) {
   Host host = started<Host>(configs);
-  Device device = started<Device>(configs);
+  DeviceEngine device = started<DeviceEngine>(configs);
   Comparison c;
   for (int s = 0; s <= steps; ++s) {
     if (s > 0) {
@@ -136,8 +138,8 @@ Comparison compare_engines(const std::vector<sph::Config>& configs, int steps) {
   for (int k = 0; k < host.size(); ++k) {
     const sph::Snapshot sh = host.snapshot(k), sd = device.snapshot(k);
     EXPECT_EQ(sh.step, sd.step);
-    EXPECT_EQ(sh.position, sd.position);
-    EXPECT_EQ(sh.density, sd.density);
+    c.snapshot_x = std::max(c.snapshot_x, max_abs_difference(sh.position, sd.position) / max_abs(sh.position));
+    c.snapshot_rho = std::max(c.snapshot_rho, max_abs_difference(sh.density, sd.density) / max_abs(sh.density));
     c.snapshot_a = std::max(c.snapshot_a, max_abs_difference(sh.acceleration, sd.acceleration) / max_abs(sh.acceleration));
   }
   c.builds = device.list_builds(0);
@@ -146,6 +148,8 @@ Comparison compare_engines(const std::vector<sph::Config>& configs, int steps) {
 }
 
 void expect_same_bits(const Comparison& c) {
+  EXPECT_EQ(c.snapshot_x, 0.0);
+  EXPECT_EQ(c.snapshot_rho, 0.0);
   EXPECT_EQ(c.snapshot_a, 0.0);
   EXPECT_EQ(c.x, 0.0);
   EXPECT_EQ(c.v, 0.0);
@@ -200,6 +204,40 @@ TEST(DevicePaths, TheEmulatedDeviceChoosesAsADevice) {
   device.step();
   EXPECT_EQ(device.one_launch_steps(), 0) << "the step in one launch is the host's";
 }
+
+#ifdef KOKKOS_ENABLE_OPENMP
+// The emulated device on OpenMP's threads (two in the suite's second run), against the host engine on Serial.
+using DeviceOpenMP = sph::Ensemble<Kokkos::OpenMP, sph::EmulatedDeviceSpaceOpenMP>;
+
+// Full lists: each row is summed by one thread in entry order, whatever the threads, so the host's bits.
+TEST(DevicePathsOpenMP, FullListsGiveTheHostsBits) {
+  const ScopedEnv geometry("SPHSHEAR_PAIR_GEOMETRY", "recompute");
+  const Comparison c = compare_engines<DeviceOpenMP>(members(1, "full"), 120);
+  expect_same_bits(c);
+  EXPECT_LT(c.sums, 1e-12);
+}
+
+// Half lists: with several threads, the atomic scatter's additions into a particle's sums come in any order,
+// so the trajectory differs from the host's at round-off, grown over the steps; a lost addition (a scatter that
+// is not atomic) would change a density by a whole kernel value, about 1e-2 of it. Bounds: 1e-12 relative in
+// positions, velocities and densities, 1e-9 in accelerations (differences of large terms), after 120 steps
+// (seen on 2 threads: 2e-16, 5e-16, 8e-16 and 4e-13).
+TEST(DevicePathsOpenMP, AtomicHalfListsMatchTheHost) {
+  const ScopedEnv geometry("SPHSHEAR_PAIR_GEOMETRY", "recompute");
+  const Comparison c = compare_engines<DeviceOpenMP>(members(1, "half"), 120);
+  std::printf("emulated device, %d threads, half lists: relative differences x %.3g v %.3g rho %.3g a %.3g (snapshot %.3g) sums %.3g\n",
+              Kokkos::OpenMP().concurrency(), c.x, c.v, c.rho, c.a, c.snapshot_a, c.sums);
+  if (Kokkos::OpenMP().concurrency() == 1) {
+    expect_same_bits(c);
+  } else {
+    EXPECT_LT(std::max(c.x, c.snapshot_x), 1e-12);
+    EXPECT_LT(c.v, 1e-12);
+    EXPECT_LT(std::max(c.rho, c.snapshot_rho), 1e-12);
+    EXPECT_LT(std::max(c.a, c.snapshot_a), 1e-9);
+  }
+  EXPECT_LT(c.sums, 1e-10);
+}
+#endif
 
 }  // namespace
 
