@@ -19,7 +19,7 @@
 #include "config.hpp"
 #include "device_emulation.hpp"
 #include "ensemble.hpp"
-#include "scoped_env.hpp"
+#include "test_util.hpp"
 #include "simulation.hpp"
 
 #ifdef SPHSHEAR_HAS_DEVICE_EMULATION
@@ -71,11 +71,6 @@ Engine started(const std::vector<sph::Config>& configs) {
   return e;
 }
 
-double max_abs_difference(const std::vector<double>& a, const std::vector<double>& b) {
-  double d = 0.0;
-  for (std::size_t i = 0; i < a.size(); ++i) d = std::max(d, std::fabs(a[i] - b[i]));
-  return d;
-}
 double max_abs(const std::vector<double>& a) {
   double m = 0.0;
   for (double x : a) m = std::max(m, std::fabs(x));
@@ -122,10 +117,10 @@ Comparison compare_engines(const std::vector<sph::Config>& configs, int steps) {
     for (int k = 0; k < host.size(); ++k) {
       const std::vector<double> xh = host.positions(k), vh = host.velocities(k), rh = host.densities(k),
                                 ah = host.accelerations(k);
-      c.x = std::max(c.x, max_abs_difference(xh, device.positions(k)) / max_abs(xh));
-      c.v = std::max(c.v, max_abs_difference(vh, device.velocities(k)) / max_abs(vh));
-      c.rho = std::max(c.rho, max_abs_difference(rh, device.densities(k)) / max_abs(rh));
-      c.a = std::max(c.a, max_abs_difference(ah, device.accelerations(k)) / max_abs(ah));
+      c.x = std::max(c.x, sph::test::max_abs_diff(xh, device.positions(k)) / max_abs(xh));
+      c.v = std::max(c.v, sph::test::max_abs_diff(vh, device.velocities(k)) / max_abs(vh));
+      c.rho = std::max(c.rho, sph::test::max_abs_diff(rh, device.densities(k)) / max_abs(rh));
+      c.a = std::max(c.a, sph::test::max_abs_diff(ah, device.accelerations(k)) / max_abs(ah));
     }
     const std::vector<int> all = [&] {
       std::vector<int> m(host.size());
@@ -138,9 +133,9 @@ Comparison compare_engines(const std::vector<sph::Config>& configs, int steps) {
   for (int k = 0; k < host.size(); ++k) {
     const sph::Snapshot sh = host.snapshot(k), sd = device.snapshot(k);
     EXPECT_EQ(sh.step, sd.step);
-    c.snapshot_x = std::max(c.snapshot_x, max_abs_difference(sh.position, sd.position) / max_abs(sh.position));
-    c.snapshot_rho = std::max(c.snapshot_rho, max_abs_difference(sh.density, sd.density) / max_abs(sh.density));
-    c.snapshot_a = std::max(c.snapshot_a, max_abs_difference(sh.acceleration, sd.acceleration) / max_abs(sh.acceleration));
+    c.snapshot_x = std::max(c.snapshot_x, sph::test::max_abs_diff(sh.position, sd.position) / max_abs(sh.position));
+    c.snapshot_rho = std::max(c.snapshot_rho, sph::test::max_abs_diff(sh.density, sd.density) / max_abs(sh.density));
+    c.snapshot_a = std::max(c.snapshot_a, sph::test::max_abs_diff(sh.acceleration, sd.acceleration) / max_abs(sh.acceleration));
   }
   c.builds = device.list_builds(0);
   c.filters = device.pair_list_filters(0);

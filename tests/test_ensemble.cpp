@@ -25,7 +25,7 @@
 #include "pair_scatter.hpp"
 #include "run.hpp"
 #include "run_file.hpp"
-#include "scoped_env.hpp"
+#include "test_util.hpp"
 #include "simulation.hpp"
 
 namespace fs = std::filesystem;
@@ -60,11 +60,7 @@ sph::Simulation<E> start(const sph::Config& c, unsigned seed) {
   return sim;
 }
 
-double max_abs_diff(const std::vector<double>& a, const std::vector<double>& b) {
-  double m = 0.0;
-  for (std::size_t i = 0; i < a.size(); ++i) m = std::max(m, std::fabs(a[i] - b[i]));
-  return m;
-}
+using sph::test::max_abs_diff;
 
 // Members of an ensemble against the same runs alone, with the given run.pair_list.
 template <class E>
