@@ -218,7 +218,7 @@ KOKKOS_INLINE_FUNCTION void for_each_candidate(const CellList<MemorySpace>& cell
 template <class MemorySpace>
 struct NeighborList {
   CountView<MemorySpace> counts;               // K n
-  Kokkos::View<int**, FieldLayout<MemorySpace>, MemorySpace> neighbors;  // K n x capacity
+  RowsView<MemorySpace> neighbors;  // K n x capacity
   int capacity = 0;
   int max_neighbors = 0;  // largest count of the last build
   // Half list: each pair once, in the row of the particle that sees the other in the forward half of its
@@ -236,7 +236,7 @@ struct NeighborList {
   // vectorised pair loops need (kernels/row_chunks.hpp); on GPUs (LayoutLeft) the row index is the
   // fastest, so that a warp's loads coalesce, as for `neighbors`.
   bool keep_geometry = false;
-  Kokkos::View<double***, FieldLayout<MemorySpace>, MemorySpace> geometry;  // K n x 5 x capacity when kept, else empty
+  RowGeometryView<MemorySpace> geometry;  // K n x 5 x capacity when kept, else empty
   CountView<MemorySpace> forward;  // scratch of the build with row blocks (append_block_mirrors)
 
   KOKKOS_INLINE_FUNCTION int count(const int g) const { return counts(g); }
@@ -261,7 +261,7 @@ KOKKOS_INLINE_FUNCTION bool half_list_owns(const int g, const int j, const int n
 // row's last partner: the first pass of the host's chunked pair loops reads whole vectors of a row
 // (kernels/row_chunks.hpp, padded_count), and these lanes must hold a valid partner.
 template <class MemorySpace>
-KOKKOS_INLINE_FUNCTION void pad_row(const Kokkos::View<int**, FieldLayout<MemorySpace>, MemorySpace>& neighbors, const int g, const int count,
+KOKKOS_INLINE_FUNCTION void pad_row(const RowsView<MemorySpace>& neighbors, const int g, const int count,
                                     const int capacity) {
   if (count <= 0) return;
   const int last = neighbors(g, count - 1);
@@ -276,12 +276,12 @@ void reserve_rows(const ExecutionSpace& exec, NeighborList<MemorySpace>& list, i
   capacity = (capacity + kRowPad - 1) / kRowPad * kRowPad;
   if (static_cast<int>(list.counts.extent(0)) != total) {
     list.counts = CountView<MemorySpace>("sph::neighbor_counts", total);
-    list.neighbors = Kokkos::View<int**, FieldLayout<MemorySpace>, MemorySpace>();
+    list.neighbors = RowsView<MemorySpace>();
   }
   if (static_cast<int>(list.neighbors.extent(0)) == total && static_cast<int>(list.neighbors.extent(1)) == capacity &&
       (!list.keep_geometry || list.has_geometry()))
     return;
-  Kokkos::View<int**, FieldLayout<MemorySpace>, MemorySpace> grown(Kokkos::view_alloc(Kokkos::WithoutInitializing, "sph::neighbors"), total, capacity);
+  RowsView<MemorySpace> grown(Kokkos::view_alloc(Kokkos::WithoutInitializing, "sph::neighbors"), total, capacity);
   const auto old = list.neighbors;
   if (old.extent(0) == static_cast<std::size_t>(total)) {
     const int keep = static_cast<int>(old.extent(1)) < capacity ? static_cast<int>(old.extent(1)) : capacity;
@@ -293,8 +293,8 @@ void reserve_rows(const ExecutionSpace& exec, NeighborList<MemorySpace>& list, i
   list.neighbors = grown;
   list.capacity = capacity;
   if (list.keep_geometry) {
-    Kokkos::View<double***, FieldLayout<MemorySpace>, MemorySpace> geometry(Kokkos::view_alloc(Kokkos::WithoutInitializing, "sph::pair_geometry"),
-                                                  total, 5, capacity);
+    RowGeometryView<MemorySpace> geometry(Kokkos::view_alloc(Kokkos::WithoutInitializing, "sph::pair_geometry"),
+                                          total, 5, capacity);
     const auto old_geometry = list.geometry;
     if (old_geometry.extent(0) == static_cast<std::size_t>(total)) {
       const int keep = static_cast<int>(old_geometry.extent(2)) < capacity ? static_cast<int>(old_geometry.extent(2)) : capacity;

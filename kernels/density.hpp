@@ -47,7 +47,7 @@ template <class Box, class MemorySpace>
 KOKKOS_INLINE_FUNCTION int filter_row(const Box& box, const double cut2, const VectorView<MemorySpace>& x,
                                       const VectorView<MemorySpace>& x_filter, const NeighborList<MemorySpace>& in,
                                       const CountView<MemorySpace>& counts,
-                                      const Kokkos::View<int**, FieldLayout<MemorySpace>, MemorySpace>& neighbors, const int capacity,
+                                      const RowsView<MemorySpace>& neighbors, const int capacity,
                                       const int g) {
   const double xi = x(g, 0), yi = x(g, 1), zi = x(g, 2);
   x_filter(g, 0) = xi;

@@ -170,7 +170,8 @@ void reduce_states(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, 
     exec.fence();
     // A copy from a View of the host value, not a fill with it: Kokkos 3.4's fill of a rank-0 View in a
     // logical memory space (the tests' emulated device) does not compile.
-    Kokkos::deep_copy(Kokkos::subview(out, k), Kokkos::View<StateSums, Kokkos::HostSpace, Kokkos::MemoryUnmanaged>(&total));
+    const Kokkos::View<StateSums, Kokkos::HostSpace, Kokkos::MemoryUnmanaged> host_total(&total);
+    Kokkos::deep_copy(Kokkos::subview(out, k), host_total);
     return;
   }
   using Member = typename Kokkos::TeamPolicy<ExecutionSpace, Bounds>::member_type;

@@ -13,12 +13,16 @@ namespace sph {
 // space, LayoutLeft in any other (the default of the CUDA and HIP spaces, and the tests' emulated device of
 // src/device_emulation.hpp, so that it runs the devices' layout).
 template <class M>
-using FieldLayout = std::conditional_t<std::is_same<M, Kokkos::HostSpace>::value, Kokkos::LayoutRight, Kokkos::LayoutLeft>;
+using FieldLayout =
+    std::conditional_t<std::is_same<M, Kokkos::HostSpace>::value, Kokkos::LayoutRight, Kokkos::LayoutLeft>;
 
 template <class M> using ScalarView = Kokkos::View<double*, M>;
 template <class M> using VectorView = Kokkos::View<double* [3], FieldLayout<M>, M>;
 template <class M> using IndexView = Kokkos::View<int*, M>;
 template <class M> using CountView = Kokkos::View<int*, M>;
+// A pair list's rows (particle x entry) and its kept pair geometry (particle x component x entry).
+template <class M> using RowsView = Kokkos::View<int**, FieldLayout<M>, M>;
+template <class M> using RowGeometryView = Kokkos::View<double***, FieldLayout<M>, M>;
 
 // A 3x3 tensor as plain data, usable inside kernels and reducers (row-major: t[3*a + b] = T_ab).
 struct Tensor3 {

@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <string>
 #include <type_traits>
 #include <utility>
@@ -28,6 +29,7 @@ namespace {
 
 using Host = sph::Ensemble<Kokkos::Serial>;
 using Device = sph::Ensemble<Kokkos::Serial, sph::EmulatedDeviceSpace>;
+using sph::test::max_abs_diff;
 using sph::test::ScopedEnv;
 
 static_assert(std::is_same<Device::memory_space, sph::EmulatedDeviceSpace>::value, "the emulated engine's space");
@@ -117,10 +119,10 @@ Comparison compare_engines(const std::vector<sph::Config>& configs, int steps) {
     for (int k = 0; k < host.size(); ++k) {
       const std::vector<double> xh = host.positions(k), vh = host.velocities(k), rh = host.densities(k),
                                 ah = host.accelerations(k);
-      c.x = std::max(c.x, sph::test::max_abs_diff(xh, device.positions(k)) / max_abs(xh));
-      c.v = std::max(c.v, sph::test::max_abs_diff(vh, device.velocities(k)) / max_abs(vh));
-      c.rho = std::max(c.rho, sph::test::max_abs_diff(rh, device.densities(k)) / max_abs(rh));
-      c.a = std::max(c.a, sph::test::max_abs_diff(ah, device.accelerations(k)) / max_abs(ah));
+      c.x = std::max(c.x, max_abs_diff(xh, device.positions(k)) / max_abs(xh));
+      c.v = std::max(c.v, max_abs_diff(vh, device.velocities(k)) / max_abs(vh));
+      c.rho = std::max(c.rho, max_abs_diff(rh, device.densities(k)) / max_abs(rh));
+      c.a = std::max(c.a, max_abs_diff(ah, device.accelerations(k)) / max_abs(ah));
     }
     const std::vector<int> all = [&] {
       std::vector<int> m(host.size());
@@ -133,9 +135,10 @@ Comparison compare_engines(const std::vector<sph::Config>& configs, int steps) {
   for (int k = 0; k < host.size(); ++k) {
     const sph::Snapshot sh = host.snapshot(k), sd = device.snapshot(k);
     EXPECT_EQ(sh.step, sd.step);
-    c.snapshot_x = std::max(c.snapshot_x, sph::test::max_abs_diff(sh.position, sd.position) / max_abs(sh.position));
-    c.snapshot_rho = std::max(c.snapshot_rho, sph::test::max_abs_diff(sh.density, sd.density) / max_abs(sh.density));
-    c.snapshot_a = std::max(c.snapshot_a, sph::test::max_abs_diff(sh.acceleration, sd.acceleration) / max_abs(sh.acceleration));
+    c.snapshot_x = std::max(c.snapshot_x, max_abs_diff(sh.position, sd.position) / max_abs(sh.position));
+    c.snapshot_rho = std::max(c.snapshot_rho, max_abs_diff(sh.density, sd.density) / max_abs(sh.density));
+    c.snapshot_a =
+        std::max(c.snapshot_a, max_abs_diff(sh.acceleration, sd.acceleration) / max_abs(sh.acceleration));
   }
   c.builds = device.list_builds(0);
   c.filters = device.pair_list_filters(0);
@@ -220,7 +223,8 @@ TEST(DevicePathsOpenMP, FullListsGiveTheHostsBits) {
 TEST(DevicePathsOpenMP, AtomicHalfListsMatchTheHost) {
   const ScopedEnv geometry("SPHSHEAR_PAIR_GEOMETRY", "recompute");
   const Comparison c = compare_engines<DeviceOpenMP>(members(1, "half"), 120);
-  std::printf("emulated device, %d threads, half lists: relative differences x %.3g v %.3g rho %.3g a %.3g (snapshot %.3g) sums %.3g\n",
+  std::printf("emulated device, %d threads, half lists: relative differences x %.3g v %.3g rho %.3g a %.3g "
+              "(snapshot %.3g) sums %.3g\n",
               Kokkos::OpenMP().concurrency(), c.x, c.v, c.rho, c.a, c.snapshot_a, c.sums);
   if (Kokkos::OpenMP().concurrency() == 1) {
     expect_same_bits(c);

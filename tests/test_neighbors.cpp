@@ -390,7 +390,7 @@ void expect_two_pass_rows_equal_single_loop(const bool half) {
   sph::NeighborList<M> list[2] = {pairs, pairs};
   std::vector<double> sums[2], shares[2];
   for (int pass = 0; pass < 2; ++pass) {
-    list[pass].geometry = Kokkos::View<double***, sph::FieldLayout<M>, M>("geometry", n, 5, pairs.capacity);
+    list[pass].geometry = sph::RowGeometryView<M>("geometry", n, 5, pairs.capacity);
     shares[pass].assign(n, 0.0);
     const sph::ScatterRow<false> out{shares[pass].data()};
     for (int g = 0; g < n; ++g)
