@@ -145,8 +145,9 @@ if(CMAKE_CXX_COMPILER MATCHES "nvcc_wrapper$")
   set_source_files_properties(${SPHSHEAR_HOST_ONLY_SOURCES} PROPERTIES COMPILE_OPTIONS "--host-only")
 endif()
 
-# The emulated device of the tests (src/device_emulation.hpp): one more instantiation of the engine, on
-# Serial, that runs the devices' code paths on the host. Built with the tests of a host backend.
+# The emulated device of the tests (src/device_emulation.hpp): two more instantiations of the engine, on
+# Serial and (where enabled) OpenMP, that run the devices' code paths on the host. Built with the tests of a
+# host backend.
 if(SPHSHEAR_ENABLE_TESTS AND (SPHSHEAR_BACKEND STREQUAL "OpenMP" OR SPHSHEAR_BACKEND STREQUAL "Serial"))
   set(_sphshear_emulation_default ON)
 else()
