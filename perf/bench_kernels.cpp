@@ -38,6 +38,7 @@
 #include <Kokkos_Core.hpp>
 
 #include "bench_common.hpp"
+#include "openmp_wait.hpp"
 #include "density.hpp"
 #include "forces.hpp"
 #include "integrate.hpp"
@@ -342,6 +343,7 @@ void register_all() {
 }  // namespace sphbench
 
 int main(int argc, char** argv) {
+  sph::restart_with_short_spin_waits(argv);  // as the sphshear program runs (openmp_wait.hpp)
   Kokkos::ScopeGuard guard(argc, argv);
   sphbench::register_all();
   benchmark::Initialize(&argc, argv);

@@ -19,6 +19,7 @@
 #include <Kokkos_Core.hpp>
 
 #include "bench_common.hpp"
+#include "openmp_wait.hpp"
 #include "ensemble.hpp"
 
 namespace {
@@ -71,6 +72,7 @@ double quantile(std::vector<double> v, double q) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  sph::restart_with_short_spin_waits(argv);  // as the sphshear program runs (openmp_wait.hpp)
   Kokkos::initialize(argc, argv);
   int status = 0;
   try {

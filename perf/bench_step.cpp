@@ -38,6 +38,7 @@
 #include <Kokkos_Core.hpp>
 
 #include "bench_common.hpp"
+#include "openmp_wait.hpp"
 #include "cell_list.hpp"
 #include "ensemble.hpp"
 #include "pair_geometry.hpp"
@@ -380,6 +381,7 @@ std::string compiled_isa() {
 }  // namespace sphbench
 
 int main(int argc, char** argv) {
+  sph::restart_with_short_spin_waits(argv);  // as the sphshear program runs (openmp_wait.hpp)
   using namespace sphbench;
   for (int k = 1; k < argc; ++k) {
     if (std::strcmp(argv[k], "--help") == 0 || std::strcmp(argv[k], "-h") == 0) {
@@ -428,6 +430,7 @@ int main(int argc, char** argv) {
               m.physical_cores, m.mhz * 1e-3, m.dp_flop_per_cycle, m.isa.c_str(), peak_machine, peak_cores,
               peak_cores == 1 ? "" : "s", peak_threads, m.on_host ? "" : " (not comparable: device execution space)");
   std::printf("compiled for: %s\n", compiled_isa().c_str());
+  std::printf("OpenMP threads wait: %s\n", sph::openmp_wait_description().c_str());
   bool uneven = false;
   for (const auto* speeds : {&cpu_speeds, &cpu_speeds_end}) {
     if (speeds->empty()) continue;

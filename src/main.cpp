@@ -17,6 +17,7 @@
 #include "analysis.hpp"
 #include "calibrate.hpp"
 #include "config.hpp"
+#include "openmp_wait.hpp"
 #include "predict.hpp"
 #include "run.hpp"
 #include "row_chunks.hpp"
@@ -63,6 +64,7 @@ int cmd_info() {
             << (std::string(SPHSHEAR_ARCH_NAME).empty() ? std::string("compiler baseline")
                                                          : "-march=" + std::string(SPHSHEAR_ARCH_NAME))
             << "\n"
+            << "  OpenMP threads wait:     " << sph::openmp_wait_description() << "\n"
             << "  host pair loops:         "
             << (sph::kHostVectorUnits ? "two passes, pair terms vectorised (AVX2 or wider)" : "single loop")
             << "\n";
@@ -207,6 +209,9 @@ int cmd_validate(const std::string& path) {
 }  // namespace
 
 int main(int argc, char* argv[]) {
+  // Short spin-waits for the OpenMP threads unless the environment chooses (openmp_wait.hpp): this may
+  // execute the program again, so it comes before anything else.
+  sph::restart_with_short_spin_waits(argv);
   CLI::App app{"sphshear: SPH shear cell with Lees-Edwards boundaries and implicit-viscosity measurement"};
   app.set_version_flag("--version", std::string("sphshear ") + SPHSHEAR_VERSION_STRING);
   app.require_subcommand(1);

@@ -21,6 +21,7 @@
 #include <fmt/format.h>
 
 #include "h5io.hpp"
+#include "openmp_wait.hpp"
 #include "run_file.hpp"
 #include "simulation.hpp"
 #include "text_util.hpp"
@@ -206,29 +207,54 @@ struct Child {
   bool running = false;
 };
 
+}  // namespace
+
+std::vector<std::string> child_environment() {
+  // The children's threads are unpinned (OMP_PROC_BIND=false), since several runs may share the cores. And
+  // unless the user chose how OpenMP threads wait, a waiting thread spins 1000 times before it sleeps, not
+  // libgomp's 300 000 (openmp_wait.hpp). The sphshear program already runs so, and its children inherit it;
+  // this is for other programs that call run_sweep. With the default, the smoke tier of the paper's sweep took
+  // 352 s beside one busy process, against 70 s with 1000 spins, and about 30 s alone either way.
+  std::vector<std::string> env;
+  for (char** e = environ; *e != nullptr; ++e)
+    if (std::strncmp(*e, "OMP_PROC_BIND=", 14) != 0) env.emplace_back(*e);
+  env.emplace_back("OMP_PROC_BIND=false");
+  if (short_spin_waits_apply()) env.emplace_back(fmt::format("GOMP_SPINCOUNT={}", kShortSpinCount));
+  return env;
+}
+
+namespace {
+
 void start_child(Child& child, std::vector<Job>& jobs, const std::string& exe, int threads) {
-  int fds[2];
-  if (pipe2(fds, O_CLOEXEC) != 0) throw std::runtime_error(fmt::format("pipe failed: {}", std::strerror(errno)));
   std::vector<std::string> args = {exe, child.jobs.size() == 1 ? "run" : "ensemble"};
   for (std::size_t j : child.jobs) args.push_back(jobs[j].toml_path);
   for (const char* a : {"--allow-long", "--progress", "lines"}) args.emplace_back(a);
   args.push_back(fmt::format("--kokkos-threads={}", threads));
+  // Everything the child needs is built before fork(): after it, the child only calls what is safe in a copy
+  // of a threaded process (dup2, open, close, execve, write).
+  std::vector<std::string> env = child_environment();
+  std::vector<char*> argv, envp;
+  for (std::string& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  for (std::string& e : env) envp.push_back(e.data());
+  envp.push_back(nullptr);
+  const std::string exec_failed = fmt::format("sphshear sweep: cannot execute {}: ", exe);
+  int fds[2];
+  if (pipe2(fds, O_CLOEXEC) != 0) throw std::runtime_error(fmt::format("pipe failed: {}", std::strerror(errno)));
   const pid_t pid = fork();
   if (pid < 0) throw std::runtime_error(fmt::format("fork failed: {}", std::strerror(errno)));
   if (pid == 0) {
-    // Child: stderr into the pipe, stdout (the results tables) discarded; threads unpinned, since several
-    // runs may share the cores.
+    // Child: stderr into the pipe, stdout (the results tables) discarded.
     dup2(fds[1], STDERR_FILENO);
     close(fds[0]);
     close(fds[1]);
     const int devnull = open("/dev/null", O_WRONLY);
     if (devnull >= 0) dup2(devnull, STDOUT_FILENO);
-    setenv("OMP_PROC_BIND", "false", 1);
-    std::vector<char*> argv;
-    for (std::string& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    execv(exe.c_str(), argv.data());
-    std::fprintf(stderr, "sphshear sweep: cannot execute %s: %s\n", exe.c_str(), std::strerror(errno));
+    execve(exe.c_str(), argv.data(), envp.data());
+    const char* why = std::strerror(errno);
+    [[maybe_unused]] ssize_t w = write(STDERR_FILENO, exec_failed.data(), exec_failed.size());
+    w = write(STDERR_FILENO, why, std::strlen(why));
+    w = write(STDERR_FILENO, "\n", 1);
     _exit(127);
   }
   close(fds[1]);

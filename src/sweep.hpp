@@ -84,6 +84,10 @@ struct SweepOutcome {
 
 SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options);
 
+// The environment of the sweep's children: the sweep's own, with OMP_PROC_BIND=false, and GOMP_SPINCOUNT=1000
+// (kShortSpinCount, openmp_wait.hpp) where short_spin_waits_apply() (docs/sweep.md).
+std::vector<std::string> child_environment();
+
 // The plan as a table (classes, members, steps, estimated time at `seconds_per_step` per run and `jobs`).
 std::string format_plan(const SweepPlan& plan, double seconds_per_step, int jobs);
 

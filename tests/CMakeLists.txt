@@ -11,7 +11,11 @@ target_compile_definitions(sphshear_tests PRIVATE
 # The suite runs once with one thread (every backend: Serial, OpenMP, ...) and once more with two threads
 # (only the tests of threaded backends). Tests labelled "long" are the longer physics checks: they are
 # excluded from the default label set and run with `ctest -L long`.
-set(_env "OMP_PROC_BIND=false")
+# GOMP_SPINCOUNT: a waiting OpenMP thread spins 1000 times before it sleeps, not libgomp's 300 000, so that the
+# suite keeps its pace when other work shares the cores (the sweep tests' processes slowed 10x beside one busy
+# process with the default; docs/sweep.md, "Other work on the same cores"). The speed of the tests alone is the
+# same or better (97 s against 114 s, one run each).
+set(_env "OMP_PROC_BIND=false;GOMP_SPINCOUNT=1000")
 add_test(NAME unit.threads1
   COMMAND sphshear_tests --kokkos-threads=1 --gtest_filter=-LongPhysics.*)
 add_test(NAME unit.threads2

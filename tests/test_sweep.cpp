@@ -14,9 +14,11 @@
 #include <gtest/gtest.h>
 
 #include "h5io.hpp"
+#include "openmp_wait.hpp"
 #include "run_file.hpp"
 #include "sphshear_config.hpp"
 #include "sweep.hpp"
+#include "test_util.hpp"
 
 namespace fs = std::filesystem;
 
@@ -103,6 +105,77 @@ std::string small_sweep(const std::string& dir) {
          "[grid]\nspacing=[1e-4, 1e-3]\nshear_rate=[10.0, 1000.0]\neta0=[0.1]\nB=[400.0, 4e4]\n"
          "[tiers]\ntest=400\n"
          "[base.shear]\ntotal_strain=0.05\n[base.packing]\nperturbation=0.2\n[base.output]\nsample_every=2\n";
+}
+
+// The sweep's children: unpinned threads, and short spin-waits unless the user chose how threads wait.
+TEST(Sweep, ChildrenGetShortSpinWaitsUnlessTheUserChose) {
+  using sph::test::ScopedEnv;
+  auto count = [](const std::vector<std::string>& env, const std::string& prefix) {
+    return std::count_if(env.begin(), env.end(), [&](const std::string& e) { return e.rfind(prefix, 0) == 0; });
+  };
+  auto has = [](const std::vector<std::string>& env, const std::string& entry) {
+    return std::find(env.begin(), env.end(), entry) != env.end();
+  };
+  {
+    ScopedEnv policy("OMP_WAIT_POLICY", nullptr), spin("GOMP_SPINCOUNT", nullptr), bind("OMP_PROC_BIND", "spread");
+#if defined(KOKKOS_ENABLE_OPENMP) && defined(__GNUC__) && !defined(__clang__)
+    EXPECT_TRUE(sph::short_spin_waits_apply());  // GCC's libgomp, nothing chosen
+#endif
+    const auto env = sph::child_environment();
+    const bool libgomp = sph::short_spin_waits_apply();
+    EXPECT_EQ(has(env, "GOMP_SPINCOUNT=1000"), libgomp);
+    EXPECT_EQ(count(env, "GOMP_SPINCOUNT="), libgomp ? 1 : 0);
+    EXPECT_TRUE(has(env, "OMP_PROC_BIND=false"));
+    EXPECT_EQ(count(env, "OMP_PROC_BIND="), 1);
+    EXPECT_EQ(count(env, "OMP_WAIT_POLICY="), 0);
+  }
+  {
+    ScopedEnv policy("OMP_WAIT_POLICY", nullptr), spin("GOMP_SPINCOUNT", "50000");
+    const auto env = sph::child_environment();
+    EXPECT_TRUE(has(env, "GOMP_SPINCOUNT=50000"));
+    EXPECT_EQ(count(env, "GOMP_SPINCOUNT="), 1);
+  }
+  {
+    ScopedEnv policy("OMP_WAIT_POLICY", "active"), spin("GOMP_SPINCOUNT", nullptr);
+    const auto env = sph::child_environment();
+    EXPECT_TRUE(has(env, "OMP_WAIT_POLICY=active"));
+    EXPECT_EQ(count(env, "GOMP_SPINCOUNT="), 0);
+  }
+  // And a child really gets it: a stand-in executable writes its environment and fails.
+  const std::string dir = (fs::temp_directory_path() / "sphshear-tests" / "child-env").string();
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string fake = dir + "/fake-sphshear";
+  std::ofstream(fake) << "#!/bin/sh\nenv > \"$(dirname \"$0\")/child.env\"\nexit 3\n";
+  fs::permissions(fake, fs::perms::owner_all);
+  ScopedEnv policy("OMP_WAIT_POLICY", nullptr), spin("GOMP_SPINCOUNT", nullptr);
+  const sph::SweepSpec spec = sph::parse_sweep_spec(small_sweep(dir + "/sweep"), "small.toml", ".");
+  sph::SweepOptions options;
+  options.executable = fake;
+  options.engine = "processes";
+  options.jobs = 1;
+  options.progress = sph::ProgressMode::None;
+  std::ostringstream log;
+  options.log = &log;
+  const sph::SweepOutcome out = sph::run_sweep(spec, options);
+  EXPECT_EQ(out.runs_done, 0);
+  EXPECT_EQ(out.runs_failed, out.runs_total);
+  EXPECT_NE(log.str().find("exit status 3"), std::string::npos) << log.str();
+  std::ifstream in(dir + "/child.env");
+  ASSERT_TRUE(in.good());
+  std::vector<std::string> child;
+  for (std::string line; std::getline(in, line);) child.push_back(line);
+  EXPECT_EQ(has(child, "GOMP_SPINCOUNT=1000"), sph::short_spin_waits_apply());
+  EXPECT_TRUE(has(child, "OMP_PROC_BIND=false"));
+  // An executable that cannot be executed: each run fails with the reason.
+  fs::permissions(fake, fs::perms::owner_read | fs::perms::owner_write);
+  fs::remove_all(dir + "/sweep");
+  std::ostringstream log2;
+  options.log = &log2;
+  const sph::SweepOutcome out2 = sph::run_sweep(spec, options);
+  EXPECT_EQ(out2.runs_failed, out2.runs_total);
+  EXPECT_NE(log2.str().find("exit status 127: sphshear sweep: cannot execute " + fake + ": Permission denied"),
+            std::string::npos) << log2.str();
 }
 
 TEST(Sweep, ProcessEngineGivesTheEnsembleEngineResults) {

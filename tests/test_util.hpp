@@ -10,15 +10,18 @@
 
 namespace sph::test {
 
-// An environment variable set for the lifetime of the object (and restored after), for tests of the engine's
-// environment switches (SPHSHEAR_PAIR_GEOMETRY, SPHSHEAR_ROW_BLOCKS, ...).
+// An environment variable set (or, for a null value, unset) for the lifetime of the object and restored after,
+// for tests of the environment switches (SPHSHEAR_PAIR_GEOMETRY, SPHSHEAR_ROW_BLOCKS, the sweep's children).
 class ScopedEnv {
  public:
   ScopedEnv(const char* name, const char* value) : name_(name) {
     const char* old = std::getenv(name);
     had_ = old != nullptr;
     if (had_) old_ = old;
-    ::setenv(name, value, 1);
+    if (value != nullptr)
+      ::setenv(name, value, 1);
+    else
+      ::unsetenv(name);
   }
   ~ScopedEnv() {
     if (had_)
