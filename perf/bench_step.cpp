@@ -556,6 +556,7 @@ int main(int argc, char** argv) {
         << "    \"measured_mhz\": " << json_number(measured_mhz > 0 ? measured_mhz : NAN) << ",\n"
         << "    \"isa\": " << json_string(m.isa) << ",\n"
         << "    \"compiled_isa\": " << json_string(compiled_isa()) << ",\n"
+        << "    \"openmp_wait\": " << json_string(sph::openmp_wait_description()) << ",\n"
         << "    \"dp_flop_per_cycle_per_core\": " << m.dp_flop_per_cycle << ",\n"
         << "    \"peak_gflops_machine\": " << json_number(peak_machine) << ",\n"
         << "    \"peak_gflops_threads\": " << json_number(m.on_host ? peak_threads : NAN) << ",\n"

@@ -303,10 +303,12 @@ int main(int argc, char* argv[]) {
 
   // Kokkos' own options (--kokkos-threads=N, ...) pass through CLI11 as extras and go to Kokkos, which is
   // initialised only once a command runs (so --help and --version print without Kokkos' banner).
+  // They are accepted before the command too (`sphshear --kokkos-threads=2 run`).
+  app.allow_extras();
   for (CLI::App* sub : {run, ens, sweep, analyze, predict, calibrate, info, validate}) sub->allow_extras();
   try {
     app.parse(argc, argv);
-    for (CLI::App* sub : {run, ens, sweep, analyze, predict, calibrate, info, validate})
+    for (CLI::App* sub : {&app, run, ens, sweep, analyze, predict, calibrate, info, validate})
       for (const std::string& extra : sub->remaining())
         if (extra.rfind("--kokkos-", 0) != 0) throw CLI::ExtrasError({extra});
   } catch (const CLI::ParseError& e) {

@@ -1,5 +1,6 @@
-// Sweeps: the paper's Table 1 grid (72 combinations in 27 classes, the tiers), input errors, a small sweep
-// with a similarity check that is interrupted and resumed, and the smoke tier of the paper's sweep.
+// Sweeps: the paper's Table 1 grid (72 combinations in 27 classes, the tiers), input errors, the environment
+// of the children (and the program's own short spin-waits), a small sweep with a similarity check that is
+// interrupted and resumed, and the smoke tier of the paper's sweep.
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -176,6 +177,38 @@ TEST(Sweep, ChildrenGetShortSpinWaitsUnlessTheUserChose) {
   EXPECT_EQ(out2.runs_failed, out2.runs_total);
   EXPECT_NE(log2.str().find("exit status 127: sphshear sweep: cannot execute " + fake + ": Permission denied"),
             std::string::npos) << log2.str();
+}
+
+// The sphshear program itself: it executes itself again with short spin-waits when the environment does not
+// choose, with its arguments (here --kokkos-threads=1) intact, and leaves the user's choice alone.
+TEST(Sweep, ProgramRunsWithShortSpinWaitsUnlessTheEnvironmentChooses) {
+  auto info = [](const std::string& env) {
+    const std::string cmd = "env -u GOMP_SPINCOUNT -u OMP_WAIT_POLICY OMP_PROC_BIND=false " + env + " '" + kExe +
+                            "' --kokkos-threads=1 info 2>&1";
+    std::FILE* pipe = popen(cmd.c_str(), "r");
+    std::string out;
+    if (pipe == nullptr) return out;
+    char buf[512];
+    while (std::fgets(buf, sizeof buf, pipe)) out += buf;
+    EXPECT_EQ(pclose(pipe), 0) << out;
+    return out;
+  };
+  bool libgomp = false;
+  {
+    sph::test::ScopedEnv policy("OMP_WAIT_POLICY", nullptr), spin("GOMP_SPINCOUNT", nullptr);
+    libgomp = sph::short_spin_waits_apply();
+  }
+  const std::string plain = info("");
+  EXPECT_NE(plain.find(libgomp ? "OpenMP threads wait:     GOMP_SPINCOUNT=1000\n"
+                               : "OpenMP threads wait:     the OpenMP runtime's default\n"),
+            std::string::npos) << plain;
+  if (std::string(Kokkos::DefaultExecutionSpace::name()) == "OpenMP") {
+    EXPECT_NE(plain.find("(concurrency 1)"), std::string::npos) << plain;
+  }
+  const std::string spin = info("GOMP_SPINCOUNT=50000");
+  EXPECT_NE(spin.find("OpenMP threads wait:     GOMP_SPINCOUNT=50000\n"), std::string::npos) << spin;
+  const std::string passive = info("OMP_WAIT_POLICY=passive");
+  EXPECT_NE(passive.find("OpenMP threads wait:     OMP_WAIT_POLICY=passive\n"), std::string::npos) << passive;
 }
 
 TEST(Sweep, ProcessEngineGivesTheEnsembleEngineResults) {
