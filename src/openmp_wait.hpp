@@ -2,7 +2,7 @@
 // or at a barrier spin GOMP_SPINCOUNT times (300 000 by default) before it sleeps. When any other work shares
 // the cores, those spinning threads take the time slices that the thread being waited for needs: on 2 cores
 // with one other busy process, the default 1000-particle run took 40.7 s instead of 2 s. With 1000 spins it
-// took 3.7 s, and 1-3 % longer than with the default when it ran alone (docs/performance.md, "Other work on
+// took 3.7 s, and alone it ran at most 3 % slower than with the default, within the noise (docs/performance.md, "Other work on
 // the same cores").
 #pragma once
 
