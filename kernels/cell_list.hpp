@@ -19,6 +19,8 @@
 // within 2h); with skin = 0 both are renewed every step.
 #pragma once
 
+#include <type_traits>
+
 #include <Kokkos_Core.hpp>
 
 #include "batch.hpp"
@@ -61,7 +63,21 @@ KOKKOS_INLINE_FUNCTION int cell_coordinate(double x, double half_L, double inv_w
   int c = static_cast<int>((x + half_L) * inv_w);
   return c < 0 ? 0 : (c >= nc ? nc - 1 : c);
 }
+// The cell (within its member, 0 .. nc^3 - 1) of particle g, in a member's box of side L.
+template <class View>
+KOKKOS_INLINE_FUNCTION int particle_cell(const View& x, const int g, const double L, const int nc) {
+  const double half_L = 0.5 * L, inv_w = nc / L;
+  const int cx = cell_coordinate(x(g, 0), half_L, inv_w, nc);
+  const int cy = cell_coordinate(x(g, 1), half_L, inv_w, nc);
+  const int cz = cell_coordinate(x(g, 2), half_L, inv_w, nc);
+  return (cx * nc + cy) * nc + cz;
+}
 }  // namespace detail
+
+// On the host, a batch of at most this many particles is binned by the calling thread (build_cell_list): a
+// lone member of up to 4096 particles, or up to four members of 1000 rebuilt in the same step. Larger
+// batches keep the parallel launches.
+inline constexpr int kHostSerialBinning = 4096;
 
 // Bins the particles of the batch's members (grid.nc cells per side); members outside the batch get empty
 // cells.
@@ -93,15 +109,37 @@ void build_cell_list(const ExecutionSpace& exec, const Batch<MemorySpace>& batch
   auto fill = cells.fill;
   auto particles = cells.particles;
 
+  // A small batch on the host: the calling thread bins it in one pass in index order, so each cell comes out
+  // sorted. That saves the six launches below and their atomics: on 2 threads at N = 1000 they took 43-69 us
+  // per rebuild (docs/performance.md, session 13). The cell list is the same, entry for entry.
+  if constexpr (std::is_same<MemorySpace, Kokkos::HostSpace>::value) {
+    if (b.work() <= kHostSerialBinning) {
+      exec.fence();  // the positions of the launches before
+      for (int c = 0; c < all_cells; ++c) fill(c) = 0;
+      for (int t = 0; t < b.work(); ++t) {
+        const int k = b.member(t), g = b.particle(t);
+        cell_of(g) = detail::particle_cell(x, g, b.members(k).L, nc);
+        ++fill(k * ncells + cell_of(g));
+      }
+      int running = 0;
+      for (int c = 0; c <= all_cells; ++c) {
+        start(c) = running;
+        if (c < all_cells) running += fill(c);
+      }
+      for (int c = 0; c < all_cells; ++c) fill(c) = 0;
+      for (int t = 0; t < b.work(); ++t) {
+        const int k = b.member(t), g = b.particle(t);
+        const int c = k * ncells + cell_of(g);
+        particles(start(c) + fill(c)++) = g;
+      }
+      return;
+    }
+  }
   Kokkos::deep_copy(exec, fill, 0);
   Kokkos::parallel_for(
       "sph::bin_count", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
         const int k = b.member(t), g = b.particle(t);
-        const double L = b.members(k).L, half_L = 0.5 * L, inv_w = nc / L;
-        const int cx = detail::cell_coordinate(x(g, 0), half_L, inv_w, nc);
-        const int cy = detail::cell_coordinate(x(g, 1), half_L, inv_w, nc);
-        const int cz = detail::cell_coordinate(x(g, 2), half_L, inv_w, nc);
-        const int c = (cx * nc + cy) * nc + cz;
+        const int c = detail::particle_cell(x, g, b.members(k).L, nc);
         cell_of(g) = c;
         Kokkos::atomic_increment(&fill(k * ncells + c));
       });
