@@ -21,8 +21,8 @@ bool short_spin_waits_apply();
 // libgomp reads GOMP_SPINCOUNT only when it is loaded, before main(). So where short_spin_waits_apply(), this
 // sets GOMP_SPINCOUNT=kShortSpinCount and executes the program again with the same arguments (the same
 // process: its PID and open files are kept; signal handlers are reset, so none may be installed yet). Call it
-// first in main(), before any thread starts. It returns where nothing applies, and when the program cannot be executed again (the run then
-// waits as libgomp's default does).
+// first in main(), before any thread starts. It returns where nothing applies, and when the program cannot be
+// executed again (the run then waits as libgomp's default does).
 void restart_with_short_spin_waits(char** argv);
 
 // How the OpenMP threads of this process wait, for `sphshear info` and the benchmarks' headers, e.g.
