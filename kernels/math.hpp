@@ -18,6 +18,8 @@ KOKKOS_INLINE_FUNCTION double log(double x) { return SPHSHEAR_KOKKOS_MATH::log(x
 KOKKOS_INLINE_FUNCTION double log1p(double x) { return SPHSHEAR_KOKKOS_MATH::log1p(x); }
 KOKKOS_INLINE_FUNCTION double expm1(double x) { return SPHSHEAR_KOKKOS_MATH::expm1(x); }
 KOKKOS_INLINE_FUNCTION double floor(double x) { return SPHSHEAR_KOKKOS_MATH::floor(x); }
+KOKKOS_INLINE_FUNCTION double cos(double x) { return SPHSHEAR_KOKKOS_MATH::cos(x); }
+KOKKOS_INLINE_FUNCTION double sin(double x) { return SPHSHEAR_KOKKOS_MATH::sin(x); }
 // Round to nearest, ties to even (the default rounding mode): the minimum-image shift of a pair vector.
 KOKKOS_INLINE_FUNCTION double rint(double x) { return SPHSHEAR_KOKKOS_MATH::nearbyint(x); }
 KOKKOS_INLINE_FUNCTION bool isfinite(double x) {

@@ -12,6 +12,8 @@ Writes DIR/fig1.png ... DIR/fig4.png (DIR defaults to the current directory):
   fig4  P_tot/Sigma_stiff vs Ma/Re^(1/2); Eq. 19, ((beta_inert x^2)^-1 + (beta_int x^m_int)^-1)^-1, and
         its crossover x_c
 
+Each class is the mean over its seeds; where the file has the seeds behind it (/seed_points), each seed's own
+value is drawn too, as a small grey dot (x and y of that run), so that the scatter between seeds is visible.
 All axes are logarithmic. As in the paper, values are plotted as absolute values: filled circles (or filled
 squares) are positive values, open triangles (or open squares) negative ones. Error bars are the standard
 errors of the file. A curve is drawn only when its /fits group is present. Points whose x or y is not
@@ -89,6 +91,12 @@ def read_analysis(path):
             else:
                 missing.append(name)
                 points[name] = np.full(n, np.nan)
+        seeds = None
+        if "seed_points" in f and "class_id" in f["seed_points"]:
+            sg = f["seed_points"]
+            seeds = {name: np.asarray(sg[name][()], dtype=np.float64).reshape(-1)
+                     for name in POINT_DATASETS if name in sg}
+        points["__seeds"] = seeds
         fits = {}
         if "fits" in f:
             for k, grp in f["fits"].items():
@@ -180,6 +188,17 @@ def scatter_signed(ax, summary, fig, series, x, xerr, y, yerr, color, pos_marker
     return x[ok]
 
 
+def seed_dots(ax, p, xname, yname):
+    """Each seed's |y| against x, as small grey dots behind the class points (nothing without seeds)."""
+    seeds = p.get("__seeds")
+    if not seeds or xname not in seeds or yname not in seeds:
+        return
+    x, y = seeds[xname], seeds[yname]
+    ok = np.isfinite(x) & np.isfinite(y) & (x > 0) & (y != 0)
+    if np.any(ok):
+        ax.plot(x[ok], np.abs(y[ok]), ".", ms=3.5, color="0.55", alpha=0.8, zorder=2.5, label="seeds (each run)")
+
+
 def curve_x(xs, extra=()):
     """A log-spaced grid over the drawn x values (and any extra x to include), half a decade wider."""
     vals = [v for v in list(xs) + list(extra) if np.isfinite(v) and v > 0]
@@ -229,6 +248,7 @@ def fig1(p, fits, summary, path, dpi):
     xs_d = scatter_signed(ax, summary, "fig1", "S_diss/Sigma_shear - 1", x, xerr, p["diss_dev"],
                           p["diss_dev_stderr"], "tab:red", "o", "^", L_DISS + r" $> 0$",
                           L_DISS + r" $< 0$ (abs.)")
+    seed_dots(ax, p, "P_norm", "diss_dev")
     xs = np.concatenate([xs_r, xs_d])
     grid = curve_x(xs)
     fit = fits.get("eq16")
@@ -259,6 +279,7 @@ def fig2(p, fits, summary, path, dpi):
     xs = scatter_signed(ax, summary, "fig2", "S_kin/Sigma_shear", p["Re_over_I"], p["Re_over_I_stderr"],
                         p["kin"], p["kin_stderr"], "tab:green", "o", "^", r"$S_\mathrm{kin} > 0$",
                         r"$S_\mathrm{kin} < 0$ (abs.)")
+    seed_dots(ax, p, "Re_over_I", "kin")
     fit = fits.get("eq17")
     par = fit_params(fits, "eq17", ["a", "b"], summary, "fig2")
     grid = curve_x(xs)
@@ -275,6 +296,7 @@ def fig3(p, fits, summary, path, dpi):
     xs = scatter_signed(ax, summary, "fig3", "S_pot/P_tot", p["J"], p["J_stderr"], p["pot_ratio"],
                         p["pot_ratio_stderr"], "tab:purple", "o", "^", r"$S_\mathrm{pot}/P_\mathrm{tot} > 0$",
                         r"$S_\mathrm{pot}/P_\mathrm{tot} < 0$ (abs.)")
+    seed_dots(ax, p, "J", "pot_ratio")
     fit = fits.get("eq18")
     par = fit_params(fits, "eq18", ["mu_s", "I0"], summary, "fig3")
     grid = curve_x(xs)
@@ -293,6 +315,7 @@ def fig4(p, fits, summary, path, dpi):
     xs = scatter_signed(ax, summary, "fig4", "P_tot/Sigma_stiff", p["x19"], None, p["P_norm"],
                         p["P_norm_stderr"], "tab:orange", "o", "^", r"$P_\mathrm{tot} > 0$",
                         r"$P_\mathrm{tot} < 0$ (abs.)")
+    seed_dots(ax, p, "x19", "P_norm")
     fit = fits.get("eq19")
     par = fit_params(fits, "eq19", ["beta_inert", "beta_int", "m_int"], summary, "fig4")
     if par is not None and xs.size:

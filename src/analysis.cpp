@@ -3,12 +3,14 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <stdexcept>
 #include <tuple>
 
 #include <fmt/format.h>
 
+#include "averaging.hpp"
 #include "config.hpp"
 #include "h5io.hpp"
 #include "predict.hpp"
@@ -26,45 +28,175 @@ double ratio_error(double value, double a, double ea, double b, double eb) {
 
 }  // namespace
 
-std::vector<AnalysisPoint> load_analysis_points(const std::string& sweep_file) {
+const char* to_string(Arrangement a) {
+  switch (a) {
+    case Arrangement::Disordered: return "disordered";
+    case Arrangement::Layered: return "layered";
+    default: return "unknown";
+  }
+}
+
+Arrangement arrangement_from_string(const std::string& name) {
+  for (Arrangement a : {Arrangement::Unknown, Arrangement::Disordered, Arrangement::Layered})
+    if (name == to_string(a)) return a;
+  throw std::invalid_argument(fmt::format("unknown arrangement '{}' (disordered, layered or unknown)", name));
+}
+
+namespace {
+
+// The quantities of a point that are combined over seeds: (value, standard error) members.
+const std::pair<double AnalysisPoint::*, double AnalysisPoint::*> combined_columns[] = {
+    {&AnalysisPoint::rho_dev, &AnalysisPoint::rho_dev_stderr},
+    {&AnalysisPoint::P_norm, &AnalysisPoint::P_norm_stderr},
+    {&AnalysisPoint::diss_dev, &AnalysisPoint::diss_dev_stderr},
+    {&AnalysisPoint::kin, &AnalysisPoint::kin_stderr},
+    {&AnalysisPoint::Re_over_I, &AnalysisPoint::Re_over_I_stderr},
+    {&AnalysisPoint::pot_ratio, &AnalysisPoint::pot_ratio_stderr},
+    {&AnalysisPoint::J, &AnalysisPoint::J_stderr},
+};
+
+// A point from the normalised results of a run (or of a class), in the order of NormalisedResults::names:
+// S_kin, S_pot, S_diss, S_tot over Sigma_shear, P_tot and P_eos over Sigma_stiff, rho/rho0, I.
+AnalysisPoint point_from_normalised(int class_id, double re, double ma, const double* v, const double* e) {
+  enum { kin = 0, pot = 1, diss = 2, ptot = 4, rho = 5, inert = 7 };
+  AnalysisPoint q;
+  q.class_id = class_id;
+  q.Re = re;
+  q.Ma = ma;
+  q.rho_dev = v[rho] - 1.0;
+  q.rho_dev_stderr = e[rho];
+  q.P_norm = v[ptot];
+  q.P_norm_stderr = e[ptot];
+  q.diss_dev = v[diss] - 1.0;
+  q.diss_dev_stderr = e[diss];
+  q.kin = v[kin];
+  q.kin_stderr = e[kin];
+  q.Re_over_I = re / v[inert];  // NaN when I is (P_tot <= 0)
+  q.Re_over_I_stderr = re * e[inert] / (v[inert] * v[inert]);
+  // S_pot/P_tot = (S_pot/Sigma_shear) / (P_tot/Sigma_stiff) * Sigma_shear/Sigma_stiff, and
+  // Sigma_shear/Sigma_stiff = Ma^2/Re.
+  q.pot_ratio = v[pot] / v[ptot] * (ma * ma / re);
+  q.pot_ratio_stderr = ratio_error(q.pot_ratio, v[pot], e[pot], v[ptot], e[ptot]);
+  q.J = v[ptot];  // (Ma/I)^2 = P_tot/Sigma_stiff exactly
+  q.J_stderr = e[ptot];
+  q.x19 = ma / std::sqrt(re);
+  return q;
+}
+
+}  // namespace
+
+AnalysisPoint combine_seed_points(const std::vector<AnalysisPoint>& seeds) {
+  if (seeds.empty()) throw std::invalid_argument("combine_seed_points: no seeds");
+  AnalysisPoint q = seeds.front();
+  q.seed = -1;
+  q.seeds = static_cast<int>(seeds.size());
+  for (const auto& [value, error] : combined_columns) {
+    std::vector<Estimate> runs;
+    for (const AnalysisPoint& p : seeds) {
+      Estimate e;
+      e.value = p.*value;
+      e.stderr_ = p.*error;
+      runs.push_back(e);
+    }
+    const SeedMean m = mean_over_seeds(runs);
+    q.*value = m.mean.value;
+    q.*error = m.mean.stderr_;
+    if (value == &AnalysisPoint::diss_dev) q.diss_spread = m.spread;
+  }
+  q.max_abs_drift = NAN;
+  for (const AnalysisPoint& p : seeds)
+    if (!std::isnan(p.max_abs_drift) && (std::isnan(q.max_abs_drift) || p.max_abs_drift > q.max_abs_drift))
+      q.max_abs_drift = p.max_abs_drift;
+  q.arrangement = seeds.front().arrangement;
+  for (const AnalysisPoint& p : seeds)
+    if (p.arrangement != q.arrangement) q.arrangement = Arrangement::Unknown;
+  return q;
+}
+
+SweepPoints load_sweep_points(const std::string& sweep_file, Arrangement branch) {
   const h5::File f = h5::File::open(sweep_file);
   if (!f.has_attribute("schema") || f.read_attribute_string("schema") != "sphshear-sweep/1")
     throw std::runtime_error(fmt::format("{} is not a sphshear sweep file (schema sphshear-sweep/1)", sweep_file));
+  constexpr int nq = 8;  // NormalisedResults::count, in its order
+  const char* const names[nq] = {"S_kin_over_Sigma_shear", "S_pot_over_Sigma_shear", "S_diss_over_Sigma_shear",
+                                 "S_tot_over_Sigma_shear", "P_tot_over_Sigma_stiff", "rho_over_rho0",
+                                 "P_eos_over_Sigma_stiff", "I"};
   const auto status = f.open_dataset("classes/status").read_int64s();
   const auto re = read(f, "classes/Re"), ma = read(f, "classes/Ma");
-  const auto rho = read(f, "classes/rho_over_rho0"), rho_e = read(f, "classes/rho_over_rho0_stderr");
-  const auto p = read(f, "classes/P_tot_over_Sigma_stiff"), p_e = read(f, "classes/P_tot_over_Sigma_stiff_stderr");
-  const auto sd = read(f, "classes/S_diss_over_Sigma_shear"), sd_e = read(f, "classes/S_diss_over_Sigma_shear_stderr");
-  const auto sk = read(f, "classes/S_kin_over_Sigma_shear"), sk_e = read(f, "classes/S_kin_over_Sigma_shear_stderr");
-  const auto sp = read(f, "classes/S_pot_over_Sigma_shear"), sp_e = read(f, "classes/S_pot_over_Sigma_shear_stderr");
-  const auto I = read(f, "classes/I"), I_e = read(f, "classes/I_stderr");
-  std::vector<AnalysisPoint> out;
-  for (std::size_t c = 0; c < status.size(); ++c) {
+  const std::size_t nc = status.size();
+  const bool per_seed = f.is_dataset("classes/seeds/status");
+  // Per-seed arrays are nc x ns; a file without them has one "seed" per class: the class values.
+  const std::string dir = per_seed ? "classes/seeds/" : "classes/";
+  std::vector<std::vector<double>> val(nq), err(nq);
+  for (int k = 0; k < nq; ++k) {
+    val[k] = read(f, dir + names[k]);
+    err[k] = read(f, dir + names[k] + "_stderr");
+  }
+  const std::size_t ns = nc > 0 ? val[0].size() / nc : 0;
+  std::vector<std::int64_t> sstatus(nc * ns, 2), sseed(nc * ns, -1), sarr(nc * ns, 0);
+  std::vector<double> sdrift(nc * ns, NAN);
+  if (per_seed) {
+    sstatus = f.open_dataset("classes/seeds/status").read_int64s();
+    sseed = f.open_dataset("classes/seeds/seed").read_int64s();
+    sdrift = read(f, "classes/seeds/max_abs_drift");
+    if (f.is_dataset("classes/seeds/arrangement")) sarr = f.open_dataset("classes/seeds/arrangement").read_int64s();
+  }
+  SweepPoints out;
+  for (std::size_t c = 0; c < nc; ++c) {
     if (status[c] != 2) continue;
-    AnalysisPoint q;
-    q.class_id = static_cast<int>(c);
-    q.Re = re[c];
-    q.Ma = ma[c];
-    q.rho_dev = rho[c] - 1.0;
-    q.rho_dev_stderr = rho_e[c];
-    q.P_norm = p[c];
-    q.P_norm_stderr = p_e[c];
-    q.diss_dev = sd[c] - 1.0;
-    q.diss_dev_stderr = sd_e[c];
-    q.kin = sk[c];
-    q.kin_stderr = sk_e[c];
-    q.Re_over_I = re[c] / I[c];                      // NaN when I is (P_tot <= 0)
-    q.Re_over_I_stderr = re[c] * I_e[c] / (I[c] * I[c]);
-    // S_pot/P_tot = (S_pot/Sigma_shear) / (P_tot/Sigma_stiff) * Sigma_shear/Sigma_stiff, and
-    // Sigma_shear/Sigma_stiff = Ma^2/Re.
-    q.pot_ratio = sp[c] / p[c] * (ma[c] * ma[c] / re[c]);
-    q.pot_ratio_stderr = ratio_error(q.pot_ratio, sp[c], sp_e[c], p[c], p_e[c]);
-    q.J = p[c];  // (Ma/I)^2 = P_tot/Sigma_stiff exactly
-    q.J_stderr = p_e[c];
-    q.x19 = ma[c] / std::sqrt(re[c]);
-    out.push_back(q);
+    std::vector<AnalysisPoint> seeds;
+    for (std::size_t k = 0; k < ns; ++k) {
+      const std::size_t q = c * ns + k;
+      if (sstatus[q] != 2) continue;
+      double v[nq], e[nq];
+      for (int i = 0; i < nq; ++i) {
+        v[i] = val[i][q];
+        e[i] = err[i][q];
+      }
+      AnalysisPoint p = point_from_normalised(static_cast<int>(c), re[c], ma[c], v, e);
+      p.seed = sseed[q];
+      p.max_abs_drift = sdrift[q];
+      p.arrangement = static_cast<Arrangement>(sarr[q] >= 0 && sarr[q] <= 2 ? sarr[q] : 0);
+      if (branch != Arrangement::Unknown && p.arrangement != branch) continue;
+      seeds.push_back(p);
+    }
+    if (seeds.empty()) continue;
+    out.classes.push_back(combine_seed_points(seeds));
+    out.seeds.insert(out.seeds.end(), seeds.begin(), seeds.end());
   }
   return out;
+}
+
+std::vector<AnalysisPoint> load_analysis_points(const std::string& sweep_file) {
+  return load_sweep_points(sweep_file).classes;
+}
+
+Analysis analyze_sweep_points(const SweepPoints& points, Arrangement branch) {
+  Analysis a = analyze_points(points.classes);
+  a.seed_points = points.seeds;
+  a.branch = branch;
+  for (const AnalysisPoint& c : points.classes) {
+    std::map<Arrangement, std::vector<AnalysisPoint>> by;
+    for (const AnalysisPoint& p : points.seeds)
+      if (p.class_id == c.class_id) by[p.arrangement].push_back(p);
+    if (by.size() < 2) continue;
+    BranchSplit split;
+    split.class_id = c.class_id;
+    for (const auto& [arr, seeds] : by) {
+      split.branches.push_back(combine_seed_points(seeds));
+      std::vector<std::int64_t> m;
+      for (const AnalysisPoint& p : seeds) m.push_back(p.seed);
+      split.members.push_back(m);
+    }
+    a.branches.push_back(split);
+  }
+  for (const AnalysisPoint& c : a.points)
+    if (!std::isnan(c.max_abs_drift) && c.max_abs_drift > kDriftLimit)
+      a.notes.push_back(fmt::format("class {}: a run drifts by {:.2g} combined standard errors between the halves of "
+                                    "its averaging window (limit {:g}): not stationary, its averages depend on the "
+                                    "window (docs/analysis.md)",
+                                    c.class_id, c.max_abs_drift, kDriftLimit));
+  return a;
 }
 
 Analysis analyze_points(const std::vector<AnalysisPoint>& points) {
@@ -176,14 +308,40 @@ std::string format_analysis_report(const Analysis& a, const std::string& source)
                      std::isfinite(a.threshold.threshold) ? fmt::format("{:.3g}", a.threshold.threshold) : "-",
                      fit::to_string(a.threshold.status), a.threshold.lower, a.threshold.upper, a.threshold.n_used);
   for (const std::string& n : a.notes) out << "\n- " << n;
-  out << "\n\n## Points\n\n| class | Re | Ma | rho/rho0 - 1 | P_tot/Sigma_stiff | S_diss/Sigma_shear - 1 | "
-         "S_kin/Sigma_shear | Re/I | S_pot/P_tot | Ma/Re^(1/2) |\n|---|---|---|---|---|---|---|---|---|---|\n";
+  if (a.branch != Arrangement::Unknown)
+    out << fmt::format("\n\nThe fits use the seeds on the {} branch only.", to_string(a.branch));
+  out << "\n\n## Points\n\nEach class is the mean over its seeds; its standard errors include the spread between "
+         "seeds (docs/analysis.md). spread: the S_diss standard deviation between seeds over the rms within-run "
+         "error (about 1 when the seeds differ by time-averaging noise only). drift: the largest |drift| of its "
+         "runs, in combined standard errors.\n\n"
+         "| class | Re | Ma | seeds | rho/rho0 - 1 | P_tot/Sigma_stiff | S_diss/Sigma_shear - 1 | "
+         "S_kin/Sigma_shear | Re/I | S_pot/P_tot | Ma/Re^(1/2) | spread | drift | arrangement |\n"
+         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const AnalysisPoint& q : a.points)
-    out << fmt::format("| {} | {:.3g} | {:.3g} | {:.3g} ± {:.1g} | {:.3g} ± {:.1g} | {:.3g} ± {:.1g} | {:.3g} ± {:.1g} | "
-                       "{:.3g} ± {:.1g} | {:.3g} ± {:.1g} | {:.3g} |\n",
-                       q.class_id, q.Re, q.Ma, q.rho_dev, q.rho_dev_stderr, q.P_norm, q.P_norm_stderr, q.diss_dev,
-                       q.diss_dev_stderr, q.kin, q.kin_stderr, q.Re_over_I, q.Re_over_I_stderr, q.pot_ratio,
-                       q.pot_ratio_stderr, q.x19);
+    out << fmt::format("| {} | {:.3g} | {:.3g} | {} | {:.3g} ± {:.1g} | {:.3g} ± {:.1g} | {:.3g} ± {:.1g} | {:.3g} ± {:.1g} | "
+                       "{:.3g} ± {:.1g} | {:.3g} ± {:.1g} | {:.3g} | {:.2g} | {:.2g}{} | {} |\n",
+                       q.class_id, q.Re, q.Ma, q.seeds, q.rho_dev, q.rho_dev_stderr, q.P_norm, q.P_norm_stderr,
+                       q.diss_dev, q.diss_dev_stderr, q.kin, q.kin_stderr, q.Re_over_I, q.Re_over_I_stderr,
+                       q.pot_ratio, q.pot_ratio_stderr, q.x19, q.diss_spread, q.max_abs_drift,
+                       q.max_abs_drift > kDriftLimit ? " (drifts)" : "", to_string(q.arrangement));
+  if (!a.branches.empty()) {
+    out << "\n## Classes on two branches\n\nSeeds of these classes end in different arrangements; each branch's "
+           "seeds are combined apart.\n\n| class | branch | seeds (packing.seed) | fraction | P_tot/Sigma_stiff | "
+           "S_diss/Sigma_shear - 1 | S_kin/Sigma_shear | S_pot/P_tot |\n|---|---|---|---|---|---|---|---|\n";
+    for (const BranchSplit& b : a.branches) {
+      int total = 0;
+      for (const AnalysisPoint& q : b.branches) total += q.seeds;
+      for (std::size_t k = 0; k < b.branches.size(); ++k) {
+        const AnalysisPoint& q = b.branches[k];
+        std::string members;
+        for (std::int64_t m : b.members[k]) members += (members.empty() ? "" : ", ") + std::to_string(m);
+        out << fmt::format("| {} | {} | {} | {:.2f} | {:.3g} ± {:.1g} | {:.3g} ± {:.1g} | {:.3g} ± {:.1g} | {:.3g} ± {:.1g} |\n",
+                           b.class_id, to_string(q.arrangement), members, static_cast<double>(q.seeds) / total,
+                           q.P_norm, q.P_norm_stderr, q.diss_dev, q.diss_dev_stderr, q.kin, q.kin_stderr,
+                           q.pot_ratio, q.pot_ratio_stderr);
+      }
+    }
+  }
   return out.str();
 }
 
@@ -214,7 +372,6 @@ std::string describe_sweep(const std::string& sweep_file) {
 
 void write_analysis(const Analysis& a, const std::string& prefix, const std::string& source,
                     const std::string& laws_source_in) {
-  const std::size_t n = a.points.size();
   const std::string laws_source = laws_source_in.empty() ? "analysis of " + source : laws_source_in;
   const ScalingLaws laws = scaling_laws_from_analysis(a, laws_source);
   {
@@ -222,15 +379,28 @@ void write_analysis(const Analysis& a, const std::string& prefix, const std::str
     f.write_attribute("schema", std::string("sphshear-analysis/1"));
     f.write_attribute("source", source);
     f.write_attribute("laws_source", laws_source);
-    h5::Group g = f.create_group("points");
+    f.write_attribute("branch", std::string(to_string(a.branch)));
+    // The classes (points) and, in seed_points, the seeds behind them, with the same columns.
+    auto write_points = [&](const h5::Group& g, const std::vector<AnalysisPoint>& pts) {
+    const hsize_t n = pts.size();
     auto column = [&](const char* name, double AnalysisPoint::*member) {
       std::vector<double> v;
-      for (const AnalysisPoint& q : a.points) v.push_back(q.*member);
+      for (const AnalysisPoint& q : pts) v.push_back(q.*member);
       g.write_dataset(name, v, {n});
     };
-    std::vector<std::int64_t> ids;
-    for (const AnalysisPoint& q : a.points) ids.push_back(q.class_id);
+    std::vector<std::int64_t> ids, seeds, seed, arrangement;
+    for (const AnalysisPoint& q : pts) {
+      ids.push_back(q.class_id);
+      seeds.push_back(q.seeds);
+      seed.push_back(q.seed);
+      arrangement.push_back(static_cast<std::int64_t>(q.arrangement));
+    }
     g.write_dataset("class_id", ids, {n});
+    g.write_dataset("seeds", seeds, {n});
+    g.write_dataset("seed", seed, {n});
+    g.write_dataset("arrangement", arrangement, {n});
+    column("diss_spread", &AnalysisPoint::diss_spread);
+    column("max_abs_drift", &AnalysisPoint::max_abs_drift);
     column("Re", &AnalysisPoint::Re);
     column("Ma", &AnalysisPoint::Ma);
     column("rho_dev", &AnalysisPoint::rho_dev);
@@ -248,6 +418,25 @@ void write_analysis(const Analysis& a, const std::string& prefix, const std::str
     column("J", &AnalysisPoint::J);
     column("J_stderr", &AnalysisPoint::J_stderr);
     column("x19", &AnalysisPoint::x19);
+    };
+    write_points(f.create_group("points"), a.points);
+    write_points(f.create_group("seed_points"), a.seed_points);
+    {
+      // Classes split over branches: one row per (class, branch), the branch's combined point.
+      std::vector<AnalysisPoint> rows;
+      std::vector<double> fraction;
+      for (const BranchSplit& b : a.branches) {
+        int total = 0;
+        for (const AnalysisPoint& q : b.branches) total += q.seeds;
+        for (const AnalysisPoint& q : b.branches) {
+          rows.push_back(q);
+          fraction.push_back(static_cast<double>(q.seeds) / total);
+        }
+      }
+      const h5::Group bg = f.create_group("branches");
+      write_points(bg, rows);
+      bg.write_dataset("fraction", fraction, {rows.size()});
+    }
     h5::Group fits = f.create_group("fits");
     // Why a law is absent (the analysis note), for `sphshear predict`.
     for (const auto& [law, info, present] : {std::make_tuple("eq16", &laws.eq16_fit, laws.has_eq16),
@@ -295,13 +484,13 @@ void write_analysis(const Analysis& a, const std::string& prefix, const std::str
   {
     std::ofstream csv(prefix + ".csv");
     csv << "class_id,Re,Ma,rho_dev,rho_dev_stderr,P_norm,P_norm_stderr,diss_dev,diss_dev_stderr,kin,kin_stderr,"
-           "Re_over_I,Re_over_I_stderr,pot_ratio,pot_ratio_stderr,J,J_stderr,x19\n";
+           "Re_over_I,Re_over_I_stderr,pot_ratio,pot_ratio_stderr,J,J_stderr,x19,seeds,diss_spread,max_abs_drift\n";
     for (const AnalysisPoint& q : a.points)
       csv << fmt::format("{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},"
-                         "{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g}\n",
+                         "{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{},{:.17g},{:.17g}\n",
                          q.class_id, q.Re, q.Ma, q.rho_dev, q.rho_dev_stderr, q.P_norm, q.P_norm_stderr, q.diss_dev,
                          q.diss_dev_stderr, q.kin, q.kin_stderr, q.Re_over_I, q.Re_over_I_stderr, q.pot_ratio,
-                         q.pot_ratio_stderr, q.J, q.J_stderr, q.x19);
+                         q.pot_ratio_stderr, q.J, q.J_stderr, q.x19, q.seeds, q.diss_spread, q.max_abs_drift);
   }
   std::ofstream(prefix + ".md") << format_analysis_report(a, source);
   {

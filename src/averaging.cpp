@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <limits>
+#include <utility>
 
 namespace sph {
 
@@ -42,8 +43,55 @@ Estimate block_average(const std::vector<double>& series) {
   return out;
 }
 
+double drift_statistic(const std::vector<double>& series) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const std::size_t n = series.size();
+  if (n < 16) return nan;
+  const std::vector<double> first(series.begin(), series.begin() + n / 2), second(series.begin() + n / 2, series.end());
+  const Estimate a = block_average(first), b = block_average(second);
+  const double diff = b.value - a.value;
+  const double err = std::hypot(a.stderr_, b.stderr_);
+  if (err > 0) return diff / err;
+  if (diff == 0) return nan;
+  return diff > 0 ? std::numeric_limits<double>::infinity() : -std::numeric_limits<double>::infinity();
+}
+
+SeedMean mean_over_seeds(const std::vector<Estimate>& runs) {
+  SeedMean out;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  double sum = 0.0, err2 = 0.0, drift = nan;
+  std::vector<double> values;
+  for (const Estimate& e : runs) {
+    if (!std::isfinite(e.value)) continue;
+    values.push_back(e.value);
+    sum += e.value;
+    err2 += e.stderr_ * e.stderr_;
+    if (!std::isnan(e.drift) && (std::isnan(drift) || std::fabs(e.drift) > drift)) drift = std::fabs(e.drift);
+  }
+  out.n = static_cast<int>(values.size());
+  out.mean.drift = drift;
+  if (out.n == 0) {
+    out.mean.value = nan;
+    out.mean.stderr_ = nan;
+    return out;
+  }
+  const double n = static_cast<double>(out.n);
+  out.mean.value = sum / n;
+  if (out.n == 1) {
+    out.mean.stderr_ = std::sqrt(err2);
+    return out;
+  }
+  double var = 0.0;
+  for (double v : values) var += (v - out.mean.value) * (v - out.mean.value);
+  const double sd = std::sqrt(var / (n - 1.0));
+  out.mean.stderr_ = std::fmax(sd / std::sqrt(n), std::sqrt(err2) / n);
+  const double rms = std::sqrt(err2 / n);
+  out.spread = rms > 0 ? sd / rms : (sd > 0 ? std::numeric_limits<double>::infinity() : nan);
+  return out;
+}
+
 Averager::Averager(const Config& config, const Derived& derived)
-    : rate_(config.shear.shear_rate), s_(derived.s), rho0_(config.fluid.rho0), start_(0.5 * config.shear.total_strain) {}
+    : rate_(config.shear.shear_rate), s_(derived.s), rho0_(config.fluid.rho0), start_(config.shear.pre_strain + 0.5 * config.shear.total_strain) {}
 
 void Averager::add(const Sample& s) {
   // A small tolerance so that the sample at exactly half the strain counts despite round-off in strain.
@@ -77,6 +125,21 @@ Results Averager::results() const {
   r.P_tot = block_average(p_tot_);
   r.density_mean = block_average(rho_);
   r.pressure_eos_mean = block_average(p_eos_);
+  r.S_kin.drift = drift_statistic(s_kin_);
+  r.S_pot.drift = drift_statistic(s_pot_);
+  r.S_diss.drift = drift_statistic(s_diss_);
+  r.S_tot.drift = drift_statistic(s_tot_);
+  r.P_tot.drift = drift_statistic(p_tot_);
+  r.density_mean.drift = drift_statistic(rho_);
+  r.pressure_eos_mean.drift = drift_statistic(p_eos_);
+  for (const auto& [name, e] : {std::pair<const char*, const Estimate*>{"S_kin", &r.S_kin}, {"S_pot", &r.S_pot},
+                                {"S_diss", &r.S_diss}, {"P_tot", &r.P_tot}, {"density_mean", &r.density_mean}}) {
+    if (std::isnan(e->drift)) continue;
+    if (std::isnan(r.max_abs_drift) || std::fabs(e->drift) > r.max_abs_drift) {
+      r.max_abs_drift = std::fabs(e->drift);
+      r.max_drift_quantity = name;
+    }
+  }
   const double nan = std::numeric_limits<double>::quiet_NaN();
   const double inv_n = s_kin_.empty() ? nan : 1.0 / static_cast<double>(s_kin_.size());
   for (int c = 0; c < 9; ++c) {
@@ -87,6 +150,7 @@ Results Averager::results() const {
   if (r.P_tot.value > 0.0) {
     r.I.value = rate_ * s_ * std::sqrt(rho0_ / r.P_tot.value);
     r.I.stderr_ = 0.5 * r.I.value * r.P_tot.stderr_ / r.P_tot.value;  // I ~ P^(-1/2)
+    r.I.drift = -r.P_tot.drift;
   } else {
     r.I.value = nan;
     r.I.stderr_ = nan;

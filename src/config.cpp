@@ -47,6 +47,8 @@ const KeySpec kKeys[] = {
     SPH_CONFIG_KEY(fluid, epsilon),
     SPH_CONFIG_KEY(shear, shear_rate),
     SPH_CONFIG_KEY(shear, total_strain),
+    SPH_CONFIG_KEY(shear, pre_strain),
+    SPH_CONFIG_KEY(packing, start),
     SPH_CONFIG_KEY(packing, perturbation),
     SPH_CONFIG_KEY(packing, seed),
     SPH_CONFIG_KEY(packing, tolerance),
@@ -54,6 +56,7 @@ const KeySpec kKeys[] = {
     SPH_CONFIG_KEY(output, file),
     SPH_CONFIG_KEY(output, sample_every),
     SPH_CONFIG_KEY(output, snapshot_every),
+    SPH_CONFIG_KEY(output, structure_every),
     SPH_CONFIG_KEY(run, step_limit),
     SPH_CONFIG_KEY(run, allow_long),
     SPH_CONFIG_KEY(run, neighbor_skin),
@@ -352,9 +355,17 @@ void validate(const Config& c) {
   const ShearConfig& sh = c.shear;
   require(sh.shear_rate >= 0, "shear.shear_rate", sh.shear_rate, ">= 0 1/s");
   require(sh.total_strain > 0 && sh.total_strain <= 1e6, "shear.total_strain", sh.total_strain, "(0, 1e6]");
+  require(sh.pre_strain >= 0 && sh.pre_strain <= 1e6, "shear.pre_strain", sh.pre_strain, "[0, 1e6]");
 
   const PackingConfig& pk = c.packing;
+  if (pk.start != "lattice" && pk.start != "random")
+    throw ConfigError(fmt::format("packing.start = {} is not allowed: use \"lattice\" or \"random\"",
+                                  toml_string(pk.start)));
   require(pk.perturbation >= 0 && pk.perturbation <= 0.5, "packing.perturbation", pk.perturbation, "[0, 0.5]");
+  if (pk.start == "random" && pk.perturbation != 0.0)
+    throw ConfigError(fmt::format("packing.perturbation = {} applies to packing.start = \"lattice\" only; a random "
+                                  "start has no lattice to perturb (set it to 0)",
+                                  toml_float(pk.perturbation)));
   require(pk.seed >= 0, "packing.seed", pk.seed, ">= 0");
   require(pk.tolerance > 0 && pk.tolerance < 1, "packing.tolerance", pk.tolerance, "(0, 1)");
   require(pk.max_steps >= 1 && pk.max_steps <= 1000000000, "packing.max_steps", pk.max_steps, "[1, 1e9]");
@@ -364,6 +375,7 @@ void validate(const Config& c) {
   if (!is_valid_utf8(o.file)) throw ConfigError("output.file is not valid UTF-8");
   require(o.sample_every >= 1, "output.sample_every", o.sample_every, ">= 1");
   require(o.snapshot_every >= 0, "output.snapshot_every", o.snapshot_every, ">= 0 (0: first and last state only)");
+  require(o.structure_every >= 0, "output.structure_every", o.structure_every, ">= 0 (0: at the snapshots only)");
 
   require(c.run.step_limit >= 1, "run.step_limit", c.run.step_limit, ">= 1");
   require(c.run.neighbor_skin >= 0 && c.run.neighbor_skin <= 1, "run.neighbor_skin", c.run.neighbor_skin,
@@ -431,7 +443,7 @@ Derived derive(const Config& c) {
   // Acoustic (CFL) limit and, with viscosity, the viscous diffusion limit.
   d.dt = 0.25 * d.h / d.sound_speed;
   if (f.eta0 > 0) d.dt = std::min(d.dt, 0.05 * d.h * d.h * f.rho0 / f.eta0);
-  d.n_steps = steps_for_strain(c.shear.total_strain, rate, d.dt);
+  d.n_steps = steps_for_strain(c.shear.pre_strain + c.shear.total_strain, rate, d.dt);
 
   const double inf = std::numeric_limits<double>::infinity();
   d.Re = f.eta0 > 0 ? f.rho0 * rate * d.s * d.s / f.eta0 : inf;

@@ -28,9 +28,11 @@ struct FluidConfig {
 };
 struct ShearConfig {
   double shear_rate = 1000.0;
-  double total_strain = 50.0;
+  double total_strain = 50.0;  // measured run length (strain), after the pre-shear
+  double pre_strain = 0.0;     // strain run first and discarded (not averaged) before the measured run
 };
 struct PackingConfig {
+  std::string start = "lattice";  // "lattice" (simple cubic, perturbed by `perturbation`) or "random" (uniform)
   double perturbation = 0.0;
   std::int64_t seed = 1;
   double tolerance = 1.0e-10;
@@ -40,6 +42,7 @@ struct OutputConfig {
   std::string file = "run.h5";
   std::int64_t sample_every = 10;
   std::int64_t snapshot_every = 0;
+  std::int64_t structure_every = 0;  // steps between structure samples (0: at the snapshots only)
 };
 struct RunConfig {
   std::int64_t step_limit = 2000000;
@@ -90,7 +93,7 @@ struct Derived {
   double mass;
   double sound_speed;   // c_s = sqrt(gamma B / rho0)
   double dt;            // min(0.25 h/c_s, 0.05 h^2 rho0/eta0)
-  std::int64_t n_steps; // ceil(total_strain / (shear_rate dt)); 0 when shear_rate = 0 (see below)
+  std::int64_t n_steps; // ceil((pre_strain + total_strain) / (shear_rate dt)); 0 when shear_rate = 0 (see below)
   double Re, Ma, Re_system;
   double Sigma_inert, Sigma_shear, Sigma_stiff;
 };

@@ -4,6 +4,7 @@
 // was found).
 #include <cstdio>
 #include <fstream>
+#include <map>
 
 #include <unistd.h>
 #include <iostream>
@@ -22,6 +23,7 @@
 #include "run.hpp"
 #include "row_chunks.hpp"
 #include "run_file.hpp"
+#include "structure.hpp"
 #include "sweep.hpp"
 #include "text_util.hpp"
 #include "sphshear_config.hpp"
@@ -132,11 +134,12 @@ int cmd_ensemble(const std::vector<std::string>& files, const std::vector<std::s
   return failed > 0 ? 1 : 0;
 }
 
-int cmd_sweep(const std::string& file, const std::string& tier, int jobs, int threads, bool dry_run,
+int cmd_sweep(const std::string& file, const std::string& tier, int jobs, int threads, int seeds, bool dry_run,
               const std::string& progress, const std::string& engine) {
   const sph::SweepSpec spec = sph::load_sweep_spec(file);
   sph::SweepOptions options;
   options.tier = tier;
+  options.seeds = seeds;
   options.jobs = jobs;
   options.threads_per_run = threads;
   options.dry_run = dry_run;
@@ -154,12 +157,14 @@ int cmd_sweep(const std::string& file, const std::string& tier, int jobs, int th
   return out.runs_failed > 0 ? 1 : 0;
 }
 
-int cmd_analyze(const std::string& sweep_file, std::string prefix) {
+int cmd_analyze(const std::string& sweep_file, std::string prefix, const std::string& branch_name) {
+  const sph::Arrangement branch =
+      branch_name.empty() ? sph::Arrangement::Unknown : sph::arrangement_from_string(branch_name);
   if (prefix.empty()) {
     const std::size_t slash = sweep_file.find_last_of('/');
     prefix = (slash == std::string::npos ? std::string() : sweep_file.substr(0, slash + 1)) + "analysis";
   }
-  const sph::Analysis a = sph::analyze_points(sph::load_analysis_points(sweep_file));
+  const sph::Analysis a = sph::analyze_sweep_points(sph::load_sweep_points(sweep_file, branch), branch);
   const std::string laws_source = fmt::format("sphshear analyze ({} by sphshear {}) of {}: {}", sph::utc_now(),
                                               SPHSHEAR_VERSION_STRING, sweep_file, sph::describe_sweep(sweep_file));
   sph::write_analysis(a, prefix, sweep_file, laws_source);
@@ -206,6 +211,34 @@ int cmd_validate(const std::string& path) {
   return 1;
 }
 
+// The structure of every snapshot of a run file (docs/physics.md, "Structure of a state"), as a table; with
+// --write, stored as /structure in a file that has none (files written without structure samples).
+int cmd_structure(const std::string& path, bool write) {
+  const std::map<std::string, double> p = sph::read_parameters(path);
+  const double L = p.at("L"), s = p.at("s"), h = p.at("h");
+  std::vector<std::pair<std::int64_t, double>> at;
+  std::vector<sph::StructureSample> samples;
+  std::cout << fmt::format("{:>10} {:>10} {:>11} {:>6} {:>9} {:>9} {:>12}\n", "step", "strain", "layer order",
+                           "layers", "Q6", "<q6>", "coordination");
+  for (const std::int64_t step : sph::read_snapshot_steps(path)) {
+    const sph::Snapshot snap = sph::read_snapshot(path, step);
+    const sph::StructureSample x = sph::measure_structure(snap.position, L, snap.lees_edwards_offset, s, h);
+    std::cout << fmt::format("{:>10} {:>10.4g} {:>11.4f} {:>6} {:>9.4f} {:>9.4f} {:>12.3f}\n", step, snap.strain,
+                             x.layer_order, x.layer_count, x.Q6_global, x.q6_mean, x.coordination);
+    at.emplace_back(step, snap.strain);
+    samples.push_back(x);
+  }
+  if (write) {
+    try {
+      sph::write_structure_series(path, at, samples);
+    } catch (const std::exception& e) {
+      throw sph::RunError(fmt::format("cannot add /structure to '{}': {}", path, e.what()), 5);
+    }
+    std::cerr << "[structure] wrote /structure (" << samples.size() << " samples) to " << path << "\n";
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char* argv[]) {
@@ -242,7 +275,7 @@ int main(int argc, char* argv[]) {
 
   auto* sweep = app.add_subcommand("sweep", "run a parameter sweep (inputs/paper-table1.toml: the paper's Table 1)");
   std::string sweep_file, tier;
-  int jobs = 0, threads = 0;  // threads 0: --threads-per-run not given
+  int jobs = 0, threads = 0, sweep_seeds = 0;  // threads 0: --threads-per-run not given; seeds 0: the file's
   bool dry_run = false;
   std::string sweep_progress = "auto";
   sweep->add_option("FILE", sweep_file, "sweep TOML (docs/sweep.md)")->required()->check(CLI::ExistingFile);
@@ -255,6 +288,9 @@ int main(int argc, char* argv[]) {
   sweep->add_option("--engine", engine, "ensemble (default: members stepped together in one process on all cores) or "
                                         "processes (one process per run, --jobs at once)")
       ->check(CLI::IsMember({"ensemble", "processes"}));
+  sweep->add_option("--seeds", sweep_seeds, "runs per class with packing.seed, packing.seed + 1, ... (default: the "
+                                            "file's [sweep] seeds, 3 if it has none)")
+      ->check(CLI::Range(1, 100));
   sweep->add_flag("--dry-run", dry_run, "print the plan and the estimated time, run nothing");
   sweep->add_option("--progress", sweep_progress, "progress display: auto, lines, none")
       ->check(CLI::IsMember({"auto", "lines", "none"}));
@@ -265,6 +301,10 @@ int main(int argc, char* argv[]) {
       ->required()
       ->check(CLI::ExistingFile);
   analyze->add_option("--out", analyze_prefix, "output prefix (default: analysis next to the sweep file)");
+  std::string analyze_branch;
+  analyze->add_option("--branch", analyze_branch,
+                      "fit the seeds on one branch only: layered or disordered (default: all seeds)")
+      ->check(CLI::IsMember({"layered", "disordered"}));
 
   auto* predict = app.add_subcommand("predict", "predict density and viscosity errors at your resolution from fitted laws");
   sph::PredictInput pin{0, 0, 0, 0};
@@ -301,14 +341,20 @@ int main(int argc, char* argv[]) {
   std::string validate_path;
   validate->add_option("FILE", validate_path, "run file (.h5)")->required();
 
+  auto* structure = app.add_subcommand("structure", "the structure (g(r), Q6, layer order) of a run file's snapshots");
+  std::string structure_path;
+  bool structure_write = false;
+  structure->add_option("FILE", structure_path, "run file (.h5)")->required()->check(CLI::ExistingFile);
+  structure->add_flag("--write", structure_write, "store the samples as /structure in a file that has none");
+
   // Kokkos' own options (--kokkos-threads=N, ...) pass through CLI11 as extras and go to Kokkos, which is
   // initialised only once a command runs (so --help and --version print without Kokkos' banner).
   // They are accepted before the command too (`sphshear --kokkos-threads=2 run`).
   app.allow_extras();
-  for (CLI::App* sub : {run, ens, sweep, analyze, predict, calibrate, info, validate}) sub->allow_extras();
+  for (CLI::App* sub : {run, ens, sweep, analyze, predict, calibrate, info, validate, structure}) sub->allow_extras();
   try {
     app.parse(argc, argv);
-    for (CLI::App* sub : {&app, run, ens, sweep, analyze, predict, calibrate, info, validate})
+    for (CLI::App* sub : {&app, run, ens, sweep, analyze, predict, calibrate, info, validate, structure})
       for (const std::string& extra : sub->remaining())
         if (extra.rfind("--kokkos-", 0) != 0) throw CLI::ExtrasError({extra});
   } catch (const CLI::ParseError& e) {
@@ -320,11 +366,12 @@ int main(int argc, char* argv[]) {
     if (*info) return cmd_info();
     if (*run) return cmd_run(run_file, overrides, allow_long, progress, print_config);
     if (*validate) return cmd_validate(validate_path);
+    if (*structure) return cmd_structure(structure_path, structure_write);
     if (*predict) return cmd_predict(pin, h_over_s, fits_file);
-    if (*analyze) return cmd_analyze(analyze_file, analyze_prefix);
+    if (*analyze) return cmd_analyze(analyze_file, analyze_prefix, analyze_branch);
     if (*calibrate) return cmd_calibrate(cal, cal_out, cal_progress);
     if (*ens) return cmd_ensemble(ens_files, ens_overrides, ens_allow_long, ens_progress);
-    if (*sweep) return cmd_sweep(sweep_file, tier, jobs, threads, dry_run, sweep_progress, engine);
+    if (*sweep) return cmd_sweep(sweep_file, tier, jobs, threads, sweep_seeds, dry_run, sweep_progress, engine);
   } catch (const sph::ConfigError& e) {
     std::cerr << "sphshear: input error: " << e.what() << "\n";
     return 2;

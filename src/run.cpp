@@ -19,6 +19,7 @@
 #include "run_file.hpp"
 #include "ensemble.hpp"
 #include "simulation.hpp"
+#include "structure.hpp"
 #include "text_util.hpp"
 #include "sphshear_config.hpp"
 
@@ -126,6 +127,9 @@ class MemberRun {
   RunSummary summary;
   std::unique_ptr<RunFileWriter> file;
   std::unique_ptr<Averager> averager;
+  std::int64_t structure_interval = 1;  // steps between structure samples (structure_interval_of)
+  // Structure samples in the averaging window: layer order, Q6, q6, coordination.
+  std::vector<double> w_layer, w_Q6, w_q6, w_coord;
   std::vector<Sample> pending;
   Clock::time_point last_flush = Clock::now();
   Clock::time_point started = Clock::now();
@@ -219,6 +223,51 @@ class EnsembleProgress {
   bool live_ = false;
 };
 
+// Steps between structure samples: output.structure_every, or 20 samples per run when it is 0.
+std::int64_t structure_interval_of(const Config& c, std::int64_t n_steps) {
+  if (c.output.structure_every > 0) return c.output.structure_every;
+  return std::max<std::int64_t>(1, n_steps / 20);
+}
+
+// The structure of member m's current state (docs/physics.md, "Structure of a state").
+template <class E>
+StructureSample structure_of(Ensemble<E>& ens, int m) {
+  const Derived& d = ens.derived(m);
+  return measure_structure<E>(ens.positions(m), d.L, ens.offset(m), d.s, d.h, StructureOptions{}, ens.exec());
+}
+
+// Takes a structure sample of member m: into the run file, and into the window means once the averaging
+// window has begun.
+template <class E>
+void take_structure(Ensemble<E>& ens, int m, MemberRun& r) {
+  const StructureSample x = structure_of(ens, m);
+  if (r.file) r.file->append_structure(ens.step_count(m), ens.strain(m), x);
+  const Config& c = r.summary.config;
+  const double start = c.shear.pre_strain + 0.5 * c.shear.total_strain;
+  if (ens.strain(m) >= start * (1.0 - 1e-12)) {
+    r.w_layer.push_back(x.layer_order);
+    r.w_Q6.push_back(x.Q6_global);
+    r.w_q6.push_back(x.q6_mean);
+    r.w_coord.push_back(x.coordination);
+  }
+}
+
+// The structure means of the window into the results, with the arrangement they give.
+void add_structure_results(const MemberRun& r, Results& out) {
+  auto mean = [](const std::vector<double>& v) {
+    if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
+    double sum = 0.0;
+    for (double x : v) sum += x;
+    return sum / static_cast<double>(v.size());
+  };
+  out.layer_order = mean(r.w_layer);
+  out.Q6_global = mean(r.w_Q6);
+  out.q6_mean = mean(r.w_q6);
+  out.coordination = mean(r.w_coord);
+  out.n_structure_averaged = static_cast<std::int64_t>(r.w_layer.size());
+  out.arrangement = arrangement_of(out.layer_order);
+}
+
 // Refuses a member whose run cannot have a length (shear rate 0); RunError with the CLI's exit code.
 void check_runnable(const Config& config) {
   validate(config);
@@ -234,9 +283,13 @@ PackingOutcome initial_state(const Config& config, const E& exec, std::vector<do
                              double& seconds) {
   const auto tp = Clock::now();
   Simulation<E> sim(config, Boundary::LeesEdwards, exec);
-  sim.set_lattice();
-  if (config.packing.perturbation > 0.0)
-    sim.perturb(config.packing.perturbation, static_cast<std::uint64_t>(config.packing.seed));
+  if (config.packing.start == "random") {
+    sim.set_random_positions(static_cast<std::uint64_t>(config.packing.seed));
+  } else {
+    sim.set_lattice();
+    if (config.packing.perturbation > 0.0)
+      sim.perturb(config.packing.perturbation, static_cast<std::uint64_t>(config.packing.seed));
+  }
   PackingOutcome out;
   try {
     out = sim.pack();
@@ -314,6 +367,7 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
     const Config& config = valid[m];
     const Derived& d = r.summary.derived;
     r.averager = std::make_unique<Averager>(config, d);
+    r.structure_interval = structure_interval_of(config, d.n_steps);
     if (options.write_file) {
       RunHeader header;
       header.config = config;
@@ -327,6 +381,7 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
         r.file = std::make_unique<RunFileWriter>(config.output.file, header);
         r.summary.file = config.output.file;
         r.file->write_snapshot(ens.snapshot(m));
+        take_structure(ens, m, r);  // the packed start
       } catch (const std::exception& e) {
         r.file.reset();
         r.fail(fmt::format("cannot create output.file = '{}': {}", config.output.file, e.what()), 5);
@@ -336,7 +391,8 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
     }
     if (!quiet)
       log << fmt::format("[sphshear] {}run: N = {}, dt = {:.6g} s, {} steps to strain {}, Re = {:.4g}, Ma = {:.4g}, on {}\n",
-                         tag(index[m]), d.n_particles, d.dt, d.n_steps, config.shear.total_strain, d.Re, d.Ma, space);
+                         tag(index[m]), d.n_particles, d.dt, d.n_steps, config.shear.pre_strain + config.shear.total_strain,
+                         d.Re, d.Ma, space);
   }
 
   // Samples of the members due at this point, in one launch.
@@ -391,13 +447,23 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
       MemberRun& r = runs[index[m]];
       const std::int64_t k = ens.step_count(m), n = r.summary.derived.n_steps;
       const std::int64_t snapshot_every = r.summary.config.output.snapshot_every;
-      if (r.file && snapshot_every > 0 && k % snapshot_every == 0 && k != n) r.file->write_snapshot(ens.snapshot(m));
+      const bool snap = snapshot_every > 0 && k % snapshot_every == 0;
+      if (r.file && snap && k != n) r.file->write_snapshot(ens.snapshot(m));
+      if (snap || k % r.structure_interval == 0 || k == n) take_structure(ens, m, r);
       r.flush(false);
       if (k == n) {
         r.summary.wall_seconds = std::chrono::duration<double>(Clock::now() - r.started).count();
         r.summary.steps = n;
         r.summary.microseconds_per_step = 1e6 * r.summary.wall_seconds / std::max<std::int64_t>(1, n);
         r.summary.results = r.averager->results();
+        add_structure_results(r, r.summary.results);
+        if (r.summary.results.max_abs_drift > kDriftLimit && !quiet)
+          log << fmt::format("[sphshear] {}warning: not stationary: {} drifts by {:.2g} combined standard errors "
+                             "between the halves of the averaging window (strain {:g}..{:g}); its averages depend "
+                             "on the window (docs/physics.md, \"Stationarity\")\n",
+                             tag(index[m]), r.summary.results.max_drift_quantity, r.summary.results.max_abs_drift,
+                             r.summary.results.averaging_start_strain,
+                             r.summary.config.shear.pre_strain + r.summary.config.shear.total_strain);
         if (r.file) {
           r.flush(true);
           r.file->write_snapshot(ens.snapshot(m));
@@ -479,8 +545,12 @@ std::string format_results_table(const RunSummary& r) {
                      r.config.particles.spacing, r.config.shear.shear_rate, r.config.fluid.eta0, r.config.fluid.B);
   out << fmt::format("  Re = {:.6g}, Ma = {:.6g}, Re_system = {:.6g}; N = {}, {} steps of dt = {:.6g} s\n", d.Re, d.Ma,
                      d.Re_system, d.n_particles, r.steps, d.dt);
-  out << fmt::format("  averages over strain {:g}..{:g} ({} samples), standard errors by block averaging\n",
-                     s.averaging_start_strain, r.config.shear.total_strain, s.n_samples_averaged);
+  out << fmt::format("  averages over strain {:g}..{:g} ({} samples{}), standard errors by block averaging\n",
+                     s.averaging_start_strain, r.config.shear.pre_strain + r.config.shear.total_strain,
+                     s.n_samples_averaged,
+                     r.config.shear.pre_strain > 0 ? fmt::format("; pre-shear to strain {:g} discarded",
+                                                                 r.config.shear.pre_strain)
+                                                   : std::string());
   out << fmt::format("  {:<18} {:>14} {:>13} {:<6} {:>12}\n", "quantity", "value", "stderr", "unit", "normalised");
   row("S_kin", s.S_kin, d.Sigma_shear, "/ Sigma_shear", "Pa");
   row("S_pot", s.S_pot, d.Sigma_shear, "/ Sigma_shear", "Pa");
@@ -490,6 +560,17 @@ std::string format_results_table(const RunSummary& r) {
   row("<P_eos>", s.pressure_eos_mean, d.Sigma_stiff, "/ Sigma_stiff", "Pa");
   row("<rho>", s.density_mean, r.config.fluid.rho0, "/ rho0", "kg/m3");
   row("I", s.I, 1.0, "inertial number", "-");
+  if (std::isnan(s.max_abs_drift))
+    out << "  stationarity: not measured (fewer than 16 samples in the window)\n";
+  else
+    out << fmt::format("  stationarity: largest drift {:.2g} combined standard errors ({}) between the halves of the "
+                       "window: {}\n",
+                       s.max_abs_drift, s.max_drift_quantity,
+                       s.max_abs_drift > kDriftLimit ? "NOT stationary" : "stationary");
+  if (s.n_structure_averaged > 0)
+    out << fmt::format("  structure over the window ({} samples): layer order {:.3g}, Q6 {:.3g}, <q6> {:.3g}, "
+                       "coordination {:.3g}: {}\n",
+                       s.n_structure_averaged, s.layer_order, s.Q6_global, s.q6_mean, s.coordination, s.arrangement);
   out << fmt::format("  packing: {} steps, resting P_tot = {:.6g} Pa, <Gamma> = {:.8f}\n", r.packing.steps,
                      r.packing.resting_pressure, r.packing.mean_gamma);
   out << fmt::format("  time loop: {:.2f} s, {:.1f} us/step, {:.3g} particle-steps/s on {}\n", r.wall_seconds,

@@ -120,6 +120,13 @@ const std::pair<const char*, Estimate Results::*> result_estimates[] = {
     {"pressure_eos_mean", &Results::pressure_eos_mean},
     {"I", &Results::I},
 };
+// The structure over the averaging window (optional: files written before it lack them).
+const std::pair<const char*, double Results::*> result_structure[] = {
+    {"structure_layer_order", &Results::layer_order},
+    {"structure_Q6_global", &Results::Q6_global},
+    {"structure_q6_mean", &Results::q6_mean},
+    {"structure_coordination", &Results::coordination},
+};
 const std::pair<const char*, Tensor Results::*> result_tensors[] = {
     {"stress_kinetic_mean", &Results::stress_kinetic_mean},
     {"stress_potential_mean", &Results::stress_potential_mean},
@@ -146,12 +153,48 @@ std::string snapshot_name(std::int64_t step) {
 
 // ---- Writer -------------------------------------------------------------------------------------------
 
+namespace {
+
+// The columns of /structure: scalars per sample, then g_r (bins per row).
+const char* const structure_double_columns[] = {"strain", "q6_mean", "Q6_global", "coordination", "layer_order"};
+const char* const structure_int_columns[] = {"step", "layer_count"};
+
+// Creates /structure in `root` with the sample's shape attributes, and appends rows to its datasets.
+struct StructureWriter {
+  std::vector<h5::Dataset> doubles, ints;
+  h5::Dataset g_r;
+  int bins = -1;
+  void append(const h5::Group& root, std::int64_t step, double strain, const StructureSample& x) {
+    if (bins < 0) {
+      const h5::Group g = root.create_group("structure");
+      g.write_attribute("r_max", x.r_max);
+      g.write_attribute("bins", static_cast<std::int64_t>(x.bins));
+      g.write_attribute("q6_cutoff", x.q6_cutoff);
+      for (const char* c : structure_double_columns) doubles.push_back(g.create_extendible(c, h5::Numeric::Float64, {}));
+      for (const char* c : structure_int_columns) ints.push_back(g.create_extendible(c, h5::Numeric::Int64, {}));
+      g_r = g.create_extendible("g_r", h5::Numeric::Float64, {static_cast<hsize_t>(x.bins)});
+      bins = x.bins;
+    }
+    if (x.bins != bins || x.g_r.size() != static_cast<std::size_t>(bins))
+      throw std::invalid_argument("structure sample of step " + std::to_string(step) + " has " +
+                                  std::to_string(x.g_r.size()) + " g(r) bins, the file has " + std::to_string(bins));
+    const double d[] = {strain, x.q6_mean, x.Q6_global, x.coordination, x.layer_order};
+    const std::int64_t i[] = {step, x.layer_count};
+    for (std::size_t c = 0; c < doubles.size(); ++c) doubles[c].append_rows(&d[c], 1);
+    for (std::size_t c = 0; c < ints.size(); ++c) ints[c].append_rows(&i[c], 1);
+    g_r.append_rows(x.g_r.data(), 1);
+  }
+};
+
+}  // namespace
+
 struct RunFileWriter::Impl {
   std::string path;
   h5::File file;  // declared first: destroyed after the datasets below
   std::int64_t n_particles = 0;
   std::int64_t n_samples = 0;
   std::vector<h5::Dataset> series;  // open /timeseries datasets, in the order of series_columns
+  StructureWriter structure;
 };
 
 RunFileWriter::RunFileWriter(const std::string& path, const RunHeader& header) : impl_(std::make_unique<Impl>()) {
@@ -192,6 +235,8 @@ RunFileWriter::RunFileWriter(const std::string& path, const RunHeader& header) :
   p.write_attribute("packing_perturbation", c.packing.perturbation);
   p.write_attribute("packing_tolerance", c.packing.tolerance);
   p.write_attribute("packing_max_steps", c.packing.max_steps);
+  p.write_attribute("pre_strain", c.shear.pre_strain);
+  p.write_attribute("packing_start", c.packing.start);
 
   const h5::Group dl = root.create_group("dimensionless");
   dl.write_attribute("Re", d.Re);
@@ -286,6 +331,11 @@ void RunFileWriter::write_snapshot(const Snapshot& snap) {
   m.file.flush();
 }
 
+void RunFileWriter::append_structure(std::int64_t step, double strain, const StructureSample& sample) {
+  Impl& m = impl();
+  m.structure.append(m.file, step, strain, sample);
+}
+
 void RunFileWriter::write_results(const Results& r) {
   Impl& m = impl();
   if (m.file.has_link("results")) m.file.delete_link("results");
@@ -294,8 +344,14 @@ void RunFileWriter::write_results(const Results& r) {
     g.write_attribute(name, (r.*member).value);
     g.write_attribute(std::string(name) + "_stderr", (r.*member).stderr_);
   }
+  for (const auto& [name, member] : result_estimates) g.write_attribute(std::string(name) + "_drift", (r.*member).drift);
   g.write_attribute("averaging_start_strain", r.averaging_start_strain);
   g.write_attribute("n_samples_averaged", r.n_samples_averaged);
+  g.write_attribute("max_abs_drift", r.max_abs_drift);
+  g.write_attribute("max_drift_quantity", r.max_drift_quantity);
+  for (const auto& [name, member] : result_structure) g.write_attribute(name, r.*member);
+  g.write_attribute("n_structure_averaged", r.n_structure_averaged);
+  g.write_attribute("arrangement", r.arrangement);
   for (const auto& [name, member] : result_tensors) g.write_dataset(name, (r.*member).data(), tensor_shape);
 }
 
@@ -320,7 +376,8 @@ namespace {
 std::map<std::string, double> read_all_attributes(const std::string& path, const std::string& group) {
   const h5::Group g = h5::File::open(path).open_group(group);
   std::map<std::string, double> values;
-  for (const std::string& name : g.attribute_names()) values[name] = g.read_attribute_double(name);
+  for (const std::string& name : g.attribute_names())
+    if (g.attribute_type(name).cls != h5::TypeInfo::String) values[name] = g.read_attribute_double(name);
   return values;
 }
 
@@ -421,11 +478,56 @@ Results read_results(const std::string& path) {
   for (const auto& [name, member] : result_estimates) {
     (r.*member).value = g.read_attribute_double(name);
     (r.*member).stderr_ = g.read_attribute_double(std::string(name) + "_stderr");
+    // Files written before the drift was measured lack it: NaN (not measured).
+    const std::string drift = std::string(name) + "_drift";
+    if (g.has_attribute(drift)) (r.*member).drift = g.read_attribute_double(drift);
   }
   r.averaging_start_strain = g.read_attribute_double("averaging_start_strain");
   r.n_samples_averaged = g.read_attribute_int64("n_samples_averaged");
+  if (g.has_attribute("max_abs_drift")) r.max_abs_drift = g.read_attribute_double("max_abs_drift");
+  if (g.has_attribute("max_drift_quantity")) r.max_drift_quantity = g.read_attribute_string("max_drift_quantity");
+  for (const auto& [name, member] : result_structure)
+    if (g.has_attribute(name)) r.*member = g.read_attribute_double(name);
+  if (g.has_attribute("n_structure_averaged")) r.n_structure_averaged = g.read_attribute_int64("n_structure_averaged");
+  if (g.has_attribute("arrangement")) r.arrangement = g.read_attribute_string("arrangement");
   for (const auto& [name, member] : result_tensors) r.*member = read_tensor(g, name);
   return r;
+}
+
+StructureSeries read_structure(const std::string& path) {
+  const h5::File file = h5::File::open(path);
+  StructureSeries out;
+  if (!file.has_link("structure")) return out;
+  const h5::Group g = file.open_group("structure");
+  out.bins = static_cast<int>(g.read_attribute_int64("bins"));
+  out.r_max = g.read_attribute_double("r_max");
+  out.q6_cutoff = g.read_attribute_double("q6_cutoff");
+  out.step = g.open_dataset("step").read_int64s();
+  out.layer_count = g.open_dataset("layer_count").read_int64s();
+  out.strain = g.open_dataset("strain").read_doubles();
+  out.q6_mean = g.open_dataset("q6_mean").read_doubles();
+  out.Q6_global = g.open_dataset("Q6_global").read_doubles();
+  out.coordination = g.open_dataset("coordination").read_doubles();
+  out.layer_order = g.open_dataset("layer_order").read_doubles();
+  out.g_r = g.open_dataset("g_r").read_doubles();
+  const std::size_t n = out.step.size();
+  for (const std::size_t m : {out.layer_count.size(), out.strain.size(), out.q6_mean.size(), out.Q6_global.size(),
+                              out.coordination.size(), out.layer_order.size()})
+    if (m != n) throw std::runtime_error("'" + path + "': the /structure datasets differ in length");
+  if (out.g_r.size() != n * static_cast<std::size_t>(out.bins))
+    throw std::runtime_error("'" + path + "': /structure/g_r is not bins values per sample");
+  return out;
+}
+
+void write_structure_series(const std::string& path, const std::vector<std::pair<std::int64_t, double>>& step_strain,
+                            const std::vector<StructureSample>& samples) {
+  if (step_strain.size() != samples.size())
+    throw std::invalid_argument("write_structure_series: one (step, strain) per sample");
+  h5::File file = h5::File::open(path, true);
+  if (file.has_link("structure")) throw std::runtime_error("'" + path + "' already has /structure");
+  StructureWriter w;
+  for (std::size_t k = 0; k < samples.size(); ++k) w.append(file, step_strain[k].first, step_strain[k].second, samples[k]);
+  file.flush();
 }
 
 // ---- Validation ---------------------------------------------------------------------------------------
@@ -540,7 +642,25 @@ class Validator {
   void check_timeseries(const h5::Group& ts);
   std::size_t check_snapshots(const h5::Group& snaps, hsize_t n_particles);
   void check_results(const h5::Group& results);
+  void check_structure(const h5::Group& structure);
 };
+
+void Validator::check_structure(const h5::Group& g) {
+  for (const AttrSpec& spec : {AttrSpec{"r_max", Kind::Float64}, AttrSpec{"bins", Kind::Int64},
+                               AttrSpec{"q6_cutoff", Kind::Float64}})
+    attribute(g, "/structure", spec);
+  hsize_t n = unknown;
+  if (g.is_dataset("step")) {
+    const Shape shape = g.open_dataset("step").shape();
+    if (shape.size() == 1) n = shape[0];
+  }
+  const hsize_t bins = g.has_attribute("bins") ? static_cast<hsize_t>(std::max<std::int64_t>(0, g.read_attribute_int64("bins")))
+                                               : unknown;
+  const std::string note = " (rows from /structure/step)";
+  for (const char* c : structure_int_columns) dataset(g, "/structure", c, Kind::Int64, {n}, note);
+  for (const char* c : structure_double_columns) dataset(g, "/structure", c, Kind::Float64, {n}, note);
+  dataset(g, "/structure", "g_r", Kind::Float64, {n, bins}, note + ", bins from its attribute");
+}
 
 void Validator::check_file(const h5::File& file, bool require_complete) {
   // Root attributes, with the values of schema and status.
@@ -591,6 +711,7 @@ void Validator::check_file(const h5::File& file, bool require_complete) {
   if (group(file, "/", "snapshots", g)) n_snapshots = check_snapshots(g, n_particles);
   if (complete && n_snapshots == 0) problem("status is \"complete\" but /snapshots holds no snapshot");
 
+  if (file.has_link("structure") && group(file, "/", "structure", g)) check_structure(g);
   if (file.has_link("results")) {
     if (group(file, "/", "results", g)) check_results(g);
   } else if (complete) {
@@ -672,6 +793,19 @@ void Validator::check_results(const h5::Group& results) {
   }
   attribute(results, "/results", {"averaging_start_strain", Kind::Float64});
   attribute(results, "/results", {"n_samples_averaged", Kind::Int64});
+  // Added later (stationarity): optional, but of the right type when present.
+  for (const auto& entry : result_estimates) {
+    const std::string drift = std::string(entry.first) + "_drift";
+    if (results.has_attribute(drift)) attribute(results, "/results", {drift.c_str(), Kind::Float64});
+  }
+  if (results.has_attribute("max_abs_drift")) attribute(results, "/results", {"max_abs_drift", Kind::Float64});
+  if (results.has_attribute("max_drift_quantity"))
+    attribute(results, "/results", {"max_drift_quantity", Kind::String});
+  for (const auto& entry : result_structure)
+    if (results.has_attribute(entry.first)) attribute(results, "/results", {entry.first, Kind::Float64});
+  if (results.has_attribute("n_structure_averaged"))
+    attribute(results, "/results", {"n_structure_averaged", Kind::Int64});
+  if (results.has_attribute("arrangement")) attribute(results, "/results", {"arrangement", Kind::String});
   for (const auto& entry : result_tensors) dataset(results, "/results", entry.first, Kind::Float64, tensor_shape);
 }
 

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "run_record.hpp"
+#include "structure_sample.hpp"
 
 namespace sph {
 
@@ -36,6 +37,10 @@ class RunFileWriter {
   // Writes /snapshots/<snapshot_name(step)>; its n_particles must be /parameters n_particles, the arrays
   // n_particles x 3 and n_particles long. A second snapshot of the same step is an error. Flushes.
   void write_snapshot(const Snapshot& snapshot);
+  // Appends a row to /structure (created at the first call, with r_max, bins and q6_cutoff as attributes; every
+  // later sample must have the same bins): step, strain, q6_mean, Q6_global, coordination, layer_order,
+  // layer_count and g_r (bins per row). No flush.
+  void append_structure(std::int64_t step, double strain, const StructureSample& sample);
   // Writes (or replaces) /results.
   void write_results(const Results& results);
   // Rewrites the root attribute status: "running", "complete" or "failed: <reason>" (anything else is
@@ -63,7 +68,8 @@ std::vector<std::string> validate_run_file(const std::string& path, bool require
 
 // Readers (throw std::runtime_error if the file or an object is missing).
 std::string read_status(const std::string& path);
-// All attributes of /parameters and /dimensionless by name, int64 values converted to double.
+// All numeric attributes of /parameters and /dimensionless by name, int64 values converted to double (string
+// attributes such as packing_start are left out).
 std::map<std::string, double> read_parameters(const std::string& path);
 std::map<std::string, double> read_dimensionless(const std::string& path);
 PackingOutcome read_packing(const std::string& path);
@@ -71,5 +77,18 @@ std::vector<Sample> read_timeseries(const std::string& path);
 std::vector<std::int64_t> read_snapshot_steps(const std::string& path);  // ascending
 Snapshot read_snapshot(const std::string& path, std::int64_t step);
 Results read_results(const std::string& path);
+
+// The rows of /structure (empty vectors if the file has none: files of runs without structure samples).
+struct StructureSeries {
+  std::vector<std::int64_t> step, layer_count;
+  std::vector<double> strain, q6_mean, Q6_global, coordination, layer_order;
+  std::vector<double> g_r;  // rows x bins, row-major
+  int bins = 0;
+  double r_max = 0.0, q6_cutoff = 0.0;
+};
+StructureSeries read_structure(const std::string& path);
+// Adds /structure to an existing run file (opened for writing; std::runtime_error if it already has one).
+void write_structure_series(const std::string& path, const std::vector<std::pair<std::int64_t, double>>& step_strain,
+                            const std::vector<StructureSample>& samples);
 
 }  // namespace sph

@@ -3,6 +3,7 @@
 
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -61,13 +62,43 @@ struct Snapshot {
 struct Estimate {
   double value = 0.0;
   double stderr_ = 0.0;  // standard error of the time average (block averaging)
+  // Stationarity: (mean of the window's second half - mean of its first half) / (combined standard error of the
+  // two halves). |drift| <= kDriftLimit is what a stationary series gives; NaN when not measured (fewer than 16
+  // samples in the window, or a series that is constant to round-off).
+  double drift = std::numeric_limits<double>::quiet_NaN();
 };
+
+// A run whose averaged quantities drift by more than this many combined standard errors between the two halves
+// of its averaging window is reported as not stationary (docs/physics.md, "Stationarity"). Not 3: each half's
+// error comes from as few as 8 blocks, so the statistic has heavier tails than a normal variable, and with five
+// quantities per run a limit of 3 flags stationary runs now and then (docs/initial-state.md counts them).
+inline constexpr double kDriftLimit = 4.0;
+
+// The arrangement of a state from its layer order over the averaging window (docs/physics.md, "Structure of a
+// state"): "layered" at or above kLayeredOrder, "disordered" below, "unknown" without a measurement.
+inline constexpr double kLayeredOrder = 0.5;
+inline const char* arrangement_of(double layer_order) {
+  if (!(layer_order == layer_order)) return "unknown";  // NaN
+  return layer_order >= kLayeredOrder ? "layered" : "disordered";
+}
 
 // Time averages over the stationary second half.
 struct Results {
   Estimate S_kin, S_pot, S_diss, S_tot, P_tot, density_mean, pressure_eos_mean, I;
   double averaging_start_strain = 0.0;
   std::int64_t n_samples_averaged = 0;
+  // The largest |drift| of S_kin, S_pot, S_diss, P_tot and <rho> (NaN if none was measured), and the name of
+  // the quantity that has it.
+  double max_abs_drift = std::numeric_limits<double>::quiet_NaN();
+  std::string max_drift_quantity;
+  // Structure over the averaging window: the means of the run's structure samples in it (docs/physics.md,
+  // "Structure of a state"; NaN without any), and the arrangement they give (arrangement_of).
+  double layer_order = std::numeric_limits<double>::quiet_NaN();
+  double Q6_global = std::numeric_limits<double>::quiet_NaN();
+  double q6_mean = std::numeric_limits<double>::quiet_NaN();
+  double coordination = std::numeric_limits<double>::quiet_NaN();
+  std::int64_t n_structure_averaged = 0;
+  std::string arrangement = "unknown";
   Tensor stress_kinetic_mean{}, stress_potential_mean{}, stress_dissipative_mean{};
 };
 

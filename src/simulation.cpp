@@ -42,6 +42,16 @@ void Simulation<E>::set_lattice() {
 }
 
 template <class E>
+void Simulation<E>::set_random_positions(std::uint64_t seed) {
+  std::vector<double> x(3 * static_cast<std::size_t>(n_particles()));
+  std::mt19937_64 gen(seed);
+  const double L = derived().L;
+  for (double& xa : x) xa = L * (uniform01(gen) - 0.5);
+  ens_.set_state(0, x, std::vector<double>(x.size(), 0.0));  // wraps into the box
+  ens_.set_step(0, 0);
+}
+
+template <class E>
 void Simulation<E>::perturb(double amplitude, std::uint64_t seed) {
   std::vector<double> x = positions();
   std::mt19937_64 gen(seed);

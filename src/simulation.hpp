@@ -33,6 +33,8 @@ class Simulation {
   // ---- Initial state ----
   // Simple cubic lattice x = -L/2 + (i + 1/2) s, at rest.
   void set_lattice();
+  // Positions uniform in the box (each component uniform in [-L/2, L/2), seeded), at rest: the random start.
+  void set_random_positions(std::uint64_t seed);
   // Adds a seeded random displacement, uniform in [-amplitude, amplitude] s per component, and wraps.
   void perturb(double amplitude, std::uint64_t seed);
   // Colagrossi packing (kernels/packing.hpp) from the current positions; leaves the particles at rest and

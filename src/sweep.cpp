@@ -20,6 +20,7 @@
 
 #include <fmt/format.h>
 
+#include "averaging.hpp"
 #include "h5io.hpp"
 #include "openmp_wait.hpp"
 #include "run_file.hpp"
@@ -51,8 +52,11 @@ NormalisedResults normalise(const Results& r, const Derived& d, const Config& c)
 // ---------------------------------------------------------------------------------------------------
 // Plan
 
-SweepPlan plan_sweep(const SweepSpec& spec, const std::string& tier_name) {
+SweepPlan plan_sweep(const SweepSpec& spec, const std::string& tier_name, int seeds) {
   SweepPlan plan;
+  plan.seeds = seeds > 0 ? seeds : static_cast<int>(spec.seeds);
+  if (plan.seeds < 1 || plan.seeds > 100)
+    throw ConfigError(fmt::format("seeds = {} is out of range (allowed: 1..100)", plan.seeds));
   plan.tier = tier_name.empty() ? spec.default_tier : tier_name;
   const auto tier = spec.tiers.find(plan.tier);
   if (tier == spec.tiers.end()) {
@@ -133,15 +137,15 @@ std::string format_plan(const SweepPlan& plan, double seconds_per_step, int jobs
   std::ostringstream out;
   std::int64_t steps = 0, longest = 0;
   for (int id : plan.selected) {
-    steps += plan.classes[id].n_steps;
+    steps += plan.seeds * plan.classes[id].n_steps;
     longest = std::max(longest, plan.classes[id].n_steps);
   }
   for (int k : plan.checks) steps += plan.members[k].n_steps;
   out << fmt::format("sweep plan: {} combinations, {} kept (Re_system limit), {} classes of equal (Re, Ma)\n",
                      plan.grid_size, plan.members.size(), plan.classes.size());
-  out << fmt::format("tier '{}' (step cap {}): {} classes, {} similarity checks, {} steps in all\n", plan.tier,
-                     plan.step_cap > 0 ? fmt::format("{}", plan.step_cap) : std::string("none"), plan.selected.size(),
-                     plan.checks.size(), steps);
+  out << fmt::format("tier '{}' (step cap {}): {} classes x {} seed{}, {} similarity checks, {} steps in all\n",
+                     plan.tier, plan.step_cap > 0 ? fmt::format("{}", plan.step_cap) : std::string("none"),
+                     plan.selected.size(), plan.seeds, plan.seeds == 1 ? "" : "s", plan.checks.size(), steps);
   out << fmt::format("  {:>5} {:>12} {:>12} {:>12} {:>7} {:>9}\n", "class", "Re", "Ma", "n_steps", "members", "in tier");
   for (const SweepClass& c : plan.classes) {
     const bool in = std::find(plan.selected.begin(), plan.selected.end(), c.id) != plan.selected.end();
@@ -167,6 +171,7 @@ extern "C" void on_sweep_signal(int sig) { g_sweep_signal = sig; }
 struct Job {
   int member = 0;          // index into plan.members
   bool check = false;      // a similarity check (not the class representative)
+  int seed_index = 0;      // 0 .. plan.seeds - 1: packing.seed = base seed + seed_index
   std::string toml_path, run_path;
   Config config;
   std::int64_t steps_done = 0;  // while running
@@ -328,13 +333,20 @@ void write_sweep_file(const std::string& path, const SweepSpec& spec, const Swee
     f.write_attribute("base_input_toml", to_toml(spec.base));
     f.write_attribute("status_codes", std::string("0 outside the tier, 1 pending, 2 complete, 3 failed"));
 
-    // Per class: status and normalised results of the representative run.
+    // Per class: status, and the normalised results over its seeds (mean_over_seeds), with each seed's own.
     const std::size_t nc = plan.classes.size(), nm = plan.members.size();
-    std::vector<std::int64_t> cstatus(nc, 0), crep(nc), cmembers(nc), csteps(nc), cid(nc);
-    std::vector<double> cre(nc), cma(nc);
-    std::vector<std::vector<double>> cval(NormalisedResults::count, std::vector<double>(nc, NAN)),
-        cerr(NormalisedResults::count, std::vector<double>(nc, NAN));
-    std::vector<std::string> crun(nc);
+    const std::size_t ns = static_cast<std::size_t>(plan.seeds);
+    constexpr int nq = NormalisedResults::count;
+    std::vector<std::int64_t> cstatus(nc, 0), crep(nc), cmembers(nc), csteps(nc), cid(nc), cseeds(nc, 0);
+    std::vector<double> cre(nc), cma(nc), cdrift(nc, NAN);
+    std::vector<std::vector<double>> cval(nq, std::vector<double>(nc, NAN)), cerr(nq, std::vector<double>(nc, NAN)),
+        cspread(nq, std::vector<double>(nc, NAN));
+    // Per seed: (class, seed index) row-major, nc x ns.
+    std::vector<std::int64_t> sseed(nc * ns, -1), sstatus(nc * ns, 0);
+    std::vector<double> sdrift(nc * ns, NAN);
+    std::vector<std::vector<double>> sval(nq, std::vector<double>(nc * ns, NAN)),
+        serr(nq, std::vector<double>(nc * ns, NAN));
+    std::vector<std::vector<std::string>> crun(nc, std::vector<std::string>(ns));
     for (const SweepClass& c : plan.classes) {
       cid[c.id] = c.id;
       cre[c.id] = c.Re;
@@ -343,22 +355,52 @@ void write_sweep_file(const std::string& path, const SweepSpec& spec, const Swee
       crep[c.id] = plan.members[c.representative].index;
       cmembers[c.id] = static_cast<std::int64_t>(c.members.size());
     }
+    // Status per class: 2 when every seed is complete, 3 when one failed, 1 while some are pending, 0 outside
+    // the tier (and never run).
+    std::vector<int> n_total(nc, 0), n_done(nc, 0), n_failed(nc, 0), n_outside(nc, 0);
+    std::vector<std::vector<std::vector<Estimate>>> est(nq, std::vector<std::vector<Estimate>>(nc));
     for (const Job& j : jobs) {
       if (j.check) continue;
       const SweepMember& m = plan.members[j.member];
-      const int c = m.class_id;
-      cstatus[c] = (j.status == 2 || j.status == 4) ? 2 : (j.status == 3 ? 3 : (j.status == 5 ? 0 : 1));
-      crun[c] = j.status == 5 ? std::string()
-                              : fs::path(j.run_path).lexically_relative(fs::path(path).parent_path()).string();
-      if (cstatus[c] == 2) {
-        const NormalisedResults n = normalise(j.results, derive(j.config), j.config);
-        for (int k = 0; k < NormalisedResults::count; ++k) {
-          cval[k][c] = n.value[k];
-          cerr[k][c] = n.stderr_[k];
-        }
+      const std::size_t c = static_cast<std::size_t>(m.class_id), q = c * ns + static_cast<std::size_t>(j.seed_index);
+      ++n_total[c];
+      sseed[q] = j.config.packing.seed;
+      const bool done = j.status == 2 || j.status == 4;
+      sstatus[q] = done ? 2 : (j.status == 3 ? 3 : (j.status == 5 ? 0 : 1));
+      if (done) ++n_done[c];
+      if (j.status == 3) ++n_failed[c];
+      if (j.status == 5) ++n_outside[c];
+      crun[c][static_cast<std::size_t>(j.seed_index)] =
+          j.status == 5 ? std::string() : fs::path(j.run_path).lexically_relative(fs::path(path).parent_path()).string();
+      if (!done) continue;
+      const NormalisedResults n = normalise(j.results, derive(j.config), j.config);
+      sdrift[q] = j.results.max_abs_drift;
+      for (int k = 0; k < nq; ++k) {
+        sval[k][q] = n.value[k];
+        serr[k][q] = n.stderr_[k];
+        Estimate e;
+        e.value = n.value[k];
+        e.stderr_ = n.stderr_[k];
+        est[k][c].push_back(e);
+      }
+    }
+    for (std::size_t c = 0; c < nc; ++c) {
+      if (n_total[c] == 0) continue;
+      cstatus[c] = n_done[c] == n_total[c] ? 2 : (n_failed[c] > 0 ? 3 : (n_outside[c] == n_total[c] ? 0 : 1));
+      cseeds[c] = n_done[c];
+      for (std::size_t k = 0; k < ns; ++k)
+        if (!std::isnan(sdrift[c * ns + k]) && (std::isnan(cdrift[c]) || sdrift[c * ns + k] > cdrift[c]))
+          cdrift[c] = sdrift[c * ns + k];
+      if (cstatus[c] != 2) continue;
+      for (int k = 0; k < nq; ++k) {
+        const SeedMean sm = mean_over_seeds(est[k][c]);
+        cval[k][c] = sm.mean.value;
+        cerr[k][c] = sm.mean.stderr_;
+        cspread[k][c] = sm.spread;
       }
     }
     h5::Group g = f.create_group("classes");
+    g.write_attribute("seeds", static_cast<std::int64_t>(plan.seeds));
     g.write_dataset("id", cid, {nc});
     g.write_dataset("Re", cre, {nc});
     g.write_dataset("Ma", cma, {nc});
@@ -366,11 +408,25 @@ void write_sweep_file(const std::string& path, const SweepSpec& spec, const Swee
     g.write_dataset("representative", crep, {nc});
     g.write_dataset("n_members", cmembers, {nc});
     g.write_dataset("status", cstatus, {nc});
-    for (int k = 0; k < NormalisedResults::count; ++k) {
+    g.write_dataset("n_seeds", cseeds, {nc});
+    g.write_dataset("max_abs_drift", cdrift, {nc});
+    for (int k = 0; k < nq; ++k) {
       g.write_dataset(NormalisedResults::names[k], cval[k], {nc});
       g.write_dataset(std::string(NormalisedResults::names[k]) + "_stderr", cerr[k], {nc});
+      g.write_dataset(std::string(NormalisedResults::names[k]) + "_spread", cspread[k], {nc});
     }
-    for (std::size_t c = 0; c < nc; ++c) g.write_attribute(fmt::format("run_file_{:03d}", c), crun[c]);
+    for (std::size_t c = 0; c < nc; ++c) {
+      g.write_attribute(fmt::format("run_file_{:03d}", c), crun[c][0]);
+      for (std::size_t k = 0; k < ns; ++k) g.write_attribute(fmt::format("run_file_{:03d}_seed{:02d}", c, k), crun[c][k]);
+    }
+    h5::Group sg = g.create_group("seeds");
+    sg.write_dataset("seed", sseed, {nc, ns});
+    sg.write_dataset("status", sstatus, {nc, ns});
+    sg.write_dataset("max_abs_drift", sdrift, {nc, ns});
+    for (int k = 0; k < nq; ++k) {
+      sg.write_dataset(NormalisedResults::names[k], sval[k], {nc, ns});
+      sg.write_dataset(std::string(NormalisedResults::names[k]) + "_stderr", serr[k], {nc, ns});
+    }
 
     // Per member (one row per kept combination): inputs, numbers, status, and the normalised results of
     // its class (or of its own run, for a similarity check) with the dimensional values they imply.
@@ -432,7 +488,7 @@ void write_sweep_file(const std::string& path, const SweepSpec& spec, const Swee
       mg.write_dataset(std::string(NormalisedResults::names[q]) + "_stderr", merr[q], {nm});
     }
     for (const Job& j : jobs)
-      if (j.status != 5)
+      if (j.status != 5 && j.seed_index == 0)
         mg.write_attribute(fmt::format("run_file_{:04d}", plan.members[j.member].index),
                          fs::path(j.run_path).lexically_relative(fs::path(path).parent_path()).string());
     f.flush();
@@ -459,7 +515,7 @@ double calibrate_seconds_per_step(const Config& base) {
 SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
   std::ostream& log = options.log ? *options.log : std::cerr;
   const auto t_start = std::chrono::steady_clock::now();
-  const SweepPlan plan = plan_sweep(spec, options.tier);
+  const SweepPlan plan = plan_sweep(spec, options.tier, options.seeds);
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   const bool ensemble = options.engine != "processes";
   // Threads of each child: --threads-per-run when given; otherwise all cores for the ensemble's one child, one
@@ -477,32 +533,40 @@ SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
     throw std::runtime_error(fmt::format("sweep: the sphshear executable '{}' does not exist", options.executable));
 
   std::vector<Job> jobs;
-  auto add_job = [&](int member, bool check) {
+  // One run per (class, seed): the class representative with packing.seed = base seed + seed index, in
+  // member-NNNN-seedS.h5 (S the packing seed); similarity checks with the base seed.
+  auto add_job = [&](int member, bool check, int seed_index) {
     Job j;
     j.member = member;
     j.check = check;
-    const std::string stem = fmt::format("member-{:04d}", plan.members[member].index);
+    j.seed_index = seed_index;
+    j.config = plan.members[member].config;
+    j.config.packing.seed = spec.base.packing.seed + seed_index;
+    const std::string stem =
+        fmt::format("member-{:04d}-seed{}", plan.members[member].index, j.config.packing.seed);
     j.toml_path = (fs::path(spec.output_dir) / "runs" / (stem + ".toml")).string();
     j.run_path = (fs::path(spec.output_dir) / "runs" / (stem + ".h5")).string();
-    j.config = plan.members[member].config;
     j.config.output.file = j.run_path;
     j.config.run.allow_long = true;
     jobs.push_back(j);
   };
-  for (int id : plan.selected) add_job(plan.classes[id].representative, false);
-  for (int k : plan.checks) add_job(k, true);
+  for (int id : plan.selected)
+    for (int k = 0; k < plan.seeds; ++k) add_job(plan.classes[id].representative, false, k);
+  for (int k : plan.checks) add_job(k, true, 0);
   outcome.runs_total = static_cast<int>(jobs.size());
   // Classes outside the tier whose runs are complete from an earlier sweep keep their results in the
   // sweep file (status 5 marks the others: outside the tier, never run).
   for (const SweepClass& c : plan.classes) {
     if (std::find(plan.selected.begin(), plan.selected.end(), c.id) != plan.selected.end()) continue;
-    add_job(c.representative, false);
-    Job& j = jobs.back();
-    if (complete_and_matching(j)) {
-      j.results = read_results(j.run_path);
-      j.status = 4;
-    } else {
-      j.status = 5;
+    for (int k = 0; k < plan.seeds; ++k) {
+      add_job(c.representative, false, k);
+      Job& j = jobs.back();
+      if (complete_and_matching(j)) {
+        j.results = read_results(j.run_path);
+        j.status = 4;
+      } else {
+        j.status = 5;
+      }
     }
   }
 
@@ -577,8 +641,8 @@ SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
       j.status = 3;
       if (j.message.empty()) j.message = why;
       ++outcome.runs_failed;
-      log << fmt::format("\n[sweep] run of member {} (class {}) failed: {}\n", plan.members[j.member].index,
-                         plan.members[j.member].class_id, j.message);
+      log << fmt::format("\n[sweep] run of member {} (class {}, seed {}) failed: {}\n", plan.members[j.member].index,
+                         plan.members[j.member].class_id, j.config.packing.seed, j.message);
     }
     j.steps_done = 0;
     write_sweep_file(outcome.sweep_file, spec, plan, jobs);
@@ -647,7 +711,7 @@ SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
     const SweepMember& rep = plan.members[plan.classes[m.class_id].representative];
     const Job* rj = nullptr;
     for (const Job& q : jobs)
-      if (!q.check && q.member == plan.classes[m.class_id].representative) rj = &q;
+      if (!q.check && q.seed_index == 0 && q.member == plan.classes[m.class_id].representative) rj = &q;
     if (!rj || (rj->status != 2 && rj->status != 4)) continue;
     const NormalisedResults a = normalise(j.results, derive(j.config), j.config);
     const NormalisedResults b = normalise(rj->results, derive(rep.config), rep.config);

@@ -1,6 +1,6 @@
 // Parameter sweeps (`sphshear sweep FILE.toml`): a grid of (s, shear_rate, eta0, B) restricted by
 // Re_system, grouped into classes of equal (Re, Ma) whose normalised results are the same (docs/physics.md,
-// similarity); each class runs once, in child processes of the sphshear binary: by default one process runs
+// similarity); each class runs once per seed (packing.seed; the seed ensemble), in child processes of the sphshear binary: by default one process runs
 // all pending members together through the ensemble engine, or one process per member, several at once; a
 // sweep started again reuses every run that is complete and redoes only the others.
 #pragma once
@@ -24,6 +24,7 @@ struct SweepSpec {
   std::map<std::string, std::int64_t> tiers;  // tier name -> step cap per run (<= 0: no cap)
   std::string default_tier = "smoke";
   std::int64_t similarity_checks = 0;          // extra members per selected class run as checks
+  std::int64_t seeds = 3;                      // runs per class: packing.seed = base seed + 0 .. seeds - 1
 };
 
 // Reads a sweep TOML file (docs/sweep.md). Throws ConfigError naming the key for bad input.
@@ -55,11 +56,13 @@ struct SweepPlan {
   std::int64_t step_cap = 0;       // <= 0: none
   std::vector<int> selected;       // class ids in the tier
   std::vector<int> checks;         // member indices run as similarity checks
+  int seeds = 1;                   // runs per selected class (packing.seed, packing.seed + 1, ...)
 };
 
 // Expands the grid, filters by Re_system, groups classes (Re and Ma equal to 1e-9 relative) and selects the
-// tier's classes (n_steps <= cap). Throws ConfigError for an unknown tier.
-SweepPlan plan_sweep(const SweepSpec& spec, const std::string& tier);
+// tier's classes (n_steps <= cap), each to run with `seeds` seeds (0: the spec's). Throws ConfigError for an
+// unknown tier or seeds outside 1..100.
+SweepPlan plan_sweep(const SweepSpec& spec, const std::string& tier, int seeds = 0);
 
 struct SweepOptions {
   std::string tier;                // empty: the spec's default tier
@@ -67,6 +70,7 @@ struct SweepOptions {
   int threads_per_run = 0;         // Kokkos threads of each run; 0: one per run (processes), all cores (ensemble)
   std::string engine = "ensemble"; // "ensemble": compatible members in one process, stepped together (all cores);
                                    // "processes": one process per member, `jobs` at once
+  int seeds = 0;                   // runs per class (0: the spec's [sweep] seeds)
   bool dry_run = false;            // print the plan only
   std::string executable;          // the sphshear binary that runs the members
   ProgressMode progress = ProgressMode::Auto;

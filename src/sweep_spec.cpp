@@ -69,7 +69,8 @@ SweepSpec parse_sweep_spec(const std::string& text, const std::string& origin, c
   SweepSpec spec;
   bool explicit_default_tier = false;
   if (const toml::table* s = root["sweep"].as_table()) {
-    reject_unknown(*s, {"name", "output_dir", "max_re_system", "default_tier", "similarity_checks"}, "sweep", origin);
+    reject_unknown(*s, {"name", "output_dir", "max_re_system", "default_tier", "similarity_checks", "seeds"}, "sweep",
+                   origin);
     auto text = [&](const char* key, std::string& out) {
       if (const toml::node* n = s->get(key)) {
         if (!n->is_string()) throw ConfigError(fmt::format("{}: sweep.{} must be a string", origin, key));
@@ -88,7 +89,13 @@ SweepSpec parse_sweep_spec(const std::string& text, const std::string& origin, c
       if (!n->is_integer()) throw ConfigError(fmt::format("{}: sweep.similarity_checks must be an integer", origin));
       spec.similarity_checks = n->value<std::int64_t>().value_or(0);
     }
+    if (const toml::node* n = s->get("seeds")) {
+      if (!n->is_integer()) throw ConfigError(fmt::format("{}: sweep.seeds must be an integer", origin));
+      spec.seeds = n->value<std::int64_t>().value_or(spec.seeds);
+    }
   }
+  if (spec.seeds < 1 || spec.seeds > 100)
+    throw ConfigError(fmt::format("{}: sweep.seeds = {} is out of range (allowed: 1..100)", origin, spec.seeds));
   if (!(spec.max_re_system > 0.0))
     throw ConfigError(fmt::format("{}: sweep.max_re_system = {} is out of range (allowed: > 0)", origin, spec.max_re_system));
   if (spec.similarity_checks < 0 || spec.similarity_checks > 100)

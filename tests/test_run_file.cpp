@@ -301,7 +301,9 @@ TEST(RunFile, RoundTripOfEveryRecord) {
 
   // Parameters (int64 attributes are really int64) and dimensionless numbers.
   const std::map<std::string, double> p = read_parameters(tmp.path());
-  EXPECT_EQ(p.size(), 20u);
+  EXPECT_EQ(p.size(), 21u);  // the numeric ones: packing_start is a string
+  EXPECT_EQ(p.at("pre_strain"), header.config.shear.pre_strain);
+  EXPECT_EQ(f.open_group("parameters").read_attribute_string("packing_start"), header.config.packing.start);
   EXPECT_EQ(p.at("s"), header.derived.s);
   EXPECT_EQ(p.at("h"), header.derived.h);
   EXPECT_EQ(p.at("L"), header.derived.L);

@@ -102,7 +102,7 @@ std::string expected_threads(const int threads) {
 std::string small_sweep(const std::string& dir) {
   // Six kept combinations; (1e-4, 1000, 0.1, 4e4) and (1e-3, 10, 0.1, 400) share Re = 0.1, Ma = 0.005976.
   // Strain 0.05 (10, 34 and 335 steps); the tier cap leaves out the two slow classes (Re = 0.001, 1000 steps).
-  return "[sweep]\nname='small'\noutput_dir='" + dir + "'\nsimilarity_checks=1\ndefault_tier='test'\n"
+  return "[sweep]\nname='small'\noutput_dir='" + dir + "'\nsimilarity_checks=1\nseeds=1\ndefault_tier='test'\n"
          "[grid]\nspacing=[1e-4, 1e-3]\nshear_rate=[10.0, 1000.0]\neta0=[0.1]\nB=[400.0, 4e4]\n"
          "[tiers]\ntest=400\n"
          "[base.shear]\ntotal_strain=0.05\n[base.packing]\nperturbation=0.2\n[base.output]\nsample_every=2\n";
@@ -315,7 +315,7 @@ TEST(Sweep, ResumeKeepsCompleteRunsAndRedoesTheRest) {
 }
 
 TEST(Sweep, PaperSmokeTier) {
-  // The smoke tier of the paper's sweep: 3 classes, 143 467 steps in all, two runs at once.
+  // The smoke tier of the paper's sweep: 3 classes with the file's 3 seeds each, 430 401 steps in all.
   sph::SweepSpec spec = sph::load_sweep_spec(kSource + "/inputs/paper-table1.toml");
   spec.output_dir = (fs::temp_directory_path() / "sphshear-tests" / "paper-smoke").string();
   fs::remove_all(spec.output_dir);
@@ -327,14 +327,16 @@ TEST(Sweep, PaperSmokeTier) {
   std::ostringstream log;
   options.log = &log;
   const sph::SweepOutcome out = sph::run_sweep(spec, options);
-  EXPECT_EQ(out.runs_total, 3);
-  EXPECT_EQ(out.runs_done, 3) << log.str();
+  EXPECT_EQ(out.runs_total, 9);
+  EXPECT_EQ(out.runs_done, 9) << log.str();
   const sph::h5::File sweep = sph::h5::File::open(out.sweep_file);
   const auto status = sweep.open_dataset("classes/status").read_int64s();
   const auto sdiss = sweep.open_dataset("classes/S_diss_over_Sigma_shear").read_doubles();
   const auto ptot = sweep.open_dataset("classes/P_tot_over_Sigma_stiff").read_doubles();
+  const auto nseeds = sweep.open_dataset("classes/n_seeds").read_int64s();
   for (int c = 0; c < 3; ++c) {
     EXPECT_EQ(status[c], 2);
+    EXPECT_EQ(nseeds[c], 3);
     EXPECT_NEAR(sdiss[c], 1.0, 0.15) << "class " << c;  // dissipative viscosity near eta0
     EXPECT_TRUE(std::isfinite(ptot[c]));
   }

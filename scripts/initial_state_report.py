@@ -1,0 +1,497 @@
+"""The report of the initial-state study (`python3 scripts/initial_state_study.py report`).
+
+Reads the run files that `initial_state_study.py run` made, adds the structure of their snapshots where a
+file has none (`sphshear structure FILE --write`), and writes docs/initial-state.md with its figures
+(docs/figures/initial-state-*.png). Every number in the report comes from the run files: averages and their
+block-averaging standard errors over windows of strain from /timeseries (the same estimator as
+src/averaging.cpp), the drift between the halves of a window, the mean over seeds with the standard error of
+src/averaging.cpp's mean_over_seeds, and the structure (layer order, Q6) of /structure.
+"""
+import datetime
+import math
+import os
+import subprocess
+
+import h5py
+import numpy as np
+
+import initial_state_study as study
+
+DRIFT_LIMIT = 4.0      # kDriftLimit (src/run_record.hpp)
+LAYERED_ORDER = 0.5    # kLayeredOrder (src/run_record.hpp)
+XI_TARGET = 0.005      # the paper's calibration: S_diss within 0.5 % of Sigma_shear
+
+
+# ---- Estimators (as src/averaging.cpp) -----------------------------------------------------------------
+
+def block_average(x):
+    x = np.asarray(x, dtype=float)
+    n = len(x)
+    if n == 0:
+        return math.nan, math.nan
+    mean = float(np.mean(x))
+    if n < 2:
+        return mean, math.nan
+
+    def naive(b):
+        return math.sqrt(np.var(b, ddof=1) / len(b))
+
+    blocks = x.copy()
+    best = naive(blocks)
+    while len(blocks) >= 16:
+        m = len(blocks) // 2
+        blocks = 0.5 * (blocks[0:2 * m:2] + blocks[1:2 * m:2])
+        best = max(best, naive(blocks))
+    return mean, best
+
+
+def drift(x):
+    x = np.asarray(x, dtype=float)
+    n = len(x)
+    if n < 16:
+        return math.nan
+    a, ea = block_average(x[:n // 2])
+    b, eb = block_average(x[n // 2:])
+    err = math.hypot(ea, eb)
+    if err > 0:
+        return (b - a) / err
+    return math.nan if b == a else math.copysign(math.inf, b - a)
+
+
+def ensemble_drift(series_list):
+    """The drift of the mean over runs: sum over runs of (second-half mean - first-half mean) over the
+    combined standard error of all those halves. It tests whether the seeds, together, still change across
+    the window: a per-run |drift| above the limit happens by chance now and then, this one is calibrated for
+    the whole start."""
+    num, den = 0.0, 0.0
+    for x in series_list:
+        x = np.asarray(x, dtype=float)
+        n = len(x)
+        if n < 16:
+            continue
+        a, ea = block_average(x[:n // 2])
+        b, eb = block_average(x[n // 2:])
+        num += b - a
+        den += ea * ea + eb * eb
+    return num / math.sqrt(den) if den > 0 else math.nan
+
+
+def mean_over_seeds(values, errors):
+    v = [(a, e) for a, e in zip(values, errors) if math.isfinite(a)]
+    n = len(v)
+    if n == 0:
+        return math.nan, math.nan, math.nan, 0
+    vals = np.array([a for a, _ in v])
+    errs = np.array([e for _, e in v])
+    mean = float(np.mean(vals))
+    within = math.sqrt(float(np.sum(errs ** 2))) / n
+    if n == 1:
+        return mean, within, math.nan, 1
+    sd = float(np.std(vals, ddof=1))
+    rms = math.sqrt(float(np.mean(errs ** 2)))
+    return mean, max(sd / math.sqrt(n), within), (sd / rms if rms > 0 else math.nan), n
+
+
+# ---- One run --------------------------------------------------------------------------------------------
+
+QUANTITIES = ["S_diss", "S_pot", "S_kin", "P_tot"]
+
+
+class Run:
+    def __init__(self, path, exe):
+        self.path = path
+        with h5py.File(path, "r") as f:
+            need_structure = "structure" not in f
+        if need_structure:
+            subprocess.run([exe, "structure", path, "--write", "--kokkos-threads=1"], check=True,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                           env=dict(os.environ, OMP_PROC_BIND="false"))
+        with h5py.File(path, "r") as f:
+            d = f["dimensionless"].attrs
+            sigma_shear, sigma_stiff = float(d["Sigma_shear"]), float(d["Sigma_stiff"])
+            self.Re, self.Ma = float(d["Re"]), float(d["Ma"])
+            ts = f["timeseries"]
+            self.strain = ts["strain"][:]
+            kin, pot, diss = ts["stress_kinetic"][:], ts["stress_potential"][:], ts["stress_dissipative"][:]
+            self.series = {
+                "S_kin": -kin[:, 0, 2] / sigma_shear,
+                "S_pot": -pot[:, 0, 2] / sigma_shear,
+                "S_diss": -diss[:, 0, 2] / sigma_shear,
+                "P_tot": np.trace(kin + pot + diss, axis1=1, axis2=2) / 3.0 / sigma_stiff,
+            }
+            st = f["structure"]
+            self.s_strain = st["strain"][:]
+            self.layer = st["layer_order"][:]
+            self.Q6 = st["Q6_global"][:]
+            self.g_r = st["g_r"][:]
+            self.r_max = float(st.attrs["r_max"])
+            self.s = float(f["parameters"].attrs["s"])
+            self.total = float(f["parameters"].attrs["total_strain"])
+            self.packing = {k: f["packing"].attrs[k] for k in f["packing"].attrs}
+
+    def window(self, lo, hi):
+        """Mean, error and drift of each quantity over strain [lo, hi], and the mean layer order and Q6."""
+        sel = (self.strain >= lo * (1 - 1e-12)) & (self.strain <= hi * (1 + 1e-12))
+        out = {}
+        for q in QUANTITIES:
+            x = self.series[q][sel]
+            m, e = block_average(x)
+            out[q] = (m, e, drift(x))
+        ss = (self.s_strain >= lo * (1 - 1e-12)) & (self.s_strain <= hi * (1 + 1e-12))
+        out["layer"] = float(np.mean(self.layer[ss])) if np.any(ss) else math.nan
+        out["Q6"] = float(np.mean(self.Q6[ss])) if np.any(ss) else math.nan
+        out["max_drift"] = max((abs(out[q][2]) for q in QUANTITIES if math.isfinite(out[q][2])), default=math.nan)
+        out["series"] = {q: self.series[q][sel] for q in QUANTITIES}
+        return out
+
+    def memory_strain(self):
+        """The strain from which on the layer order stays below LAYERED_ORDER (0 if it always was; inf if it
+        never falls below)."""
+        above = np.flatnonzero(self.layer >= LAYERED_ORDER)
+        if len(above) == 0:
+            return 0.0
+        last = above[-1]
+        if last == len(self.layer) - 1:
+            return math.inf
+        return float(self.s_strain[last + 1])
+
+
+def arrangement(layer):
+    if not math.isfinite(layer):
+        return "unknown"
+    return "layered" if layer >= LAYERED_ORDER else "disordered"
+
+
+# ---- Report ----------------------------------------------------------------------------------------------
+
+def fmt(v, d=3):
+    if v is None or not math.isfinite(v):
+        return "n/a" if v is None or math.isnan(v) else ("∞" if v > 0 else "-∞")
+    return f"{v:.{d}g}"
+
+
+def pm(m, e, d=3):
+    return f"{fmt(m, d)} ± {fmt(e, 2)}"
+
+
+PROTOCOLS = [
+    # (name, pre-shear, measured strain): the window is [pre + T/2, pre + T]
+    ("strain 50", 0.0, 50.0),
+    ("pre-shear 50 + strain 50", 50.0, 50.0),
+]
+
+
+def protocols_for(strain):
+    out = [p for p in PROTOCOLS if p[1] + p[2] <= strain + 1e-9]
+    if strain > 100.0 + 1e-9:
+        out.append((f"pre-shear {strain - 50:g} + strain 50", strain - 50.0, 50.0))
+    return out
+
+
+def load(args):
+    runs = {}
+    for name in study.CLASSES:
+        for start, seed, stem, strain, kind, amp in study.runs_of(name):
+            path = os.path.join(args.out, name, stem + ".h5")
+            if not os.path.exists(path):
+                continue
+            try:
+                with h5py.File(path, "r") as f:
+                    status = f.attrs["status"]
+                    status = status.decode() if isinstance(status, bytes) else str(status)
+            except OSError:  # locked: a run still writing it
+                continue
+            if status != "complete":
+                continue
+            runs[(name, start, seed)] = Run(path, args.exe)
+    return runs
+
+
+def figures(runs, figdir):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    os.makedirs(figdir, exist_ok=True)
+    names = [n for n in study.CLASSES if any(k[0] == n for k in runs)]
+    colours = {s[0]: c for s, c in zip(study.STARTS, ["k", "tab:blue", "tab:orange", "tab:green", "tab:red",
+                                                         "tab:purple"])}
+    files = []
+    # S_diss/Sigma_shear - 1 and the layer order against strain, one column per class.
+    fig, axes = plt.subplots(3, len(names), figsize=(3.6 * len(names), 8.4), squeeze=False, sharex="col")
+    for c, name in enumerate(names):
+        for (n, start, seed), r in sorted(runs.items()):
+            if n != name:
+                continue
+            width = 5.0
+            edges = np.arange(0.0, r.strain[-1] + 1e-9, width)
+            mids, dv, pv = [], [], []
+            for lo in edges[:-1]:
+                sel = (r.strain >= lo) & (r.strain < lo + width)
+                mids.append(lo + width / 2)
+                dv.append(np.mean(r.series["S_diss"][sel]) - 1.0)
+                pv.append(np.mean(r.series["S_pot"][sel]))
+            kw = dict(color=colours[start], lw=0.9, alpha=0.8, label=start if seed == 1 else None)
+            axes[0][c].plot(mids, dv, **kw)
+            axes[1][c].plot(mids, pv, **kw)
+            axes[2][c].plot(r.s_strain, r.layer, marker=".", ms=3, **kw)
+        axes[0][c].set_title(f"class {name}: Re = {runs_any(runs, name).Re:.3g}, Ma = {runs_any(runs, name).Ma:.3g}",
+                             fontsize=9)
+        axes[0][c].axhline(0.0, color="grey", lw=0.5)
+        axes[0][c].axhspan(-XI_TARGET, XI_TARGET, color="grey", alpha=0.15, lw=0)
+        axes[2][c].axhline(LAYERED_ORDER, color="grey", lw=0.5, ls="--")
+        axes[2][c].set_xlabel("strain γ̇t")
+    axes[0][0].set_ylabel("S_diss/Σ_shear − 1 (windows of 5)")
+    axes[1][0].set_ylabel("S_pot/Σ_shear (windows of 5)")
+    axes[2][0].set_ylabel("layer order ψ")
+    axes[0][0].legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    path = os.path.join(figdir, "initial-state-evolution.png")
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    files.append(path)
+    # g(r) of the packed starts (seed 1) and of the sheared state at the end, class A or the first class.
+    name = names[0]
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.4), sharey=True)
+    for (n, start, seed), r in sorted(runs.items()):
+        if n != name or seed != 1:
+            continue
+        bins = r.g_r.shape[1]
+        rr = (np.arange(bins) + 0.5) * r.r_max / bins / r.s
+        axes[0].plot(rr, r.g_r[0], color=colours[start], lw=0.9, label=start)
+        axes[1].plot(rr, r.g_r[-1], color=colours[start], lw=0.9, label=start)
+    axes[0].set_title("packed start (strain 0)", fontsize=9)
+    axes[1].set_title(f"end of the run (class {name})", fontsize=9)
+    for ax in axes:
+        ax.set_xlabel("r / s")
+    axes[0].set_ylabel("g(r)")
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    path = os.path.join(figdir, "initial-state-gr.png")
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    files.append(path)
+    return files
+
+
+def runs_any(runs, name):
+    return next(r for k, r in runs.items() if k[0] == name)
+
+
+def report(args):
+    runs = load(args)
+    if not runs:
+        raise SystemExit(f"initial_state_study report: no complete run files under {args.out}")
+    figs = figures(runs, args.figures)
+    docdir = os.path.dirname(os.path.abspath(args.doc))
+    out = []
+    w = out.append
+    names = [n for n in study.CLASSES if any(k[0] == n for k in runs)]
+    w("# The initial state: does a sheared cell forget how it started?\n")
+    w("This report is generated; do not edit it by hand. It was produced by\n")
+    w("    python3 scripts/initial_state_study.py run")
+    w("    python3 scripts/initial_state_study.py report\n")
+    w(f"on {datetime.datetime.utcnow():%Y-%m-%d %H:%M} UTC from {len(runs)} run files "
+      f"({', '.join(f'class {n}: {sum(1 for k in runs if k[0] == n)}' for n in names)}).\n")
+    w(STUDY_TEXT)
+    # Classes.
+    w("## Classes and starts\n")
+    w("| class | Re | Ma | sweep class (docs/reproduction.md) | s, shear rate, eta0, B | strain run |")
+    w("|---|---|---|---|---|---|")
+    for n in names:
+        c = study.CLASSES[n]
+        r = runs_any(runs, n)
+        w(f"| {n} | {r.Re:.3g} | {r.Ma:.3g} | {c['sweep_class']} | {c['spacing']:g} m, {c['shear_rate']:g} 1/s, "
+          f"{c['eta0']:g} Pa s, {c['B']:g} Pa | {c['strain']:g} |")
+    w("")
+    w("Starts (each packed, then sheared; `packing.start`, `packing.perturbation`): the perfect lattice "
+      "(deterministic, one run), the lattice perturbed by 0.05, 0.2 (the sweep's protocol until now), 0.35 "
+      "and 0.5 s, and uniform random positions, five seeds each (`packing.seed` 1-5).\n")
+    # Packed starts.
+    w("## The packed starts\n")
+    w("Structure of the packed state before the shear (strain 0; mean over the seeds, range in brackets). "
+      "A layer order near 1 or a Q6 near the simple-cubic 0.354 means that the packing has returned close to "
+      "the lattice; a disordered state of N = 1000 has layer order about 0.06 and Q6 about 0.03 "
+      "(docs/physics.md §11).\n")
+    w("| class | start | packing steps | resting P_tot/Σ_stiff | layer order | Q6 |")
+    w("|---|---|---|---|---|---|")
+    n0 = names[0]
+    for start, _, _ in study.STARTS:
+        rs = [r for k, r in runs.items() if k[0] == n0 and k[1] == start]
+        if not rs:
+            continue
+        lay = [r.layer[0] for r in rs]
+        q6 = [r.Q6[0] for r in rs]
+        steps = [int(r.packing["steps"]) for r in rs]
+        sig = study.CLASSES[n0]["B"] * 7.0
+        pr = [float(r.packing["resting_pressure"]) / sig for r in rs]
+        w(f"| {n0} | {start} | {int(np.mean(steps))} [{min(steps)}, {max(steps)}] | {np.mean(pr):.3g} | "
+          f"{np.mean(lay):.3f} [{min(lay):.3f}, {max(lay):.3f}] | {np.mean(q6):.3f} [{min(q6):.3f}, {max(q6):.3f}] |")
+    w("")
+    w("The packed state is the same for every class (packing runs in units of s, docs/physics.md §6); "
+      "only class " + n0 + " is listed.\n")
+    # Memory.
+    w("## How long the start is remembered\n")
+    w("The strain from which on a run's layer order stays below 0.5 (structure samples every 5 strain units; "
+      "0: never layered, ∞: still layered at the end), per start: mean over seeds [range].\n")
+    w("| class | " + " | ".join(s[0] for s in study.STARTS) + " |")
+    w("|---|" + "---|" * len(study.STARTS))
+    for n in names:
+        cells = []
+        for start, _, _ in study.STARTS:
+            ms = [r.memory_strain() for k, r in runs.items() if k[0] == n and k[1] == start]
+            if not ms:
+                cells.append("–")
+                continue
+            fin = [m for m in ms if math.isfinite(m)]
+            inf = len(ms) - len(fin)
+            txt = f"{np.mean(fin):.0f} [{min(fin):.0f}, {max(fin):.0f}]" if fin else ""
+            if inf:
+                txt += (", " if txt else "") + f"{inf} of {len(ms)} still layered"
+            cells.append(txt)
+        w(f"| {n} | " + " | ".join(cells) + " |")
+    w("")
+    # Protocol tables.
+    w("## Results by protocol, start and class\n")
+    w("A protocol is a pre-shear P (run and discarded) and a measured strain T averaged over its second half: "
+      "the window [P + T/2, P + T] of the same trajectory. Per start: the mean over its seeds with the "
+      "standard error of `mean_over_seeds` (it includes the spread between seeds), the spread (standard "
+      "deviation between seeds over the rms within-run error: about 1 when seeds differ by noise only), the "
+      "drift of the mean over seeds (the largest over S_diss, S_pot, S_kin and P_tot of the summed change "
+      "between the halves of the window in units of its combined standard error; a stationary start gives "
+      "values of order 1), how many seeds' runs drift by more than the run limit of 4 on their own, and how "
+      "many of the seeds are layered over the window.\n")
+    verdicts = {}
+    for n in names:
+        strain = study.CLASSES[n]["strain"]
+        for pname, pre, T in protocols_for(strain):
+            lo, hi = pre + T / 2, pre + T
+            w(f"### Class {n}, {pname} (window {lo:g}..{hi:g})\n")
+            w("| start | seeds | S_diss/Σ_shear − 1 | spread | S_pot/Σ_shear | S_kin/Σ_shear | P_tot/Σ_stiff | "
+              "spread | drift of the mean | runs drifting | layered |")
+            w("|---|---|---|---|---|---|---|---|---|---|---|")
+            per_start = {}
+            for start, _, _ in study.STARTS:
+                rs = [r for k, r in sorted(runs.items()) if k[0] == n and k[1] == start]
+                if not rs:
+                    continue
+                ws = [r.window(lo, hi) for r in rs]
+                agg = {}
+                for q in QUANTITIES:
+                    agg[q] = mean_over_seeds([x[q][0] for x in ws], [x[q][1] for x in ws])
+                ed = {q: ensemble_drift([x["series"][q] for x in ws]) for q in QUANTITIES}
+                md = max((abs(v) for v in ed.values() if math.isfinite(v)), default=math.nan)
+                drifting = sum(1 for x in ws if math.isfinite(x["max_drift"]) and x["max_drift"] > DRIFT_LIMIT)
+                lay = sum(1 for x in ws if arrangement(x["layer"]) == "layered")
+                per_start[start] = (agg, md, lay, len(ws), ws)
+                d = agg["S_diss"]
+                p = agg["P_tot"]
+                w(f"| {start} | {len(ws)} | {pm(d[0] - 1.0, d[1])} | {fmt(d[2], 2)} | {pm(*agg['S_pot'][:2])} | "
+                  f"{pm(*agg['S_kin'][:2])} | {pm(p[0], p[1])} | {fmt(p[2], 2)} | {fmt(md, 2)} | "
+                  f"{drifting}/{len(ws)} | {lay}/{len(ws)} |")
+            w("")
+            verdicts[(n, pname)] = per_start
+    # Per-run detail of the sweep protocol.
+    w("## Every run, protocol strain 50 (window 25..50)\n")
+    w("| class | start | seed | S_diss/Σ_shear − 1 | S_pot/Σ_shear | P_tot/Σ_stiff | max drift | layer order | Q6 |")
+    w("|---|---|---|---|---|---|---|---|---|")
+    for (n, start, seed), r in sorted(runs.items(), key=lambda kv: (names.index(kv[0][0]),
+                                                                    [s[0] for s in study.STARTS].index(kv[0][1]),
+                                                                    kv[0][2])):
+        x = r.window(25.0, 50.0)
+        w(f"| {n} | {start} | {seed} | {pm(x['S_diss'][0] - 1, x['S_diss'][1])} | {pm(*x['S_pot'][:2])} | "
+          f"{pm(*x['P_tot'][:2])} | {fmt(x['max_drift'], 2)} | {fmt(x['layer'], 3)} | {fmt(x['Q6'], 3)} |")
+    w("")
+    # Long windows: evolution for the long class runs.
+    w("## Windows of strain along the runs\n")
+    w("Mean over the seeds of each start, in windows of 25 strain units (S_diss/Σ_shear − 1 and, in brackets, "
+      "the layer order).\n")
+    for n in names:
+        strain = study.CLASSES[n]["strain"]
+        edges = np.arange(0.0, strain + 1e-9, 25.0)
+        w(f"**Class {n}**\n")
+        w("| start | " + " | ".join(f"{a:g}-{a + 25:g}" for a in edges[:-1]) + " |")
+        w("|---|" + "---|" * (len(edges) - 1))
+        for start, _, _ in study.STARTS:
+            rs = [r for k, r in runs.items() if k[0] == n and k[1] == start]
+            if not rs:
+                continue
+            cells = []
+            for a in edges[:-1]:
+                ws = [r.window(a, a + 25.0) for r in rs]
+                d = np.mean([x["S_diss"][0] for x in ws]) - 1.0
+                lay = np.mean([x["layer"] for x in ws])
+                cells.append(f"{d:+.4f} ({lay:.2f})")
+            w(f"| {start} | " + " | ".join(cells) + " |")
+        w("")
+    # Figures.
+    w("## Figures\n")
+    for path in figs:
+        rel = os.path.relpath(path, docdir)
+        base = os.path.basename(path)
+        caption = {
+            "initial-state-evolution.png": "S_diss/Σ_shear − 1 and S_pot/Σ_shear (means over windows of 5 strain "
+                                           "units) and the layer order against strain, every run; colour: start "
+                                           "(grey band: within 0.5 % of Σ_shear; dashed: layer order 0.5)",
+            "initial-state-gr.png": "g(r) of the packed starts (seed 1) and at the end of the run",
+        }[base]
+        w(f"![{caption}]({rel})\n")
+        w(f"*{caption}.*\n")
+    # How often the run limit fires on runs that the ensemble calls stationary.
+    n_runs, over3, over4 = 0, 0, 0
+    for (n, pname), per_start in verdicts.items():
+        for start, (agg, md, lay, nseeds, ws) in per_start.items():
+            if not (math.isfinite(md) and md <= 3.0 and lay == 0):
+                continue
+            for x in ws:
+                if math.isfinite(x["max_drift"]):
+                    n_runs += 1
+                    over3 += x["max_drift"] > 3.0
+                    over4 += x["max_drift"] > 4.0
+    w("## The drift limit of a single run\n")
+    w(f"Of the {n_runs} run windows above whose start is stationary as a whole (drift of the mean at most 3) "
+      f"and disordered, {over3} have a largest |drift| of the four quantities above 3 and {over4} above 4. "
+      "`sphshear run` therefore warns above 4 (`kDriftLimit`, docs/physics.md §8).\n")
+    w(CONCLUSION_HEADER)
+    w(conclusions(verdicts, runs, names))
+    text = "\n".join(out) + "\n"
+    with open(args.doc, "w") as f:
+        f.write(text)
+    print(f"[study] wrote {args.doc} and {len(figs)} figures", flush=True)
+
+
+STUDY_TEXT = """The question: the sweep measures each class of the paper's Table 1 from one packed start. At low Mach
+number, seeds of one class were seen to differ by many times their stated errors and to settle on different
+branches. This study shears classes spanning high, middle and low P_tot/Σ_stiff from six kinds of start with
+five seeds each, stores the structure of the state every 5 strain units (docs/physics.md §11: layer order ψ of
+planes of constant x and the global bond order Q6; a run is *layered* when ψ ≥ 0.5 over the window), and
+compares the protocols that a study could use.
+"""
+
+CONCLUSION_HEADER = "## Conclusions\n"
+
+
+def conclusions(verdicts, runs, names):
+    """Data-driven statements: for each class and protocol, which starts give stationary (max drift <= 3),
+    seed-independent (spread <= 3 in S_diss and P_tot) and layer-free states, and whether the starts agree."""
+    lines = []
+    for (n, pname), per_start in verdicts.items():
+        good = []
+        for start, (agg, md, lay, nseeds, ws) in per_start.items():
+            if nseeds < 2:
+                continue
+            stationary = math.isfinite(md) and md <= 3.0
+            seed_indep = all(math.isfinite(agg[q][2]) and agg[q][2] <= 3.0 for q in ("S_diss", "P_tot"))
+            if stationary and seed_indep and lay == 0:
+                good.append(start)
+        d = {s: per_start[s][0]["S_diss"] for s in good}
+        if len(good) >= 2:
+            vals = [d[s][0] for s in good]
+            errs = [d[s][1] for s in good]
+            spread = (max(vals) - min(vals)) / max(1e-300, math.sqrt(max(errs) ** 2 + min(errs) ** 2))
+            agree = f"their S_diss/Σ_shear − 1 span {min(vals) - 1:+.4f} .. {max(vals) - 1:+.4f} " \
+                    f"({spread:.1f} combined standard errors)"
+        else:
+            agree = ""
+        lines.append(f"- Class {n}, {pname}: starts with stationary, seed-independent, disordered states: "
+                     f"{', '.join(good) if good else 'none'}" + (f"; {agree}" if agree else "") + ".")
+    return "\n".join(lines) + "\n"
