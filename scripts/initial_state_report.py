@@ -128,9 +128,15 @@ class Run:
             self.s = float(f["parameters"].attrs["s"])
             self.total = float(f["parameters"].attrs["total_strain"])
             self.packing = {k: f["packing"].attrs[k] for k in f["packing"].attrs}
+            self.reached = float(self.strain[-1]) if len(self.strain) else 0.0
 
     def window(self, lo, hi):
-        """Mean, error and drift of each quantity over strain [lo, hi], and the mean layer order and Q6."""
+        """Mean, error and drift of each quantity over strain [lo, hi], and the mean layer order and Q6 (NaN
+        for a window beyond the strain the run reached)."""
+        if hi > self.reached * (1 + 1e-9):
+            nan = (math.nan, math.nan, math.nan)
+            return {**{q: nan for q in QUANTITIES}, "layer": math.nan, "Q6": math.nan, "max_drift": math.nan,
+                    "series": {q: np.array([]) for q in QUANTITIES}}
         sel = (self.strain >= lo * (1 - 1e-12)) & (self.strain <= hi * (1 + 1e-12))
         out = {}
         for q in QUANTITIES:
@@ -201,7 +207,9 @@ def load(args):
                     status = status.decode() if isinstance(status, bytes) else str(status)
             except OSError:  # locked: a run still writing it
                 continue
-            if status != "complete":
+            # Complete runs, and runs stopped by a signal: those hold every sample up to where they were
+            # stopped, and count up to that strain (Run.reached).
+            if status != "complete" and not status.startswith("failed: interrupted"):
                 continue
             runs[(name, start, seed)] = Run(path, args.exe)
     return runs
@@ -219,6 +227,7 @@ def figures(runs, figdir):
     # S_diss/Sigma_shear - 1 and the layer order against strain, one column per class.
     fig, axes = plt.subplots(3, len(names), figsize=(3.6 * len(names), 8.4), squeeze=False, sharex="col")
     for c, name in enumerate(names):
+        late = {0: [], 1: []}  # values after strain 10, for the y limits (the first windows can be far off)
         for (n, start, seed), r in sorted(runs.items()):
             if n != name:
                 continue
@@ -230,10 +239,17 @@ def figures(runs, figdir):
                 mids.append(lo + width / 2)
                 dv.append(np.mean(r.series["S_diss"][sel]) - 1.0)
                 pv.append(np.mean(r.series["S_pot"][sel]))
+            late[0] += [v for m, v in zip(mids, dv) if m > 10]
+            late[1] += [v for m, v in zip(mids, pv) if m > 10]
             kw = dict(color=colours[start], lw=0.9, alpha=0.8, label=start if seed == 1 else None)
             axes[0][c].plot(mids, dv, **kw)
             axes[1][c].plot(mids, pv, **kw)
             axes[2][c].plot(r.s_strain, r.layer, marker=".", ms=3, **kw)
+        for row in (0, 1):
+            if late[row]:
+                lo, hi = min(late[row] + [0.0]), max(late[row] + [0.0])
+                pad = 0.1 * (hi - lo) if hi > lo else 0.01
+                axes[row][c].set_ylim(lo - pad, hi + pad)
         axes[0][c].set_title(f"class {name}: Re = {runs_any(runs, name).Re:.3g}, Ma = {runs_any(runs, name).Ma:.3g}",
                              fontsize=9)
         axes[0][c].axhline(0.0, color="grey", lw=0.5)
@@ -374,7 +390,9 @@ def report(args):
                 rs = [r for k, r in sorted(runs.items()) if k[0] == n and k[1] == start]
                 if not rs:
                     continue
-                ws = [r.window(lo, hi) for r in rs]
+                ws = [x for x in (r.window(lo, hi) for r in rs) if math.isfinite(x["S_diss"][0])]
+                if not ws:
+                    continue
                 agg = {}
                 for q in QUANTITIES:
                     agg[q] = mean_over_seeds([x[q][0] for x in ws], [x[q][1] for x in ws])
@@ -417,12 +435,42 @@ def report(args):
                 continue
             cells = []
             for a in edges[:-1]:
-                ws = [r.window(a, a + 25.0) for r in rs]
+                ws = [x for x in (r.window(a, a + 25.0) for r in rs) if math.isfinite(x["S_diss"][0])]
+                if not ws:
+                    cells.append("–")
+                    continue
                 d = np.mean([x["S_diss"][0] for x in ws]) - 1.0
                 lay = np.mean([x["layer"] for x in ws])
-                cells.append(f"{d:+.4f} ({lay:.2f})")
+                cells.append(f"{d:+.4f} ({lay:.2f})" + (f" [{len(ws)}]" if len(ws) < len(rs) else ""))
             w(f"| {start} | " + " | ".join(cells) + " |")
         w("")
+    # Branches: the runs of a class grouped by their arrangement over a window.
+    w("## The branches\n")
+    w("All runs of a class, every start, grouped by the arrangement over the window (layered: layer order "
+      "at least 0.5), each group combined by `mean_over_seeds`; the layer order separates the groups, Q6 is "
+      "given beside it.\n")
+    w("| class | window | arrangement | runs | S_diss/Σ_shear − 1 | S_pot/Σ_shear | S_kin/Σ_shear | P_tot/Σ_stiff | "
+      "layer order | Q6 |")
+    w("|---|---|---|---|---|---|---|---|---|---|")
+    for n in names:
+        strain = study.CLASSES[n]["strain"]
+        for lo, hi in sorted({(25.0, 50.0), (strain - 25.0, strain)}):
+            groups = {}
+            for k, r in runs.items():
+                if k[0] != n:
+                    continue
+                x = r.window(lo, hi)
+                if math.isfinite(x["S_diss"][0]):
+                    groups.setdefault(arrangement(x["layer"]), []).append(x)
+            for arr in ("layered", "disordered"):
+                xs = groups.get(arr, [])
+                if not xs:
+                    continue
+                agg = {q: mean_over_seeds([x[q][0] for x in xs], [x[q][1] for x in xs]) for q in QUANTITIES}
+                w(f"| {n} | {lo:g}..{hi:g} | {arr} | {len(xs)} | {pm(agg['S_diss'][0] - 1, agg['S_diss'][1])} | "
+                  f"{pm(*agg['S_pot'][:2])} | {pm(*agg['S_kin'][:2])} | {pm(*agg['P_tot'][:2])} | "
+                  f"{np.mean([x['layer'] for x in xs]):.3f} | {np.mean([x['Q6'] for x in xs]):.3f} |")
+    w("")
     # Figures.
     w("## Figures\n")
     for path in figs:
@@ -440,7 +488,7 @@ def report(args):
     n_runs, over3, over4 = 0, 0, 0
     for (n, pname), per_start in verdicts.items():
         for start, (agg, md, lay, nseeds, ws) in per_start.items():
-            if not (math.isfinite(md) and md <= 3.0 and lay == 0):
+            if not (math.isfinite(md) and md <= DRIFT_LIMIT and lay == 0):
                 continue
             for x in ws:
                 if math.isfinite(x["max_drift"]):
@@ -448,7 +496,7 @@ def report(args):
                     over3 += x["max_drift"] > 3.0
                     over4 += x["max_drift"] > 4.0
     w("## The drift limit of a single run\n")
-    w(f"Of the {n_runs} run windows above whose start is stationary as a whole (drift of the mean at most 3) "
+    w(f"Of the {n_runs} run windows above whose start is stationary as a whole (drift of the mean at most 4) "
       f"and disordered, {over3} have a largest |drift| of the four quantities above 3 and {over4} above 4. "
       "`sphshear run` therefore warns above 4 (`kDriftLimit`, docs/physics.md §8).\n")
     w(CONCLUSION_HEADER)
@@ -479,7 +527,7 @@ def conclusions(verdicts, runs, names):
         for start, (agg, md, lay, nseeds, ws) in per_start.items():
             if nseeds < 2:
                 continue
-            stationary = math.isfinite(md) and md <= 3.0
+            stationary = math.isfinite(md) and md <= DRIFT_LIMIT
             seed_indep = all(math.isfinite(agg[q][2]) and agg[q][2] <= 3.0 for q in ("S_diss", "P_tot"))
             if stationary and seed_indep and lay == 0:
                 good.append(start)
@@ -492,6 +540,72 @@ def conclusions(verdicts, runs, names):
                     f"({spread:.1f} combined standard errors)"
         else:
             agree = ""
+        calib = ""
+        if "random" in per_start:
+            agg = per_start["random"][0]
+            dv, de = agg["S_diss"][0] - 1.0, agg["S_diss"][1]
+            calib = (f" Random start: S_diss/Σ_shear − 1 = {dv:+.4f} ± {de:.4f} at P_tot/Σ_stiff = "
+                     f"{agg['P_tot'][0]:.3g}, {'within' if abs(dv) <= XI_TARGET else 'outside'} 0.5 % of Σ_shear.")
         lines.append(f"- Class {n}, {pname}: starts with stationary, seed-independent, disordered states: "
-                     f"{', '.join(good) if good else 'none'}" + (f"; {agree}" if agree else "") + ".")
+                     f"{', '.join(good) if good else 'none'}" + (f"; {agree}" if agree else "") + "." + calib)
+    # The protocol: the cheapest one under which the random start is good in every class studied.
+    def good(n, pname, start):
+        per_start = verdicts.get((n, pname), {})
+        if start not in per_start:
+            return False
+        agg, md, lay, nseeds, ws = per_start[start]
+        return (nseeds >= 2 and math.isfinite(md) and md <= DRIFT_LIMIT and lay == 0
+                and all(math.isfinite(agg[q][2]) and agg[q][2] <= 3.0 for q in ("S_diss", "P_tot")))
+    def agreement(pname):
+        """How far the random start's S_diss and P_tot lie from those of the other good starts, in combined
+        standard errors (the largest over classes and starts)."""
+        worst, others = 0.0, 0
+        for n in names:
+            per_start = verdicts.get((n, pname), {})
+            if "random" not in per_start:
+                continue
+            ra = per_start["random"][0]
+            for start in per_start:
+                if start == "random" or not good(n, pname, start):
+                    continue
+                others += 1
+                oa = per_start[start][0]
+                for q in ("S_diss", "P_tot"):
+                    err = math.hypot(ra[q][1], oa[q][1])
+                    if err > 0:
+                        worst = max(worst, abs(ra[q][0] - oa[q][0]) / err)
+        if not others:
+            return ""
+        return (f"; its S_diss and P_tot lie within {worst:.1f} combined standard errors of those of the "
+                f"{others} other (class, start) pairs that are good under the same protocol")
+
+    chosen = None
+    for pname, pre, T in PROTOCOLS:
+        if all(good(n, pname, "random") for n in names if (n, pname) in verdicts):
+            chosen = (pname, pre, T)
+            break
+    lines.append("")
+    lines.append("**Protocol.** " + (
+        f"The random start with the protocol '{chosen[0]}' gives, in every class studied, a state that is "
+        "disordered from the start, stationary over the window (the drift of the mean over seeds at most 4) "
+        "and the same for every seed (spread of S_diss and P_tot at most 3)" + agreement(chosen[0]) + ". "
+        "It is the protocol of the embedded "
+        "default and of inputs/paper-table1.toml (`packing.start = \"random\"`"
+        + (f", `shear.pre_strain = {chosen[1]:g}`" if chosen[1] > 0 else ", no pre-shear") + ")."
+        if chosen else
+        "No protocol studied gives good states from the random start in every class; see the classes above."))
+    if chosen:
+        low = []
+        for n in names:
+            per_start = verdicts.get((n, chosen[0]), {})
+            if "random" not in per_start:
+                continue
+            agg = per_start["random"][0]
+            low.append((n, agg["P_tot"][0], agg["S_diss"][0] - 1.0, agg["S_diss"][1]))
+        lines.append("")
+        lines.append("**The paper's calibration** (S_diss within 0.5 % of Σ_shear below P_tot/Σ_stiff ≈ 1e-3 with "
+                     "xi = 23.9), under that protocol: " + "; ".join(
+                         f"class {n}: P_tot/Σ_stiff = {p:.3g}, S_diss/Σ_shear − 1 = {d:+.4f} ± {e:.4f} "
+                         f"({'within' if abs(d) <= XI_TARGET else 'outside'} 0.5 %"
+                         f"{', below 1e-3' if p < 1e-3 else ', above 1e-3'})" for n, p, d, e in low) + ".")
     return "\n".join(lines) + "\n"

@@ -35,7 +35,8 @@ CLASSES = {
     # Re = 0.01, Ma = 0.00598: middle-high (~1e-2), another Re.
     "D": dict(spacing=1e-4, shear_rate=100.0, eta0=0.1, B=4e2, strain=50.0, sweep_class=2),
     # Re = 0.1, Ma = 0.000598: low (~1e-4).
-    "C": dict(spacing=1e-4, shear_rate=1000.0, eta0=0.1, B=4e6, strain=100.0, sweep_class=4),
+    "C": dict(spacing=1e-4, shear_rate=1000.0, eta0=0.1, B=4e6, strain=100.0, sweep_class=4,
+              long_starts={"lattice-0.2": 200.0, "random": 200.0}),
 }
 # Starts: (name, packing.start, packing.perturbation); the perfect lattice is deterministic (one run).
 STARTS = [

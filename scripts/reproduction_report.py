@@ -112,14 +112,24 @@ def main():
     # ---- Per-class table ----
     w("## Classes")
     w("")
-    w("| class | Re | Ma | P_tot/Σ_stiff | ρ/ρ0 − 1 | S_diss/Σ_shear − 1 | S_kin/Σ_shear | S_pot/P_tot | Ma/Re^½ |")
-    w("|---|---|---|---|---|---|---|---|---|")
+    seeds = "seeds" in pts
+    if seeds:
+        w("Each class is the mean over its seeds (`packing.seed`); its standard errors include the spread between "
+          "seeds (docs/analysis.md). spread: the S_diss standard deviation between seeds over their rms "
+          "within-run error (about 1 when the seeds differ by time-averaging noise only). drift: the largest "
+          "\\|drift\\| of the class's runs in combined standard errors (above 4: not stationary).")
+        w("")
+    w("| class | Re | Ma | P_tot/Σ_stiff | ρ/ρ0 − 1 | S_diss/Σ_shear − 1 | S_kin/Σ_shear | S_pot/P_tot | Ma/Re^½ |"
+      + (" seeds | spread | drift |" if seeds else ""))
+    w("|---|---|---|---|---|---|---|---|---|" + ("---|---|---|" if seeds else ""))
     order = np.argsort(pts["x19"])
     for i in order:
         w(f"| {int(pts['class_id'][i])} | {fmt(pts['Re'][i])} | {fmt(pts['Ma'][i])} | "
           f"{pm(pts['P_norm'][i], pts['P_norm_stderr'][i])} | {pm(pts['rho_dev'][i], pts['rho_dev_stderr'][i])} | "
           f"{pm(pts['diss_dev'][i], pts['diss_dev_stderr'][i])} | {pm(pts['kin'][i], pts['kin_stderr'][i])} | "
-          f"{pm(pts['pot_ratio'][i], pts['pot_ratio_stderr'][i])} | {fmt(pts['x19'][i])} |")
+          f"{pm(pts['pot_ratio'][i], pts['pot_ratio_stderr'][i])} | {fmt(pts['x19'][i])} |"
+          + (f" {int(pts['seeds'][i])} | {fmt(pts['diss_spread'][i], 2)} | {fmt(pts['max_abs_drift'][i], 2)} |"
+             if seeds else ""))
     w("")
 
     # ---- Fits ----

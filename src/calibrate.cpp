@@ -112,7 +112,6 @@ Config calibration_base(const CalibrateOptions& o) {
       throw ConfigError(fmt::format("--set {}: use --h-over-s to choose h/s", item));
   }
   Config c = default_config();
-  c.packing.perturbation = 0.2;  // a perfect lattice stays a lattice and measures no implicit viscosity
   apply_overrides(c, o.overrides);
   c.particles.h_over_s = o.h_over_s;
   if (!std::isnan(o.total_strain)) c.shear.total_strain = o.total_strain;
@@ -180,9 +179,13 @@ void fit_calibration(Calibration& cal) {
                                        "pressure, left from the packed state's resting pressure (docs/physics.md, "
                                        "note 9), not the shear-induced pressure of the paper's regime",
                                        limit, n_negative, negative));
-  if (cal.base.packing.perturbation == 0.0)
-    cal.warnings.push_back("packing.perturbation = 0: a perfect lattice stays a lattice and measures no implicit "
-                           "viscosity (docs/physics.md, note 8)");
+  if (cal.base.packing.start == "lattice" && cal.base.packing.perturbation == 0.0)
+    cal.warnings.push_back("packing.start = \"lattice\" with packing.perturbation = 0: a perfect lattice stays a "
+                           "lattice and measures no implicit viscosity (docs/physics.md, note 8)");
+  else if (cal.base.packing.start == "lattice")
+    cal.warnings.push_back("packing.start = \"lattice\": a perturbed lattice packs back close to a crystal, and "
+                           "the sheared state remembers it (docs/initial-state.md); the default random start "
+                           "does not");
   const std::set<double> distinct(x.begin(), x.end());
   if (distinct.size() < 2) {
     cal.warnings.push_back(fmt::format("{} usable member(s) at {} distinct xi: no line can be fitted", x.size(),
@@ -300,9 +303,12 @@ std::string format_calibration(const Calibration& c) {
   std::ostringstream out;
   const Config& b = c.base;
   out << fmt::format("sphshear calibrate: xi for S_diss/Sigma_shear = 1 at h/s = {:g}\n", b.particles.h_over_s);
-  out << fmt::format("  case: embedded default input, packing.perturbation = {:g}{}; Re = {:.4g}, Ma = {:.4g}, "
+  out << fmt::format("  case: embedded default input, packing.start = {}{}{}; Re = {:.4g}, Ma = {:.4g}, "
                      "N = {}, total strain {:g}\n",
-                     b.packing.perturbation, overrides_text(c.options.overrides), c.Re, c.Ma,
+                     b.packing.start,
+                     b.packing.start == "lattice" ? fmt::format(" (perturbation {:g})", b.packing.perturbation)
+                                                  : std::string(),
+                     overrides_text(c.options.overrides), c.Re, c.Ma,
                      b.particles.n_per_side * b.particles.n_per_side * b.particles.n_per_side, b.shear.total_strain);
   out << fmt::format("  {:>10} {:>6} {:>26} {:>24} {:>14} {:>7}  {}\n", "xi", "seed", "r = S_diss/Sigma_shear",
                      "P_tot/Sigma_stiff", "resting P/Sst", "steps", "run file");

@@ -32,7 +32,7 @@ struct ShearConfig {
   double pre_strain = 0.0;     // strain run first and discarded (not averaged) before the measured run
 };
 struct PackingConfig {
-  std::string start = "lattice";  // "lattice" (simple cubic, perturbed by `perturbation`) or "random" (uniform)
+  std::string start = "random";  // "random" (uniform positions) or "lattice" (simple cubic, perturbed by `perturbation`)
   double perturbation = 0.0;
   std::int64_t seed = 1;
   double tolerance = 1.0e-10;

@@ -342,8 +342,8 @@ void write_sweep_file(const std::string& path, const SweepSpec& spec, const Swee
     std::vector<std::vector<double>> cval(nq, std::vector<double>(nc, NAN)), cerr(nq, std::vector<double>(nc, NAN)),
         cspread(nq, std::vector<double>(nc, NAN));
     // Per seed: (class, seed index) row-major, nc x ns.
-    std::vector<std::int64_t> sseed(nc * ns, -1), sstatus(nc * ns, 0);
-    std::vector<double> sdrift(nc * ns, NAN);
+    std::vector<std::int64_t> sseed(nc * ns, -1), sstatus(nc * ns, 0), sarr(nc * ns, 0);
+    std::vector<double> sdrift(nc * ns, NAN), slayer(nc * ns, NAN), sQ6(nc * ns, NAN);
     std::vector<std::vector<double>> sval(nq, std::vector<double>(nc * ns, NAN)),
         serr(nq, std::vector<double>(nc * ns, NAN));
     std::vector<std::vector<std::string>> crun(nc, std::vector<std::string>(ns));
@@ -375,6 +375,10 @@ void write_sweep_file(const std::string& path, const SweepSpec& spec, const Swee
       if (!done) continue;
       const NormalisedResults n = normalise(j.results, derive(j.config), j.config);
       sdrift[q] = j.results.max_abs_drift;
+      slayer[q] = j.results.layer_order;
+      sQ6[q] = j.results.Q6_global;
+      // Arrangement codes as in analysis.hpp: 0 unknown, 1 disordered, 2 layered.
+      sarr[q] = j.results.arrangement == "layered" ? 2 : (j.results.arrangement == "disordered" ? 1 : 0);
       for (int k = 0; k < nq; ++k) {
         sval[k][q] = n.value[k];
         serr[k][q] = n.stderr_[k];
@@ -423,6 +427,9 @@ void write_sweep_file(const std::string& path, const SweepSpec& spec, const Swee
     sg.write_dataset("seed", sseed, {nc, ns});
     sg.write_dataset("status", sstatus, {nc, ns});
     sg.write_dataset("max_abs_drift", sdrift, {nc, ns});
+    sg.write_dataset("layer_order", slayer, {nc, ns});
+    sg.write_dataset("Q6_global", sQ6, {nc, ns});
+    sg.write_dataset("arrangement", sarr, {nc, ns});
     for (int k = 0; k < nq; ++k) {
       sg.write_dataset(NormalisedResults::names[k], sval[k], {nc, ns});
       sg.write_dataset(std::string(NormalisedResults::names[k]) + "_stderr", serr[k], {nc, ns});

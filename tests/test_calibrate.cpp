@@ -157,7 +157,8 @@ TEST(CalibrateOptions, MembersFollowTheDesign) {
   for (std::size_t k = 0; k < m.size(); ++k) {
     EXPECT_NEAR(m[k].fluid.xi, xi[k], 1e-12);
     EXPECT_EQ(m[k].packing.seed, 5 + static_cast<int>(k % 2));
-    EXPECT_EQ(m[k].packing.perturbation, 0.2);
+    EXPECT_EQ(m[k].packing.start, "random");  // the default protocol (docs/initial-state.md)
+    EXPECT_EQ(m[k].packing.perturbation, 0.0);
     EXPECT_EQ(m[k].particles.h_over_s, 1.2);
     EXPECT_EQ(m[k].shear.total_strain, 3.0);
     EXPECT_EQ(m[k].fluid.B, 4e4);
@@ -202,6 +203,9 @@ TEST(CalibrateRun, TinyEndToEnd) {
   sph::CalibrateOptions o;
   o.seeds = 1;
   o.total_strain = 0.5;
+  // A lattice perturbed by 0.2 packs in a few thousand steps, the random start in about 15 000: the test is
+  // about the calibration's mechanics, not its start.
+  o.overrides = {"packing.start=lattice", "packing.perturbation=0.2"};
   o.out_dir = (dir / "runs").string();
   std::ostringstream log;
   o.run.progress = sph::ProgressMode::None;

@@ -443,6 +443,7 @@ TEST(ConfigToToml, AwkwardDoublesRoundTripExactly) {
   c.fluid.epsilon = 1e-300;
   c.shear.shear_rate = 5e-324;  // smallest subnormal
   c.shear.total_strain = 123456.78901234567;
+  c.packing.start = "lattice";
   c.packing.perturbation = 1.0 / 3.0;
   c.packing.seed = 9007199254740993;  // 2^53 + 1: exact as an integer, not as a double
   c.packing.tolerance = 1e-16;

@@ -626,6 +626,7 @@ TEST(RunEnsemble, MembersWriteTheirOwnFilesAndFailAlone) {
   std::vector<sph::Config> configs;
   for (int k = 0; k < 3; ++k) {
     sph::Config c = sph::default_config();
+    c.packing.start = "lattice";  // the perfect lattice needs no packing
     c.shear.total_strain = 0.5 + 0.25 * k;  // 100, 150, 200 steps: members finish at different times
     c.fluid.B = 400.0 * (k + 1);
     c.output.file = (dir / ("m" + std::to_string(k) + ".h5")).string();

@@ -112,16 +112,19 @@ TEST(Drift, ResultsCarryTheDriftOfEachQuantityAndItsLargest) {
 
 TEST(Config, PackingStartAndPreStrain) {
   sph::Config c = sph::default_config();
-  EXPECT_EQ(c.packing.start, "lattice");
+  EXPECT_EQ(c.packing.start, "random");  // the protocol of docs/initial-state.md
   EXPECT_EQ(c.shear.pre_strain, 0.0);
   const std::int64_t n = sph::derive(c).n_steps;
-  sph::apply_overrides(c, {"shear.pre_strain=25", "packing.start=random"});
+  sph::apply_overrides(c, {"shear.pre_strain=25"});
   sph::validate(c);
   // The pre-shear adds its steps: strain 25 + 50 at the same dt.
   EXPECT_EQ(sph::derive(c).n_steps, n + n / 2);
   // A random start has no lattice to perturb.
   c.packing.perturbation = 0.2;
   EXPECT_THROW(sph::validate(c), sph::ConfigError);
+  c.packing.start = "lattice";
+  sph::validate(c);  // the lattice takes a perturbation
+  c.packing.start = "random";
   c.packing.perturbation = 0.0;
   c.packing.start = "hexagonal";
   try {
@@ -144,6 +147,7 @@ TEST(History, PreShearIsDiscardedAndTheWindowIsTheMeasuredRunsSecondHalf) {
   // The same trajectory with and without a pre-shear: the run with pre_strain P and total strain T averages
   // over [P + T/2, P + T], and its samples up to strain P + T are those of a run of total strain P + T.
   sph::Config c = sph::default_config();
+  c.packing.start = "lattice";  // packs in a few thousand steps
   c.packing.perturbation = 0.2;
   c.shear.total_strain = 2.0;
   c.shear.pre_strain = 1.0;
@@ -211,7 +215,7 @@ TEST(Sweep, SeedsAreADimensionWithErrorsThatIncludeTheirSpread) {
       "[sweep]\nname='seeds'\noutput_dir='" + dir + "'\nseeds=3\ndefault_tier='test'\n"
       "[grid]\nspacing=[1e-4, 1e-3]\nshear_rate=[10.0, 1000.0]\neta0=[0.1]\nB=[400.0, 4e4]\n"
       "[tiers]\ntest=400\n"
-      "[base.shear]\ntotal_strain=0.05\n[base.packing]\nperturbation=0.05\nseed=4\n[base.output]\nsample_every=2\n";
+      "[base.shear]\ntotal_strain=0.05\n[base.packing]\nstart='lattice'\nperturbation=0.05\nseed=4\n[base.output]\nsample_every=2\n";
   const sph::SweepSpec spec = sph::parse_sweep_spec(text, "seeds.toml", ".");
   EXPECT_EQ(spec.seeds, 3);
   const sph::SweepPlan plan = sph::plan_sweep(spec, "");
@@ -279,9 +283,88 @@ TEST(Sweep, SeedsAreADimensionWithErrorsThatIncludeTheirSpread) {
     EXPECT_NEAR(q.diss_dev + 1.0, cval[q.class_id], 1e-14);
     EXPECT_NEAR(q.diss_dev_stderr, cerr[q.class_id], 1e-14 * cerr[q.class_id]);
   }
+  // Every run took structure samples: its arrangement is known (1 disordered or 2 layered).
+  const auto arr = f.open_dataset("classes/seeds/arrangement").read_int64s();
+  for (std::size_t c = 0; c < nc; ++c) {
+    if (status[c] != 2) continue;
+    for (std::size_t k = 0; k < 3; ++k) {
+      EXPECT_TRUE(arr[3 * c + k] == 1 || arr[3 * c + k] == 2) << c << " " << k;
+    }
+  }
   // A second start keeps all nine runs.
   const sph::SweepOutcome again = sph::run_sweep(spec, options);
   EXPECT_EQ(again.runs_reused, 9);
+}
+
+TEST(Analysis, ClassesOnTwoBranchesAreSplitAndCanBeFittedApart) {
+  // A sweep file written by hand: two classes of three seeds; in class 0 seed 1 is layered and seeds 2 and 3
+  // disordered, class 1 is disordered throughout.
+  const std::string path = (fs::temp_directory_path() / "sphshear-tests" / "branches-sweep.h5").string();
+  fs::create_directories(fs::path(path).parent_path());
+  const char* names[8] = {"S_kin_over_Sigma_shear", "S_pot_over_Sigma_shear", "S_diss_over_Sigma_shear",
+                          "S_tot_over_Sigma_shear", "P_tot_over_Sigma_stiff", "rho_over_rho0",
+                          "P_eos_over_Sigma_stiff", "I"};
+  // Per seed (class-major): S_diss/Sigma_shear and P_tot/Sigma_stiff; the other results are fixed.
+  const std::vector<double> diss = {0.953, 1.003, 1.005, 0.990, 0.991, 0.989};
+  const std::vector<double> ptot = {1e-4, 4.5e-4, 4.6e-4, 3e-3, 3.1e-3, 2.9e-3};
+  {
+    sph::h5::File f = sph::h5::File::create(path);
+    f.write_attribute("schema", std::string("sphshear-sweep/1"));
+    sph::h5::Group g = f.create_group("classes");
+    g.write_dataset("status", std::vector<std::int64_t>{2, 2}, {2});
+    g.write_dataset("Re", std::vector<double>{0.1, 0.1}, {2});
+    g.write_dataset("Ma", std::vector<double>{6e-4, 6e-3}, {2});
+    sph::h5::Group sg = g.create_group("seeds");
+    sg.write_dataset("status", std::vector<std::int64_t>(6, 2), {2, 3});
+    sg.write_dataset("seed", std::vector<std::int64_t>{1, 2, 3, 1, 2, 3}, {2, 3});
+    sg.write_dataset("max_abs_drift", std::vector<double>{1.0, 2.0, 0.5, 0.7, 5.5, 1.2}, {2, 3});
+    sg.write_dataset("arrangement", std::vector<std::int64_t>{2, 1, 1, 1, 1, 1}, {2, 3});
+    for (int k = 0; k < 8; ++k) {
+      std::vector<double> v(6, 0.5), e(6, 0.001);
+      if (k == 2) v = diss;
+      if (k == 4) v = ptot;
+      if (k == 5) v = std::vector<double>(6, 1.0001);
+      sg.write_dataset(names[k], v, {2, 3});
+      sg.write_dataset(std::string(names[k]) + "_stderr", e, {2, 3});
+    }
+  }
+  const sph::SweepPoints all = sph::load_sweep_points(path);
+  ASSERT_EQ(all.classes.size(), 2u);
+  ASSERT_EQ(all.seeds.size(), 6u);
+  EXPECT_EQ(all.classes[0].arrangement, sph::Arrangement::Unknown);  // its seeds disagree
+  EXPECT_EQ(all.classes[1].arrangement, sph::Arrangement::Disordered);
+  EXPECT_NEAR(all.classes[0].diss_dev, (0.953 + 1.003 + 1.005) / 3.0 - 1.0, 1e-15);
+  EXPECT_DOUBLE_EQ(all.classes[1].max_abs_drift, 5.5);
+  const sph::Analysis a = sph::analyze_sweep_points(all);
+  ASSERT_EQ(a.branches.size(), 1u);
+  const sph::BranchSplit& b = a.branches[0];
+  EXPECT_EQ(b.class_id, 0);
+  ASSERT_EQ(b.branches.size(), 2u);
+  // std::map order: disordered (1) before layered (2).
+  EXPECT_EQ(b.branches[0].arrangement, sph::Arrangement::Disordered);
+  EXPECT_EQ(b.branches[0].seeds, 2);
+  EXPECT_EQ(b.members[0], (std::vector<std::int64_t>{2, 3}));
+  EXPECT_NEAR(b.branches[0].diss_dev, 0.004, 1e-15);
+  EXPECT_EQ(b.branches[1].arrangement, sph::Arrangement::Layered);
+  EXPECT_EQ(b.branches[1].seeds, 1);
+  EXPECT_NEAR(b.branches[1].diss_dev, -0.047, 1e-15);
+  // Class 1 drifts beyond the limit: the analysis says so.
+  bool flagged = false;
+  for (const std::string& n : a.notes) flagged = flagged || n.find("class 1: a run drifts") != std::string::npos;
+  EXPECT_TRUE(flagged);
+  const std::string report = sph::format_analysis_report(a, path);
+  EXPECT_NE(report.find("## Classes on two branches"), std::string::npos);
+  // Fits of one branch: the disordered one keeps both classes (class 0 with seeds 2 and 3), the layered one
+  // only class 0.
+  const sph::SweepPoints dis = sph::load_sweep_points(path, sph::Arrangement::Disordered);
+  ASSERT_EQ(dis.classes.size(), 2u);
+  EXPECT_EQ(dis.classes[0].seeds, 2);
+  EXPECT_NEAR(dis.classes[0].P_norm, 4.55e-4, 1e-15);
+  const sph::SweepPoints lay = sph::load_sweep_points(path, sph::Arrangement::Layered);
+  ASSERT_EQ(lay.classes.size(), 1u);
+  EXPECT_EQ(lay.classes[0].class_id, 0);
+  EXPECT_EQ(lay.classes[0].seeds, 1);
+  EXPECT_DOUBLE_EQ(lay.classes[0].diss_dev_stderr, 0.001);
 }
 
 }  // namespace

@@ -11,6 +11,7 @@ namespace {
 
 TEST(LongPhysics, PackedDefaultCaseToStrain50) {
   sph::Config c = sph::default_config();
+  c.packing.start = "lattice";
   c.packing.perturbation = 0.2;
   sph::RunOptions options;
   options.progress = sph::ProgressMode::None;

@@ -19,9 +19,12 @@ std::string temp_file(const std::string& name) {
   return (dir / name).string();
 }
 
-TEST(Run, EmbeddedDefaultToStrain50) {
+TEST(Run, EmbeddedDefaultFromThePerfectLatticeToStrain50) {
+  // The embedded default case from the perfect lattice (packing.start = "lattice", perturbation 0), which
+  // the shear keeps a lattice: the reference state of no implicit viscosity.
   sph::Config c = sph::default_config();
-  c.output.file = temp_file("default.h5");
+  c.packing.start = "lattice";
+  c.output.file = temp_file("default-lattice.h5");
   sph::RunOptions options;
   options.progress = sph::ProgressMode::None;
   const sph::RunSummary r = sph::run_case_default(c, options);
@@ -71,6 +74,46 @@ TEST(Run, EmbeddedDefaultToStrain50) {
   this->RecordProperty("microseconds_per_step", std::to_string(r.microseconds_per_step));
 }
 
+TEST(Run, EmbeddedDefaultMeasuresImplicitViscosities) {
+  // The embedded default as README's main job runs it: packed random start, strain 50. The initial-state
+  // study (docs/initial-state.md, class A, random start, seeds 1-5, window 25..50) measured S_diss/Sigma_shear
+  // - 1 from -0.0574 to -0.0524, S_pot/Sigma_shear 0.0507-0.0541, S_kin/Sigma_shear 9.0e-5-1.0e-4 and
+  // P_tot/Sigma_stiff 0.0284-0.0290, all stationary and disordered. The bounds below are those ranges widened
+  // by five of the runs' standard errors (about 0.0015, 0.0008, 6e-6 and 2e-4): the run's last bits depend on
+  // its row blocks (thread count), and the sheared state is chaotic, so only its statistics are fixed.
+  sph::Config c = sph::default_config();
+  EXPECT_EQ(c.packing.start, "random");
+  c.output.file = temp_file("default-random.h5");
+  sph::RunOptions options;
+  options.progress = sph::ProgressMode::None;
+  const sph::RunSummary r = sph::run_case_default(c, options);
+  const sph::Derived& d = r.derived;
+  EXPECT_TRUE(r.packing.converged);
+  EXPECT_GT(r.packing.steps, 1000);
+  EXPECT_NEAR(r.results.S_diss.value / d.Sigma_shear - 1.0, -0.055, 0.0025 + 5 * 0.0015);
+  EXPECT_NEAR(r.results.S_pot.value / d.Sigma_shear, 0.0524, 0.0017 + 5 * 0.0008);
+  EXPECT_GT(r.results.S_kin.value / d.Sigma_shear, 9.0e-5 - 5 * 6e-6);
+  EXPECT_LT(r.results.S_kin.value / d.Sigma_shear, 1.0e-4 + 5 * 6e-6);
+  EXPECT_NEAR(r.results.P_tot.value / d.Sigma_stiff, 0.0287, 0.0003 + 5 * 2e-4);
+  // Stationary over its window, and disordered from start to end.
+  EXPECT_LE(r.results.max_abs_drift, sph::kDriftLimit);
+  EXPECT_EQ(r.results.arrangement, "disordered");
+  EXPECT_LT(r.results.layer_order, 0.2);
+  EXPECT_LT(r.results.Q6_global, 0.1);
+  EXPECT_GE(r.results.n_structure_averaged, 10);
+  const sph::StructureSeries st = sph::read_structure(c.output.file);
+  ASSERT_EQ(st.step.size(), 21u);  // the packed start and every 500 steps (20 per run)
+  EXPECT_EQ(st.step.front(), 0);
+  EXPECT_EQ(st.step.back(), 10000);
+  EXPECT_LT(st.layer_order.front(), 0.2);  // the packed random start is already disordered
+  const auto problems = sph::validate_run_file(c.output.file, true);
+  for (const auto& p : problems) ADD_FAILURE() << p;
+  const sph::Results stored = sph::read_results(c.output.file);
+  EXPECT_EQ(stored.arrangement, r.results.arrangement);
+  EXPECT_EQ(stored.S_diss.drift, r.results.S_diss.drift);
+  EXPECT_EQ(stored.layer_order, r.results.layer_order);
+}
+
 TEST(Run, StepLimitRefusesLongRunsWithAnEstimate) {
   sph::Config c = sph::default_config();
   c.run.step_limit = 5000;
@@ -95,6 +138,7 @@ TEST(Run, StepLimitRefusesLongRunsWithAnEstimate) {
 // A short run (strain 1, 200 steps) for the stop tests.
 sph::Config short_case(const std::string& file) {
   sph::Config c = sph::default_config();
+  c.packing.start = "lattice";  // the perfect lattice needs no packing: these tests are about the time loop
   c.shear.total_strain = 1.0;
   c.output.file = temp_file(file);
   return c;

@@ -53,6 +53,7 @@ RunHeader make_header() {
   RunHeader h;
   h.config.particles.n_per_side = 2;
   h.config.packing.seed = 42;
+  h.config.packing.start = "lattice";
   h.config.packing.perturbation = 0.05;
   h.derived.s = 1.0e-4;
   h.derived.h = 1.1e-4;
