@@ -309,6 +309,11 @@ def report(args):
     w(f"on {datetime.datetime.utcnow():%Y-%m-%d %H:%M} UTC from {len(runs)} run files "
       f"({', '.join(f'class {n}: {sum(1 for k in runs if k[0] == n)}' for n in names)}).\n")
     w(STUDY_TEXT)
+    missing = [n for n in study.CLASSES if n not in names]
+    if missing:
+        w("Classes of the study script without complete runs yet (not in this report): "
+          + ", ".join(f"{n} (Re = {1000.0 * study.CLASSES[n]['shear_rate'] * study.CLASSES[n]['spacing'] ** 2 / study.CLASSES[n]['eta0']:.3g})"
+                      for n in missing) + ".\n")
     # Classes.
     w("## Classes and starts\n")
     w("| class | Re | Ma | sweep class (docs/reproduction.md) | s, shear rate, eta0, B | strain run |")
@@ -316,8 +321,9 @@ def report(args):
     for n in names:
         c = study.CLASSES[n]
         r = runs_any(runs, n)
+        longer = ", ".join(f"{s} to {v:g}" for s, v in c.get("long_starts", {}).items())
         w(f"| {n} | {r.Re:.3g} | {r.Ma:.3g} | {c['sweep_class']} | {c['spacing']:g} m, {c['shear_rate']:g} 1/s, "
-          f"{c['eta0']:g} Pa s, {c['B']:g} Pa | {c['strain']:g} |")
+          f"{c['eta0']:g} Pa s, {c['B']:g} Pa | {c['strain']:g}{' (' + longer + ')' if longer else ''} |")
     w("")
     w("Starts (each packed, then sheared; `packing.start`, `packing.perturbation`): the perfect lattice "
       "(deterministic, one run), the lattice perturbed by 0.05, 0.2 (the sweep's protocol until now), 0.35 "
@@ -378,7 +384,7 @@ def report(args):
       "many of the seeds are layered over the window.\n")
     verdicts = {}
     for n in names:
-        strain = study.CLASSES[n]["strain"]
+        strain = max(r.reached for k, r in runs.items() if k[0] == n)  # the longest run of the class
         for pname, pre, T in protocols_for(strain):
             lo, hi = pre + T / 2, pre + T
             w(f"### Class {n}, {pname} (window {lo:g}..{hi:g})\n")
@@ -424,7 +430,7 @@ def report(args):
     w("Mean over the seeds of each start, in windows of 25 strain units (S_diss/Σ_shear − 1 and, in brackets, "
       "the layer order).\n")
     for n in names:
-        strain = study.CLASSES[n]["strain"]
+        strain = max(r.reached for k, r in runs.items() if k[0] == n)  # the longest run of the class
         edges = np.arange(0.0, strain + 1e-9, 25.0)
         w(f"**Class {n}**\n")
         w("| start | " + " | ".join(f"{a:g}-{a + 25:g}" for a in edges[:-1]) + " |")
@@ -453,7 +459,7 @@ def report(args):
       "layer order | Q6 |")
     w("|---|---|---|---|---|---|---|---|---|---|")
     for n in names:
-        strain = study.CLASSES[n]["strain"]
+        strain = max(r.reached for k, r in runs.items() if k[0] == n)  # the longest run of the class
         for lo, hi in sorted({(25.0, 50.0), (strain - 25.0, strain)}):
             groups = {}
             for k, r in runs.items():
@@ -507,12 +513,14 @@ def report(args):
     print(f"[study] wrote {args.doc} and {len(figs)} figures", flush=True)
 
 
-STUDY_TEXT = """The question: the sweep measures each class of the paper's Table 1 from one packed start. At low Mach
-number, seeds of one class were seen to differ by many times their stated errors and to settle on different
-branches. This study shears classes spanning high, middle and low P_tot/Σ_stiff from six kinds of start with
-five seeds each, stores the structure of the state every 5 strain units (docs/physics.md §11: layer order ψ of
-planes of constant x and the global bond order Q6; a run is *layered* when ψ ≥ 0.5 over the window), and
-compares the protocols that a study could use.
+STUDY_TEXT = """A sheared SPH cell can remember the arrangement it started from: seeds of one class of Table 1 that differ
+only in their packed start can differ by many times their stated errors, and settle on different branches.
+This study shears classes spanning high, middle and low P_tot/Σ_stiff from six kinds of start, five seeds
+each, one long run per (class, start, seed), and reads every protocol a study could use off the same
+trajectories. It records the structure of the state every 5 strain units (docs/physics.md §11: the layer
+order ψ of planes of constant x, and the global bond order Q6); a run is *layered* over a window when its mean
+ψ there is at least 0.5. The run files go to `study-initial-state/` (a class's runs are one `sphshear
+ensemble`); the repository keeps only this report and its figures.
 """
 
 CONCLUSION_HEADER = "## Conclusions\n"
