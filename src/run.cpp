@@ -16,6 +16,7 @@
 #include <fmt/format.h>
 
 #include "averaging.hpp"
+#include "build_space.hpp"
 #include "run_file.hpp"
 #include "ensemble.hpp"
 #include "simulation.hpp"
@@ -578,20 +579,6 @@ std::string format_results_table(const RunSummary& r) {
   if (!r.file.empty()) out << "  run file: " << r.file << "\n";
   return out.str();
 }
-
-#if defined(SPHSHEAR_BACKEND_CUDA)
-using BuildExecutionSpace = Kokkos::Cuda;
-#elif defined(SPHSHEAR_BACKEND_HIP)
-#if KOKKOS_VERSION >= 40000
-using BuildExecutionSpace = Kokkos::HIP;
-#else
-using BuildExecutionSpace = Kokkos::Experimental::HIP;
-#endif
-#elif defined(SPHSHEAR_BACKEND_SERIAL)
-using BuildExecutionSpace = Kokkos::Serial;
-#else
-using BuildExecutionSpace = Kokkos::OpenMP;
-#endif
 
 RunSummary run_case_default(const Config& config, const RunOptions& options) {
   return run_case<BuildExecutionSpace>(config, options);

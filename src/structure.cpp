@@ -7,6 +7,7 @@
 
 #include <Kokkos_Core.hpp>
 
+#include "build_space.hpp"
 #include "pair_geometry.hpp"
 #include "sphshear_config.hpp"
 #include "structure_measure.hpp"
@@ -41,24 +42,9 @@ StructureSample measure_structure(const std::vector<double>& positions, double L
   return compute_structure(exec, box, x, s, h, opt);
 }
 
-// The execution space of the build, as src/run.cpp chooses it.
-#if defined(SPHSHEAR_BACKEND_CUDA)
-using StructureExecutionSpace = Kokkos::Cuda;
-#elif defined(SPHSHEAR_BACKEND_HIP)
-#if KOKKOS_VERSION >= 40000
-using StructureExecutionSpace = Kokkos::HIP;
-#else
-using StructureExecutionSpace = Kokkos::Experimental::HIP;
-#endif
-#elif defined(SPHSHEAR_BACKEND_SERIAL)
-using StructureExecutionSpace = Kokkos::Serial;
-#else
-using StructureExecutionSpace = Kokkos::OpenMP;
-#endif
-
 StructureSample measure_structure(const std::vector<double>& positions, double L, double lees_edwards_offset,
                                   double s, double h, const StructureOptions& opt) {
-  return measure_structure<StructureExecutionSpace>(positions, L, lees_edwards_offset, s, h, opt);
+  return measure_structure<BuildExecutionSpace>(positions, L, lees_edwards_offset, s, h, opt);
 }
 
 #ifdef KOKKOS_ENABLE_SERIAL
