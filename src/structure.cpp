@@ -10,7 +10,7 @@
 #include "build_space.hpp"
 #include "pair_geometry.hpp"
 #include "sphshear_config.hpp"
-#include "structure_measure.hpp"
+#include "structure_compute.hpp"
 #include "types.hpp"
 
 namespace sph {

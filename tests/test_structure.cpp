@@ -16,7 +16,7 @@
 #include "device_emulation.hpp"
 #include "pair_geometry.hpp"
 #include "structure.hpp"
-#include "structure_measure.hpp"
+#include "structure_compute.hpp"
 
 namespace {
 
