@@ -29,11 +29,16 @@ struct CubicSpline {
   KOKKOS_INLINE_FUNCTION static double W(double r, double h) { return W_inv(r, 1.0 / h); }
   // The same from ih = 1/h (pair loops compute it once, outside the loop).
   KOKKOS_INLINE_FUNCTION static double W_inv(double r, double ih) { return f(r * ih) * ih * ih * ih; }
-  // grad W_ij = r_ij f'(q) / (r_ij h^4): this returns the scalar f'(q) / (r h^4) that multiplies r_ij
-  // (finite as r -> 0 only because f'(0) = 0; callers never pass r = 0: the self pair is not a pair).
+  // Distances below r_floor_over_h h are taken as r_floor_over_h h in the gradient: f'(q)/q tends to
+  // -12 / (4 pi) as q -> 0, so the gradient factor stays finite (and within 1e-7 of its limit) for coincident
+  // particles, where f'(q)/q would be 0/0. Pairs of a valid state are never that close (packing refuses a
+  // collapsed start); the floor changes no bit of any pair farther apart.
+  static constexpr double r_floor_over_h = 1e-9;
+  // grad W_ij = r_ij f'(q) / (r_ij h^4): this returns the scalar f'(q) / (r h^4) that multiplies r_ij.
   KOKKOS_INLINE_FUNCTION static double grad_factor(double r, double h) {
     const double ih = 1.0 / h;
-    return df(r * ih) / r * ih * ih * ih * ih;
+    const double rf = math::max(r, r_floor_over_h * h);
+    return df(rf * ih) / rf * ih * ih * ih * ih;
   }
 };
 

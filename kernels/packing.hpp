@@ -3,6 +3,8 @@
 // so a packed state is the same for every s. Plain periodic boundaries, no shear.
 #pragma once
 
+#include <cmath>
+
 #include <Kokkos_Core.hpp>
 
 #include "cell_list.hpp"
@@ -22,29 +24,37 @@ struct PackingParams {
 };
 
 struct PackingSums {
-  double max_grad = 0.0;   // max_i |grad Gamma_i|
-  double max_speed = 0.0;  // max_i |u_i|
-  double gamma_sum = 0.0;  // sum_i Gamma_i
+  double max_grad = 0.0;       // max_i |grad Gamma_i|
+  double max_speed = 0.0;      // max_i |u_i|
+  double gamma_sum = 0.0;      // sum_i Gamma_i
+  double min_distance = 1e300; // min over pairs |x_i - x_j| (within the kernel support; 1e300 without pairs)
+  double non_finite = 0.0;     // particles whose gradient, speed or Gamma is NaN or Inf
 
   KOKKOS_INLINE_FUNCTION void join(const PackingSums& o) {
     max_grad = math::max(max_grad, o.max_grad);
     max_speed = math::max(max_speed, o.max_speed);
     gamma_sum += o.gamma_sum;
+    min_distance = math::min(min_distance, o.min_distance);
+    non_finite += o.non_finite;
   }
 };
 
 // grad Gamma_i = sum_j grad W_ij and Gamma_i = sum_j W_ij including the self term, in units of s (positions
-// x/s, h/s, box n: then Gamma_i = s^3 sum_j W_ij and grad Gamma_i is s times the physical gradient).
+// x/s, h/s, box n: then Gamma_i = s^3 sum_j W_ij and grad Gamma_i is s times the physical gradient). With a
+// non-empty nearest, nearest(i) = min_j |x_i - x_j| over i's list (1e300 for an empty row).
 template <class ExecutionSpace, class MemorySpace, class Box>
 void compute_packing_field(const ExecutionSpace& exec, const Box& box, double h,
                            const VectorView<MemorySpace>& x, const NeighborList<MemorySpace>& list,
-                           const VectorView<MemorySpace>& grad, const ScalarView<MemorySpace>& gamma) {
+                           const VectorView<MemorySpace>& grad, const ScalarView<MemorySpace>& gamma,
+                           const ScalarView<MemorySpace>& nearest = ScalarView<MemorySpace>()) {
   const int n = static_cast<int>(x.extent(0));
   const NeighborList<MemorySpace> nl = list;
+  const bool want_nearest = nearest.extent(0) > 0;
   Kokkos::parallel_for(
       "sph::packing_field", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, n), KOKKOS_LAMBDA(const int i) {
         double g[3] = {0.0, 0.0, 0.0};
         double sum = CubicSpline::W(0.0, h);
+        double closest = 1e300;
         for (int k = 0; k < nl.count(i); ++k) {
           const int j = nl.neighbor(i, k);
           double d[3] = {x(i, 0) - x(j, 0), x(i, 1) - x(j, 1), x(i, 2) - x(j, 2)};
@@ -53,25 +63,44 @@ void compute_packing_field(const ExecutionSpace& exec, const Box& box, double h,
           const double f = CubicSpline::grad_factor(r, h);
           for (int a = 0; a < 3; ++a) g[a] += f * d[a];
           sum += CubicSpline::W(r, h);
+          closest = math::min(closest, r);
         }
         for (int a = 0; a < 3; ++a) grad(i, a) = g[a];
         gamma(i) = sum;
+        if (want_nearest) nearest(i) = closest;
       });
 }
 
+// Gamma of the perfect simple cubic lattice at h/s (units of s): the value a uniform packed state is near.
+inline double lattice_gamma(double h) {
+  const int reach = static_cast<int>(2.0 * h) + 1;
+  double sum = 0.0;
+  for (int a = -reach; a <= reach; ++a)
+    for (int b = -reach; b <= reach; ++b)
+      for (int c = -reach; c <= reach; ++c)
+        sum += CubicSpline::W(std::sqrt(static_cast<double>(a * a + b * b + c * c)), h);
+  return sum;
+}
+
+// The norms of the packing field; with a non-empty nearest (compute_packing_field), also the closest pair.
 template <class ExecutionSpace, class MemorySpace>
 PackingSums reduce_packing(const ExecutionSpace& exec, const VectorView<MemorySpace>& grad,
-                           const VectorView<MemorySpace>& u, const ScalarView<MemorySpace>& gamma) {
+                           const VectorView<MemorySpace>& u, const ScalarView<MemorySpace>& gamma,
+                           const ScalarView<MemorySpace>& nearest = ScalarView<MemorySpace>()) {
   const int n = static_cast<int>(grad.extent(0));
+  const bool want_nearest = nearest.extent(0) > 0;
   PackingSums result;
   Kokkos::parallel_reduce(
       "sph::packing_norms", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, n),
       KOKKOS_LAMBDA(const int i, PackingSums& s) {
         const double g = math::sqrt(grad(i, 0) * grad(i, 0) + grad(i, 1) * grad(i, 1) + grad(i, 2) * grad(i, 2));
         const double w = math::sqrt(u(i, 0) * u(i, 0) + u(i, 1) * u(i, 1) + u(i, 2) * u(i, 2));
+        // max() keeps the old value for a NaN argument: NaN and Inf are counted instead.
+        if (!math::isfinite(g) || !math::isfinite(w) || !math::isfinite(gamma(i))) s.non_finite += 1.0;
         s.max_grad = math::max(s.max_grad, g);
         s.max_speed = math::max(s.max_speed, w);
         s.gamma_sum += gamma(i);
+        if (want_nearest) s.min_distance = math::min(s.min_distance, nearest(i));
       },
       JoinReducer<PackingSums, Kokkos::HostSpace>(result));
   exec.fence();

@@ -8,10 +8,13 @@
 #include <stdexcept>
 #include <tuple>
 
+#include <unistd.h>
+
 #include <fmt/format.h>
 
 #include "averaging.hpp"
 #include "config.hpp"
+#include "file_safety.hpp"
 #include "h5io.hpp"
 #include "predict.hpp"
 
@@ -374,8 +377,15 @@ void write_analysis(const Analysis& a, const std::string& prefix, const std::str
                     const std::string& laws_source_in) {
   const std::string laws_source = laws_source_in.empty() ? "analysis of " + source : laws_source_in;
   const ScalingLaws laws = scaling_laws_from_analysis(a, laws_source);
+  // Every output is checked before any is written: an earlier analysis is replaced, anything else (the sweep
+  // file itself, a file of another kind) is refused. Each is written beside its place and renamed into it.
+  check_output(prefix + ".h5", "--out", true, "sphshear-analysis/1", {source});
+  check_output(prefix + ".csv", "--out", true, "", {source}, "class_id,Re,Ma,");
+  check_output(prefix + ".md", "--out", true, "", {source}, "# Scaling laws of the implicit viscosities");
+  check_output(prefix + ".laws.toml", "--out", true, "", {source}, "# sphshear scaling laws");
+  const std::string h5_tmp = fmt::format("{}.h5.tmp-{}", prefix, static_cast<long>(getpid()));
   {
-    h5::File f = h5::File::create(prefix + ".h5");
+    h5::File f = h5::File::create(h5_tmp);
     f.write_attribute("schema", std::string("sphshear-analysis/1"));
     f.write_attribute("source", source);
     f.write_attribute("laws_source", laws_source);
@@ -481,8 +491,9 @@ void write_analysis(const Analysis& a, const std::string& prefix, const std::str
     t.write_attribute("n_points", static_cast<std::int64_t>(a.threshold.n_used));
     f.flush();
   }
+  rename_durably(h5_tmp, prefix + ".h5");
   {
-    std::ofstream csv(prefix + ".csv");
+    std::ostringstream csv;
     csv << "class_id,Re,Ma,rho_dev,rho_dev_stderr,P_norm,P_norm_stderr,diss_dev,diss_dev_stderr,kin,kin_stderr,"
            "Re_over_I,Re_over_I_stderr,pot_ratio,pot_ratio_stderr,J,J_stderr,x19,seeds,diss_spread,max_abs_drift\n";
     for (const AnalysisPoint& q : a.points)
@@ -491,13 +502,10 @@ void write_analysis(const Analysis& a, const std::string& prefix, const std::str
                          q.class_id, q.Re, q.Ma, q.rho_dev, q.rho_dev_stderr, q.P_norm, q.P_norm_stderr, q.diss_dev,
                          q.diss_dev_stderr, q.kin, q.kin_stderr, q.Re_over_I, q.Re_over_I_stderr, q.pot_ratio,
                          q.pot_ratio_stderr, q.J, q.J_stderr, q.x19, q.seeds, q.diss_spread, q.max_abs_drift);
+    write_text_atomically(prefix + ".csv", csv.str());
   }
-  std::ofstream(prefix + ".md") << format_analysis_report(a, source);
-  {
-    std::ofstream toml(prefix + ".laws.toml");
-    toml << scaling_laws_to_toml(laws);
-    if (!toml) throw std::runtime_error(fmt::format("cannot write {}.laws.toml", prefix));
-  }
+  write_text_atomically(prefix + ".md", format_analysis_report(a, source));
+  write_text_atomically(prefix + ".laws.toml", scaling_laws_to_toml(laws));
 }
 
 }  // namespace sph

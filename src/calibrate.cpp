@@ -259,6 +259,7 @@ Calibration run_calibration(const CalibrateOptions& o) {
   cal.created_utc = utc_now();
   RunOptions ro = o.run;
   ro.allow_long = true;  // checked above
+  ro.overwrite = true;   // the members' files in --out-dir are calibrate's own (other files are still refused)
   std::vector<MemberOutcome> out;
   try {
     out = run_ensemble_default(configs, ro);

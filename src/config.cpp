@@ -61,6 +61,7 @@ const KeySpec kKeys[] = {
     SPH_CONFIG_KEY(run, allow_long),
     SPH_CONFIG_KEY(run, neighbor_skin),
     SPH_CONFIG_KEY(run, pair_list),
+    SPH_CONFIG_KEY(run, min_window_samples),
 };
 #undef SPH_CONFIG_KEY
 
@@ -383,6 +384,8 @@ void validate(const Config& c) {
   if (c.run.pair_list != "auto" && c.run.pair_list != "half" && c.run.pair_list != "full")
     throw ConfigError(fmt::format("run.pair_list = {} is not allowed: use \"auto\", \"half\" or \"full\"",
                                   toml_string(c.run.pair_list)));
+  require(c.run.min_window_samples >= 2 && c.run.min_window_samples <= 1000000000, "run.min_window_samples",
+          c.run.min_window_samples, "[2, 1e9]");
 
   // Cross-key: the Lees-Edwards minimum image convention needs the kernel support 2h below half the box,
   // 2h < L/2, i.e. 2 h_over_s < n_per_side / 2 in units of s.
@@ -392,6 +395,37 @@ void validate(const Config& c) {
         "the Lees-Edwards minimum image needs 2h < L/2, i.e. 2*particles.h_over_s < particles.n_per_side/2, "
         "but 2*{} = {} is not below {}/2 = {} (increase particles.n_per_side or decrease particles.h_over_s)",
         toml_float(p.h_over_s), toml_float(support), p.n_per_side, toml_float(half_box)));
+
+  check_method_range(c);
+}
+
+void check_method_range(const Config& c) {
+  const double rate = c.shear.shear_rate;
+  if (!(rate > 0)) return;  // no run length: `run` refuses it with its own message
+  const Derived d = derive(c);
+  if (!(d.Ma <= kMaxMach))
+    throw ConfigError(fmt::format(
+        "Ma = shear_rate s / c = {:.4g} is outside the method's range (Ma <= {}; the paper's Table 1 reaches 0.06): "
+        "weakly compressible SPH needs the flow slow against the sound speed c = sqrt(eos_exponent B / rho0) = "
+        "{:.4g} m/s. Lower shear.shear_rate or particles.spacing, or raise fluid.B",
+        d.Ma, kMaxMach, d.sound_speed));
+  const double per_step = rate * d.dt;
+  if (!(per_step <= kMaxStrainPerStep))
+    throw ConfigError(fmt::format(
+        "one time step (dt = {:.4g} s) shears the cell by shear_rate dt = {:.4g}, above the method's {} (the "
+        "paper's Table 1 reaches 0.015): the run would reach strain {:g} in {} steps. Lower shear.shear_rate, or "
+        "raise fluid.B (a smaller acoustic dt)",
+        d.dt, per_step, kMaxStrainPerStep, c.shear.pre_strain + c.shear.total_strain, d.n_steps));
+  // Samples in the averaging window [pre_strain + total_strain/2, pre_strain + total_strain].
+  const double window_steps = 0.5 * c.shear.total_strain / per_step;
+  const double samples = std::floor(window_steps / static_cast<double>(c.output.sample_every));
+  if (samples < static_cast<double>(c.run.min_window_samples))
+    throw ConfigError(fmt::format(
+        "the averaging window (strain {:g}..{:g}, about {:.0f} steps) holds about {:.0f} stress samples at "
+        "output.sample_every = {}, fewer than run.min_window_samples = {}: its averages and errors would not mean "
+        "much. Raise shear.total_strain, lower output.sample_every, or lower run.min_window_samples",
+        c.shear.pre_strain + 0.5 * c.shear.total_strain, c.shear.pre_strain + c.shear.total_strain, window_steps,
+        samples, c.output.sample_every, c.run.min_window_samples));
 }
 
 double effective_neighbor_skin(const Config& c) {

@@ -49,6 +49,7 @@ struct RunConfig {
   bool allow_long = false;
   double neighbor_skin = 0.3;  // in units of h; 0: neighbour list rebuilt every step
   std::string pair_list = "auto";  // "auto", "half" or "full" (see uses_half_list)
+  std::int64_t min_window_samples = 16;  // fewest stress samples the averaging window may hold
 };
 
 struct Config {
@@ -72,8 +73,15 @@ Config default_config();
 // override. Ranges are not checked here (an intermediate state may be out of range): callers run validate()
 // after all overrides.
 void apply_overrides(Config& config, const std::vector<std::string>& overrides);
-// Checks every value and the cross-key conditions (2h < L/2, ...); throws ConfigError on the first failure.
+// Checks every value and the cross-key conditions (2h < L/2, ...) and the method's range
+// (check_method_range); throws ConfigError on the first failure.
 void validate(const Config& config);
+// The method's range, for a case with a shear rate (docs/input.md, "The method's range"): Ma = shear_rate s / c
+// at most kMaxMach, a strain per time step shear_rate dt at most kMaxStrainPerStep, and an averaging window of
+// at least run.min_window_samples stress samples. Throws ConfigError with the numbers and what to change.
+inline constexpr double kMaxMach = 0.3;
+inline constexpr double kMaxStrainPerStep = 0.05;
+void check_method_range(const Config& config);
 // run.neighbor_skin as used: reduced, if need be, so that the list range (2 + skin) h stays below L/2 (small
 // boxes with large h/s); a performance setting, so this never changes results beyond round-off.
 double effective_neighbor_skin(const Config& config);

@@ -18,6 +18,7 @@
 #include "analysis.hpp"
 #include "calibrate.hpp"
 #include "config.hpp"
+#include "file_safety.hpp"
 #include "openmp_wait.hpp"
 #include "predict.hpp"
 #include "run.hpp"
@@ -74,7 +75,7 @@ int cmd_info() {
 }
 
 int cmd_run(const std::string& file, const std::vector<std::string>& overrides, bool allow_long,
-            const std::string& progress, bool print_config) {
+            const std::string& progress, bool print_config, bool overwrite) {
   sph::Config config = file.empty() ? sph::default_config() : sph::load_config_file(file);
   sph::apply_overrides(config, overrides);
   sph::validate(config);
@@ -84,6 +85,8 @@ int cmd_run(const std::string& file, const std::vector<std::string>& overrides, 
   }
   sph::RunOptions options;
   options.allow_long = allow_long;
+  options.overwrite = overwrite;
+  if (!file.empty()) options.input_files.push_back(file);
   options.progress = progress == "none" ? sph::ProgressMode::None
                      : progress == "lines" ? sph::ProgressMode::Lines
                                            : sph::ProgressMode::Auto;
@@ -93,7 +96,7 @@ int cmd_run(const std::string& file, const std::vector<std::string>& overrides, 
 }
 
 int cmd_ensemble(const std::vector<std::string>& files, const std::vector<std::string>& overrides, bool allow_long,
-                 const std::string& progress) {
+                 const std::string& progress, bool overwrite) {
   std::vector<sph::Config> configs;
   for (const std::string& file : files) {
     sph::Config config = sph::load_config_file(file);
@@ -113,6 +116,8 @@ int cmd_ensemble(const std::vector<std::string>& files, const std::vector<std::s
   }
   sph::RunOptions options;
   options.allow_long = true;
+  options.overwrite = overwrite;
+  options.input_files = files;
   options.progress = progress == "none" ? sph::ProgressMode::None
                      : progress == "lines" ? sph::ProgressMode::Lines
                                            : sph::ProgressMode::Auto;
@@ -185,24 +190,35 @@ int cmd_predict(const sph::PredictInput& in, double h_over_s, const std::string&
   return 0;
 }
 
+// The first line of calibrate's result file (calibration_to_toml).
+constexpr const char* kCalibrationHeader = "# sphshear calibrate:";
+
 int cmd_calibrate(sph::CalibrateOptions options, const std::string& out_file, const std::string& progress) {
   options.run.progress = progress == "none" ? sph::ProgressMode::None
                          : progress == "lines" ? sph::ProgressMode::Lines
                                                : sph::ProgressMode::Auto;
+  // The result file is checked before the members run: a previous result of calibrate is replaced, anything
+  // else is refused.
+  try {
+    sph::check_output(out_file, "--out", true, "", {}, kCalibrationHeader);
+  } catch (const sph::OutputError& e) {
+    throw sph::RunError(e.what(), 5);
+  }
   const sph::Calibration c = sph::run_calibration(options);
   std::cout << sph::format_calibration(c);
-  std::ofstream out(out_file);
-  out << sph::calibration_to_toml(c);
-  out.close();
-  if (!out) throw sph::RunError(fmt::format("cannot write the result file --out '{}'", out_file), 5);
+  try {
+    sph::write_text_atomically(out_file, sph::calibration_to_toml(c));
+  } catch (const sph::OutputError& e) {
+    throw sph::RunError(fmt::format("cannot write the result file --out '{}': {}", out_file, e.what()), 5);
+  }
   std::cout << "  result file: " << out_file << "\n";
   bool failed = false;
   for (const sph::CalibrationMember& m : c.members) failed = failed || !m.ok;
   return c.fitted && !failed ? 0 : 1;
 }
 
-int cmd_validate(const std::string& path) {
-  const std::vector<std::string> problems = sph::validate_run_file(path, false);
+int cmd_validate(const std::string& path, bool require_complete) {
+  const std::vector<std::string> problems = sph::validate_run_file(path, require_complete);
   if (problems.empty()) {
     std::cout << path << ": valid " << sph::run_file_schema << " file, status " << sph::read_status(path) << "\n";
     return 0;
@@ -239,6 +255,95 @@ int cmd_structure(const std::string& path, bool write) {
   return 0;
 }
 
+// Kokkos' command-line options as this program accepts them: the name, and whether it takes "=INTEGER" with
+// its smallest allowed value (or "=TEXT" when min is kText, nothing when kFlag). Kokkos 3.4 and 4.x names.
+constexpr long kFlag = -1, kText = -2;
+struct KokkosOption {
+  const char* name;
+  long min;
+};
+constexpr KokkosOption kKokkosOptions[] = {
+    {"--kokkos-threads", 1},        {"--kokkos-num-threads", 1},   {"--kokkos-numa", 1},
+    {"--kokkos-device-id", 0},      {"--kokkos-num-devices", 1},   {"--kokkos-skip-device", 0},
+    {"--kokkos-map-device-id-by", kText}, {"--kokkos-tools-library", kText}, {"--kokkos-tools-libs", kText},
+    {"--kokkos-tools-args", kText}, {"--kokkos-help", kFlag},      {"--kokkos-tools-help", kFlag},
+    {"--kokkos-disable-warnings", kFlag}, {"--kokkos-tune-internals", kFlag}, {"--kokkos-print-configuration", kFlag},
+};
+
+// Checks one --kokkos-* argument before Kokkos sees it (Kokkos 3.4 divides by a thread count of 0 and throws
+// uncaught exceptions on "abc" or -5); the message names the argument and what is allowed.
+void check_kokkos_option(const std::string& arg) {
+  const std::size_t eq = arg.find('=');
+  const std::string name = arg.substr(0, eq);
+  for (const KokkosOption& o : kKokkosOptions) {
+    if (name != o.name) continue;
+    if (o.min == kFlag) {
+      if (eq != std::string::npos) throw sph::ConfigError(fmt::format("{} takes no value (got '{}')", name, arg));
+      return;
+    }
+    if (eq == std::string::npos || eq + 1 == arg.size())
+      throw sph::ConfigError(fmt::format("{} needs a value: {}={}", name, name, o.min == kText ? "TEXT" : "N"));
+    if (o.min == kText) return;
+    std::string value = arg.substr(eq + 1);
+    // --kokkos-num-devices=N[,SKIP]
+    if (name == "--kokkos-num-devices" && value.find(',') != std::string::npos) value = value.substr(0, value.find(','));
+    long n = 0;
+    std::size_t used = 0;
+    try {
+      n = std::stol(value, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used == 0 || used != value.size() || n < o.min || n > 65536)
+      throw sph::ConfigError(fmt::format("{} = '{}' is not allowed: use a whole number from {} to 65536", name,
+                                         arg.substr(eq + 1), o.min));
+    return;
+  }
+  std::string names;
+  for (const KokkosOption& o : kKokkosOptions) names += std::string(names.empty() ? "" : ", ") + o.name;
+  throw sph::ConfigError(fmt::format("unknown Kokkos option '{}' (known: {})", name, names));
+}
+
+// Kokkos prints its warnings (OMP_PROC_BIND not set, ...) and --kokkos-help on standard output; they go to
+// standard error instead, so that what a command prints on stdout (--print-config, tables) stays clean.
+template <class F>
+void with_stdout_on_stderr(F&& f) {
+  std::cout.flush();
+  std::fflush(stdout);
+  const int saved = dup(STDOUT_FILENO);
+  if (saved >= 0) dup2(STDERR_FILENO, STDOUT_FILENO);
+  try {
+    f();
+  } catch (...) {
+    std::cout.flush();
+    std::fflush(stdout);
+    if (saved >= 0) {
+      dup2(saved, STDOUT_FILENO);
+      close(saved);
+    }
+    throw;
+  }
+  std::cout.flush();
+  std::fflush(stdout);
+  if (saved >= 0) {
+    dup2(saved, STDOUT_FILENO);
+    close(saved);
+  }
+}
+
+// Kokkos for the lifetime of a command, initialised and finalised with its output on stderr.
+class KokkosSession {
+ public:
+  KokkosSession(int& argc, char* argv[]) {
+    with_stdout_on_stderr([&] { Kokkos::initialize(argc, argv); });
+  }
+  ~KokkosSession() {
+    with_stdout_on_stderr([] { Kokkos::finalize(); });
+  }
+  KokkosSession(const KokkosSession&) = delete;
+  KokkosSession& operator=(const KokkosSession&) = delete;
+};
+
 }  // namespace
 
 int main(int argc, char* argv[]) {
@@ -261,6 +366,9 @@ int main(int argc, char* argv[]) {
   run->add_option("--progress", progress, "progress display: auto (live line on a terminal), lines, none")
       ->check(CLI::IsMember({"auto", "lines", "none"}));
   run->add_flag("--print-config", print_config, "print the resolved input as TOML and exit");
+  bool run_overwrite = false;
+  run->add_flag("--overwrite", run_overwrite, "replace an existing output.file (a sphshear run file no other process "
+                                              "has open; anything else is refused)");
 
   auto* ens = app.add_subcommand("ensemble", "run several cases at once through the ensemble engine (same "
                                              "n_per_side, h_over_s, run.neighbor_skin and run.pair_list)");
@@ -270,6 +378,9 @@ int main(int argc, char* argv[]) {
   ens->add_option("FILES", ens_files, "TOML inputs (docs/input.md), one per member")->required()->check(CLI::ExistingFile);
   ens->add_option("--set", ens_overrides, "override one key of every member: section.key=value (repeatable)")->take_all();
   ens->add_flag("--allow-long", ens_allow_long, "allow runs above run.step_limit steps");
+  bool ens_overwrite = false;
+  ens->add_flag("--overwrite", ens_overwrite, "replace existing output files (sphshear run files no other process "
+                                              "has open)");
   ens->add_option("--progress", ens_progress, "progress display: auto (live line on a terminal), lines, none")
       ->check(CLI::IsMember({"auto", "lines", "none"}));
 
@@ -340,6 +451,9 @@ int main(int argc, char* argv[]) {
   auto* validate = app.add_subcommand("validate", "check a run file against the HDF5 schema");
   std::string validate_path;
   validate->add_option("FILE", validate_path, "run file (.h5)")->required();
+  bool validate_complete = false;
+  validate->add_flag("--require-complete", validate_complete,
+                     "also fail unless the run is complete (status \"complete\", with /results and a last snapshot)");
 
   auto* structure = app.add_subcommand("structure", "the structure (g(r), Q6, layer order) of a run file's snapshots");
   std::string structure_path;
@@ -361,16 +475,23 @@ int main(int argc, char* argv[]) {
     const int code = app.exit(e);  // prints help, the version, or the error
     return code == 0 ? 0 : 2;
   }
-  Kokkos::ScopeGuard kokkos(argc, argv);
+  try {
+    for (int k = 1; k < argc; ++k)
+      if (std::string(argv[k]).rfind("--kokkos-", 0) == 0) check_kokkos_option(argv[k]);
+  } catch (const sph::ConfigError& e) {
+    std::cerr << "sphshear: " << e.what() << "\n";
+    return 2;
+  }
+  KokkosSession kokkos(argc, argv);
   try {
     if (*info) return cmd_info();
-    if (*run) return cmd_run(run_file, overrides, allow_long, progress, print_config);
-    if (*validate) return cmd_validate(validate_path);
+    if (*run) return cmd_run(run_file, overrides, allow_long, progress, print_config, run_overwrite);
+    if (*validate) return cmd_validate(validate_path, validate_complete);
     if (*structure) return cmd_structure(structure_path, structure_write);
     if (*predict) return cmd_predict(pin, h_over_s, fits_file);
     if (*analyze) return cmd_analyze(analyze_file, analyze_prefix, analyze_branch);
     if (*calibrate) return cmd_calibrate(cal, cal_out, cal_progress);
-    if (*ens) return cmd_ensemble(ens_files, ens_overrides, ens_allow_long, ens_progress);
+    if (*ens) return cmd_ensemble(ens_files, ens_overrides, ens_allow_long, ens_progress, ens_overwrite);
     if (*sweep) return cmd_sweep(sweep_file, tier, jobs, threads, sweep_seeds, dry_run, sweep_progress, engine);
   } catch (const sph::ConfigError& e) {
     std::cerr << "sphshear: input error: " << e.what() << "\n";
@@ -378,6 +499,9 @@ int main(int argc, char* argv[]) {
   } catch (const sph::RunError& e) {
     std::cerr << "sphshear: " << e.what() << "\n";
     return e.exit_code;
+  } catch (const sph::OutputError& e) {
+    std::cerr << "sphshear: " << e.what() << "\n";
+    return 5;
   } catch (const std::exception& e) {
     std::cerr << "sphshear: error: " << e.what() << "\n";
     return 1;

@@ -17,6 +17,7 @@
 
 #include "averaging.hpp"
 #include "build_space.hpp"
+#include "file_safety.hpp"
 #include "run_file.hpp"
 #include "ensemble.hpp"
 #include "simulation.hpp"
@@ -126,6 +127,7 @@ class MemberRun {
     summary.execution_space = space;
   }
   RunSummary summary;
+  std::unique_ptr<OutputLock> lock;  // held from before packing until the run file is closed
   std::unique_ptr<RunFileWriter> file;
   std::unique_ptr<Averager> averager;
   std::int64_t structure_interval = 1;  // steps between structure samples (structure_interval_of)
@@ -292,8 +294,13 @@ PackingOutcome initial_state(const Config& config, const E& exec, std::vector<do
       sim.perturb(config.packing.perturbation, static_cast<std::uint64_t>(config.packing.seed));
   }
   PackingOutcome out;
+  sim.set_stop_flag(&g_stop_signal);
   try {
     out = sim.pack();
+  } catch (const PackingInterrupted& e) {
+    throw RunError(fmt::format("interrupted by signal {} during packing (nothing was written)",
+                               static_cast<int>(g_stop_signal)),
+                   130);
   } catch (const std::runtime_error& e) {
     throw RunError(e.what(), 4);
   }
@@ -318,7 +325,11 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
   for (const Config& c : configs) runs.emplace_back(c, space);
   auto tag = [&](std::size_t k) { return single ? std::string() : fmt::format("member {}: ", k); };
 
-  // Members that cannot start fail here; the others form the ensemble.
+  // SIGINT/SIGTERM from here on stop the run with a message: during packing (nothing written yet) or in the
+  // time loop (everything so far kept).
+  SignalGuard signals;
+  // Members that cannot start fail here; the others form the ensemble. The output is locked and checked
+  // before packing, so that a bad output.file fails at once.
   std::vector<int> index;  // ensemble member -> configs index
   std::vector<Config> valid;
   std::vector<std::vector<double>> x0, v0;
@@ -326,8 +337,21 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
     MemberRun& r = runs[k];
     try {
       check_runnable(configs[k]);
+      if (options.write_file) {
+        try {
+          const std::string& path = configs[k].output.file;
+          r.lock = std::make_unique<OutputLock>(path, "output.file");
+          check_output(path, "output.file", options.overwrite, run_file_schema, options.input_files);
+        } catch (const OutputError& e) {
+          throw RunError(e.what(), 5);
+        }
+      }
       std::vector<double> x, v;
       r.summary.packing = initial_state(configs[k], exec, x, v, r.summary.packing_seconds);
+      if (g_stop_signal != 0)
+        throw RunError(fmt::format("interrupted by signal {} after packing (nothing was written)",
+                                   static_cast<int>(g_stop_signal)),
+                       130);
       const PackingOutcome& p = r.summary.packing;
       if (!quiet)
         log << fmt::format("[sphshear] {}packing: {} steps, max|grad Gamma| s = {:.2e}, <Gamma> = {:.8f}, resting "
@@ -379,10 +403,19 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
       header.created_utc = utc_now();
       header.packing = r.summary.packing;
       try {
-        r.file = std::make_unique<RunFileWriter>(config.output.file, header);
-        r.summary.file = config.output.file;
+        // Created as path.part and renamed into place once it holds the packed start: the run file never
+        // exists without its first snapshot, and an old file (--overwrite) is replaced only now.
+        const std::string& path = config.output.file;
+        const std::string part = path + ".part";
+        std::remove(part.c_str());  // a leftover of a killed run of ours (we hold the lock)
+        r.file = std::make_unique<RunFileWriter>(part, header);
         r.file->write_snapshot(ens.snapshot(m));
         take_structure(ens, m, r);  // the packed start
+        r.flush(true);
+        r.file->flush();
+        rename_durably(part, path);
+        r.file->renamed_to(path);
+        r.summary.file = path;
       } catch (const std::exception& e) {
         r.file.reset();
         r.fail(fmt::format("cannot create output.file = '{}': {}", config.output.file, e.what()), 5);
@@ -414,7 +447,6 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
     }
   take_samples(all);
 
-  SignalGuard signals;
   std::unique_ptr<Progress> progress;
   std::unique_ptr<EnsembleProgress> eprogress;
   if (single)
@@ -472,6 +504,7 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
           r.file->set_status("complete");
           r.file.reset();  // closed: other processes (a sweep) may read it from now on
         }
+        r.lock.reset();
         r.done = true;
         ens.set_active(m, false);
         ++finished;

@@ -23,6 +23,10 @@ struct RunOptions {
   ProgressMode progress = ProgressMode::Auto;
   bool allow_long = false;     // also allowed by run.allow_long in the input
   bool write_file = true;      // false: no HDF5 output (tests, benchmarks)
+  // An existing output.file is refused unless overwrite (and then only if it is a sphshear run file that no
+  // other process holds open); an output.file that is one of input_files is always refused (file_safety.hpp).
+  bool overwrite = false;
+  std::vector<std::string> input_files;
   std::ostream* log = nullptr; // where progress and log lines go (default std::cerr)
   // Fault injection for tests (0: never): after this step, make one velocity NaN, or raise SIGINT.
   std::int64_t inject_nan_at_step = 0;

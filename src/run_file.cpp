@@ -2,6 +2,7 @@
 #include "run_file.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <iterator>
 #include <stdexcept>
@@ -367,6 +368,8 @@ void RunFileWriter::flush() { impl().file.flush(); }
 
 const std::string& RunFileWriter::path() const { return impl().path; }
 
+void RunFileWriter::renamed_to(const std::string& path) { impl().path = path; }
+
 std::int64_t RunFileWriter::n_samples() const { return impl().n_samples; }
 
 // ---- Readers ------------------------------------------------------------------------------------------
@@ -594,6 +597,15 @@ class Validator {
               " scalar");
       return false;
     }
+    // The value itself must be readable (a file cut short by a crash can hold the header but not the data).
+    try {
+      if (spec.kind == Kind::Float64) (void)obj.read_attribute_double(spec.name);
+      else if (spec.kind == Kind::Int64) (void)obj.read_attribute_int64(spec.name);
+      else (void)obj.read_attribute_string(spec.name);
+    } catch (const std::exception& e) {
+      problem(where + " cannot be read: " + e.what());
+      return false;
+    }
     return true;
   }
 
@@ -624,6 +636,27 @@ class Validator {
       problem("dataset " + path + " has shape " + h5::describe(shape) + ", expected " + describe_expected(expected) +
               note);
       ok = false;
+    }
+    // Every element is read: it must be readable, and a float64 one finite (a run stops before it would
+    // write a NaN or Inf state, so one in the file means damage).
+    if (ok) {
+      try {
+        if (kind == Kind::Float64) {
+          const std::vector<double> values = d.read_doubles();
+          for (std::size_t i = 0; i < values.size(); ++i)
+            if (!std::isfinite(values[i])) {
+              problem("dataset " + path + " holds a non-finite value (" + std::to_string(values[i]) +
+                      ") at element " + std::to_string(i));
+              ok = false;
+              break;
+            }
+        } else if (kind == Kind::Int64) {
+          (void)d.read_int64s();
+        }
+      } catch (const std::exception& e) {
+        problem("dataset " + path + " cannot be read: " + e.what());
+        ok = false;
+      }
     }
     if (ok && out != nullptr) *out = std::move(d);
     return ok;

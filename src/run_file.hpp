@@ -50,6 +50,8 @@ class RunFileWriter {
   void flush();
 
   const std::string& path() const;
+  // The file was renamed (by the caller, while open) to `path`: messages name it from now on.
+  void renamed_to(const std::string& path);
   std::int64_t n_samples() const;  // rows of /timeseries so far
 
  private:

@@ -27,6 +27,15 @@ double uniform01(std::mt19937_64& gen) { return static_cast<double>(gen() >> 11)
 constexpr double kPackingBeta = 1.0;
 constexpr double kPackingZeta = 0.25;  // times s/h
 constexpr double kPackingDt = 0.9;     // times h/s
+// Collapse of a packing (docs/physics.md, "Packing"), in units of s. A packed uniform state at h = s keeps
+// every pair 0.8-0.9 s apart; above h/s of about 1.1 the cubic spline's pairing instability pulls particles
+// into pairs (measured from a random start: 0.88 s at h/s = 1.1, 0.68 s and falling at 1.15, 0.11 s at 1.2,
+// coincident at 1.3; from a lattice perturbed by 0.2: 0.84 s at 1.1, 0.16 s at 1.2, coincident at 1.5).
+constexpr double kPackingMinDistance = 0.5;     // closest pair a packed state may have
+constexpr double kPackingCoincident = 0.05;     // closer than this after kPackingCollapseCheckStep: collapsed
+constexpr std::int64_t kPackingCollapseCheckStep = 500;
+constexpr double kPackingGammaTolerance = 0.05; // |<Gamma> / Gamma_lattice - 1| of a packed state
+constexpr double kPackingLargestHoverS = 1.1;   // largest h/s measured to pack without pairs from every start
 
 }  // namespace
 
@@ -73,6 +82,23 @@ void Simulation<E>::set_streaming_velocity() {
   exec.fence();
 }
 
+namespace {
+
+// Why a packing is refused: the closest pair, <Gamma> against the lattice, and what to try.
+std::string packing_collapse_message(std::int64_t step, double min_distance, double mean_gamma, double h_over_s,
+                                     const std::string& start) {
+  return fmt::format(
+      "packing collapsed at step {}: the closest two particles are {:.3g} s apart (a uniform packed state keeps "
+      "them {} s or more apart) and <Gamma> = {:.4f} against {:.4f} of the lattice. At particles.h_over_s = {} the "
+      "cubic spline's pairing instability pulls particles into pairs during packing (from packing.start = \"{}\"); "
+      "use particles.h_over_s <= {} (the paper's value is 1), or packing.start = \"lattice\" with "
+      "packing.perturbation = 0, which needs no packing",
+      step, min_distance, kPackingMinDistance, mean_gamma, lattice_gamma(h_over_s), h_over_s, start,
+      kPackingLargestHoverS);
+}
+
+}  // namespace
+
 template <class E>
 PackingOutcome Simulation<E>::pack() {
   ProfilingRegion region("sph::pack");
@@ -84,7 +110,7 @@ PackingOutcome Simulation<E>::pack() {
   const PeriodicBox box{Ls};
   // Work in units of s.
   VectorView<memory_space> xs("sph::pack_x", n), u("sph::pack_u", n), grad("sph::pack_grad", n);
-  ScalarView<memory_space> gamma("sph::pack_gamma", n);
+  ScalarView<memory_space> gamma("sph::pack_gamma", n), nearest("sph::pack_nearest", n);
   {
     const auto x = ens_.fields().x;
     const double inv_s = 1.0 / s;
@@ -101,13 +127,25 @@ PackingOutcome Simulation<E>::pack() {
   std::int64_t k = 0;
   PackingSums norms;
   for (;; ++k) {
+    if (stop_flag_ != nullptr && *stop_flag_ != 0)
+      throw PackingInterrupted(fmt::format("packing interrupted at step {}", k));
     build_cell_list(exec, Ls, 2.0 * hs, xs, cells);
     build_neighbor_list(exec, box, 2.0 * hs, xs, cells, list);
-    compute_packing_field(exec, box, hs, xs, list, grad, gamma);
-    norms = reduce_packing(exec, grad, u, gamma);
-    if (!std::isfinite(norms.max_grad) || !std::isfinite(norms.max_speed))
-      throw std::runtime_error(fmt::format("packing diverged at step {} (non-finite gradient or speed)", k));
-    if (norms.max_grad < tol && norms.max_speed < tol) break;
+    compute_packing_field(exec, box, hs, xs, list, grad, gamma, nearest);
+    norms = reduce_packing(exec, grad, u, gamma, nearest);
+    if (norms.non_finite > 0 || !std::isfinite(norms.max_grad) || !std::isfinite(norms.max_speed))
+      throw std::runtime_error(fmt::format(
+          "packing diverged at step {}: {} particles have a non-finite gradient, speed or Gamma (particles.h_over_s "
+          "= {})",
+          k, norms.non_finite, hs));
+    const bool converged = norms.max_grad < tol && norms.max_speed < tol;
+    // Coincident pairs never separate again (they feel the same field): stop as soon as they appear; a random
+    // start's close pairs are resolved within the first few hundred steps.
+    if ((k >= kPackingCollapseCheckStep && norms.min_distance < kPackingCoincident) ||
+        (converged && norms.min_distance < kPackingMinDistance))
+      throw std::runtime_error(packing_collapse_message(k, norms.min_distance, norms.gamma_sum / n, hs,
+                                                        config().packing.start));
+    if (converged) break;
     if (k >= config().packing.max_steps)
       throw std::runtime_error(fmt::format(
           "packing did not converge in packing.max_steps = {} steps: max|grad Gamma| s = {:.3e}, max|u| = {:.3e} "
@@ -115,6 +153,10 @@ PackingOutcome Simulation<E>::pack() {
           config().packing.max_steps, norms.max_grad, norms.max_speed, tol));
     packing_step(exec, pp, Ls, xs, u, grad);
   }
+  const double gamma_lattice = lattice_gamma(hs);
+  if (std::fabs(norms.gamma_sum / n / gamma_lattice - 1.0) > kPackingGammaTolerance)
+    throw std::runtime_error(packing_collapse_message(k, norms.min_distance, norms.gamma_sum / n, hs,
+                                                      config().packing.start));
   out.steps = k;
   out.converged = true;
   out.max_grad_gamma = norms.max_grad;

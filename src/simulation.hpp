@@ -3,7 +3,9 @@
 // perturbation, packing, streaming velocity).
 #pragma once
 
+#include <csignal>
 #include <cstdint>
+#include <stdexcept>
 #include <vector>
 
 #include <Kokkos_Core.hpp>
@@ -38,8 +40,12 @@ class Simulation {
   // Adds a seeded random displacement, uniform in [-amplitude, amplitude] s per component, and wraps.
   void perturb(double amplitude, std::uint64_t seed);
   // Colagrossi packing (kernels/packing.hpp) from the current positions; leaves the particles at rest and
-  // reports the resting pressure of the packed state. Throws std::runtime_error if it does not converge.
+  // reports the resting pressure of the packed state. Throws std::runtime_error if it does not converge or
+  // collapses (pairs of particles: docs/physics.md, "Packing"), and PackingInterrupted as soon as the stop
+  // flag (set_stop_flag) is non-zero.
   PackingOutcome pack();
+  // A flag (a signal handler's) that pack() polls every step; nullptr: none.
+  void set_stop_flag(const volatile std::sig_atomic_t* flag) { stop_flag_ = flag; }
   // v = u(x) = shear_rate x e_z.
   void set_streaming_velocity();
   // Positions and velocities from host arrays (n x 3, row-major); positions are wrapped into the box.
@@ -92,6 +98,12 @@ class Simulation {
 
  private:
   Ensemble<ExecutionSpace> ens_;
+  const volatile std::sig_atomic_t* stop_flag_ = nullptr;
+};
+
+// pack() saw its stop flag set.
+struct PackingInterrupted : std::runtime_error {
+  using std::runtime_error::runtime_error;
 };
 
 // The execution spaces this build instantiates Simulation for.

@@ -10,17 +10,20 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <memory>
 #include <sstream>
 #include <thread>
 
 #include <fcntl.h>
 #include <poll.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <fmt/format.h>
 
 #include "averaging.hpp"
+#include "file_safety.hpp"
 #include "h5io.hpp"
 #include "openmp_wait.hpp"
 #include "run_file.hpp"
@@ -82,13 +85,15 @@ SweepPlan plan_sweep(const SweepSpec& spec, const std::string& tier_name, int se
           m.config.shear.shear_rate = m.shear_rate;
           m.config.fluid.eta0 = m.eta0;
           m.config.fluid.B = m.B;
-          validate(m.config);
+          // Only the combinations kept by max_re_system are members, and only they must be valid cases.
           const Derived d = derive(m.config);
           m.Re = d.Re;
           m.Ma = d.Ma;
           m.Re_system = d.Re_system;
           m.n_steps = d.n_steps;
-          if (m.Re_system <= spec.max_re_system * (1.0 + 1e-12)) plan.members.push_back(m);
+          if (!(m.Re_system <= spec.max_re_system * (1.0 + 1e-12))) continue;
+          validate(m.config);
+          plan.members.push_back(m);
         }
   // Classes of equal (Re, Ma), to 1e-9 relative.
   auto same = [](double a, double b) { return std::fabs(a - b) <= 1e-9 * std::max(std::fabs(a), std::fabs(b)); };
@@ -233,7 +238,8 @@ namespace {
 void start_child(Child& child, std::vector<Job>& jobs, const std::string& exe, int threads) {
   std::vector<std::string> args = {exe, child.jobs.size() == 1 ? "run" : "ensemble"};
   for (std::size_t j : child.jobs) args.push_back(jobs[j].toml_path);
-  for (const char* a : {"--allow-long", "--progress", "lines"}) args.emplace_back(a);
+  // --overwrite: a run that is redone replaces the incomplete file of an earlier start (the sweep's own).
+  for (const char* a : {"--allow-long", "--overwrite", "--progress", "lines"}) args.emplace_back(a);
   args.push_back(fmt::format("--kokkos-threads={}", threads));
   // Everything the child needs is built before fork(): after it, the child only calls what is safe in a copy
   // of a threaded process (dup2, open, close, execve, write).
@@ -246,9 +252,14 @@ void start_child(Child& child, std::vector<Job>& jobs, const std::string& exe, i
   const std::string exec_failed = fmt::format("sphshear sweep: cannot execute {}: ", exe);
   int fds[2];
   if (pipe2(fds, O_CLOEXEC) != 0) throw std::runtime_error(fmt::format("pipe failed: {}", std::strerror(errno)));
+  const pid_t parent = getpid();
   const pid_t pid = fork();
   if (pid < 0) throw std::runtime_error(fmt::format("fork failed: {}", std::strerror(errno)));
   if (pid == 0) {
+    // If the sweep dies, however it dies (SIGKILL too), the kernel sends the child SIGTERM: it stops as on
+    // SIGTERM, with its run file kept. A parent already gone before this line: stop at once.
+    prctl(PR_SET_PDEATHSIG, SIGTERM);
+    if (getppid() != parent) _exit(130);
     // Child: stderr into the pipe, stdout (the results tables) discarded.
     dup2(fds[1], STDERR_FILENO);
     close(fds[0]);
@@ -536,6 +547,13 @@ SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
   outcome.sweep_file = (fs::path(spec.output_dir) / "sweep.h5").string();
   if (options.dry_run) return outcome;
   fs::create_directories(fs::path(spec.output_dir) / "runs");
+  // One sweep per output directory: a second one fails here, before it touches a file (file_safety.hpp).
+  std::unique_ptr<OutputLock> lock;
+  try {
+    lock = std::make_unique<OutputLock>(outcome.sweep_file, "the sweep file");
+  } catch (const OutputError& e) {
+    throw RunError(fmt::format("{} (output_dir = '{}')", e.what(), spec.output_dir), 5);
+  }
   if (options.executable.empty() || !fs::exists(options.executable))
     throw std::runtime_error(fmt::format("sweep: the sphshear executable '{}' does not exist", options.executable));
 

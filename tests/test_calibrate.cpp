@@ -205,7 +205,7 @@ TEST(CalibrateRun, TinyEndToEnd) {
   o.total_strain = 0.5;
   // A lattice perturbed by 0.2 packs in a few thousand steps, the random start in about 15 000: the test is
   // about the calibration's mechanics, not its start.
-  o.overrides = {"packing.start=lattice", "packing.perturbation=0.2"};
+  o.overrides = {"packing.start=lattice", "packing.perturbation=0.2", "output.sample_every=2"};
   o.out_dir = (dir / "runs").string();
   std::ostringstream log;
   o.run.progress = sph::ProgressMode::None;

@@ -6,6 +6,8 @@
 #include <string>
 #include <vector>
 
+#include <fmt/format.h>
+
 #include <gtest/gtest.h>
 
 #include "config.hpp"
@@ -258,7 +260,7 @@ TEST(ConfigValidate, BoundaryValuesAccepted) {
   const std::vector<std::vector<std::string>> ok = {
       {"particles.n_per_side=3", "particles.h_over_s=0.7"},
       {"particles.n_per_side=200"},
-      {"particles.spacing=1"},
+      {"particles.spacing=1", "shear.shear_rate=1e-4"},
       {"particles.n_per_side=13", "particles.h_over_s=3"},
       {"fluid.eos_exponent=1"},
       {"fluid.eos_exponent=15"},
@@ -276,6 +278,32 @@ TEST(ConfigValidate, BoundaryValuesAccepted) {
     SCOPED_TRACE(overrides.back());
     EXPECT_NO_THROW(sph::validate(with_overrides(overrides)));
   }
+}
+
+// The method's range (check_method_range): Ma, the strain per step and the samples of the averaging window,
+// each refused with its numbers; values just inside pass.
+TEST(ConfigValidate, MethodRangeRefusedWithTheNumbers) {
+  // Ma = 1e5 * 1e-4 / sqrt(7 * 0.01 / 1000) = 1195.
+  std::string msg = error_of(
+      [] { sph::validate(with_overrides({"fluid.B=0.01", "shear.shear_rate=1e5", "fluid.eta0=0.001"})); });
+  EXPECT_CONTAINS(msg, "Ma = shear_rate s / c = 1195 is outside the method's range (Ma <= 0.3");
+  EXPECT_CONTAINS(error_of([] { sph::validate(with_overrides({"fluid.B=1e-300"})); }), "Ma = shear_rate s / c = 1.195e+150");
+  // Ma = 0.25 at h = s without viscosity: dt = 0.25 h / c, so shear_rate dt = 0.0625.
+  const double c = std::sqrt(7.0 * 400.0 / 1000.0);
+  const std::string rate = fmt::format("shear.shear_rate={:.17g}", 0.25 * c / 1e-4);
+  msg = error_of([&] { sph::validate(with_overrides({"fluid.eta0=0", rate})); });
+  EXPECT_CONTAINS(msg, "shears the cell by shear_rate dt = 0.0625, above the method's 0.05");
+  const std::string rate_ok = fmt::format("shear.shear_rate={:.17g}", 0.199 * c / 1e-4);  // 0.04975
+  EXPECT_NO_THROW(sph::validate(with_overrides({"fluid.eta0=0", rate_ok, "shear.total_strain=50"})));
+  // The default case: 10000 steps to strain 50, sample_every 10: the window (strain 25..50) holds 500 samples.
+  EXPECT_NO_THROW(sph::validate(with_overrides({"run.min_window_samples=500"})));
+  msg = error_of([] { sph::validate(with_overrides({"run.min_window_samples=501"})); });
+  EXPECT_CONTAINS(msg, "holds about 500 stress samples at output.sample_every = 10, fewer than run.min_window_samples = 501");
+  msg = error_of([] { sph::validate(with_overrides({"shear.total_strain=0.5"})); });
+  EXPECT_CONTAINS(msg, "holds about 5 stress samples");
+  EXPECT_CONTAINS(error_of([] { sph::validate(with_overrides({"run.min_window_samples=1"})); }), "[2, 1e9]");
+  // No shear rate: no run length, left to `run` (it refuses with its own message).
+  EXPECT_NO_THROW(sph::validate(with_overrides({"shear.shear_rate=0"})));
 }
 
 TEST(ConfigValidate, LeesEdwardsMinimumImageNeedsTwoHBelowHalfBox) {
@@ -481,7 +509,7 @@ TEST(ConfigDocs, EveryKeyIsDocumented) {
   std::stringstream doc;
   doc << in.rdbuf();
   const std::vector<std::string> keys = sph::config_key_names();
-  EXPECT_EQ(keys.size(), 25u);
+  EXPECT_EQ(keys.size(), 26u);
   for (const std::string& key : keys) {
     const std::string section = key.substr(0, key.find('.')), name = key.substr(key.find('.') + 1);
     EXPECT_CONTAINS(doc.str(), "[" + section + "]");

@@ -628,6 +628,7 @@ TEST(RunEnsemble, MembersWriteTheirOwnFilesAndFailAlone) {
     sph::Config c = sph::default_config();
     c.packing.start = "lattice";  // the perfect lattice needs no packing
     c.shear.total_strain = 0.5 + 0.25 * k;  // 100, 150, 200 steps: members finish at different times
+    c.output.sample_every = 2;              // 25 or more samples in the averaging window
     c.fluid.B = 400.0 * (k + 1);
     c.output.file = (dir / ("m" + std::to_string(k) + ".h5")).string();
     configs.push_back(c);
@@ -650,8 +651,9 @@ TEST(RunEnsemble, MembersWriteTheirOwnFilesAndFailAlone) {
   EXPECT_NEAR(out[1].summary.results.S_diss.value, alone.results.S_diss.value, 1e-10 * scale);
   EXPECT_NEAR(out[1].summary.results.P_tot.value, alone.results.P_tot.value, 1e-10 * std::fabs(alone.results.P_tot.value) + 1e-12);
 
-  // A NaN in member 0 stops member 0 only.
+  // A NaN in member 0 stops member 0 only (the second run replaces the members' files of the first).
   options.inject_nan_at_step = 30;
+  options.overwrite = true;
   const std::vector<sph::MemberOutcome> bad = sph::run_ensemble_default(configs, options);
   EXPECT_FALSE(bad[0].ok);
   EXPECT_EQ(bad[0].exit_code, 6);

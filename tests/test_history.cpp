@@ -215,7 +215,9 @@ TEST(Sweep, SeedsAreADimensionWithErrorsThatIncludeTheirSpread) {
       "[sweep]\nname='seeds'\noutput_dir='" + dir + "'\nseeds=3\ndefault_tier='test'\n"
       "[grid]\nspacing=[1e-4, 1e-3]\nshear_rate=[10.0, 1000.0]\neta0=[0.1]\nB=[400.0, 4e4]\n"
       "[tiers]\ntest=400\n"
-      "[base.shear]\ntotal_strain=0.05\n[base.packing]\nstart='lattice'\nperturbation=0.05\nseed=4\n[base.output]\nsample_every=2\n";
+      "[base.shear]\ntotal_strain=0.05\n[base.packing]\nstart='lattice'\nperturbation=0.05\nseed=4\n[base.output]\nsample_every=2\n"
+      // The shortest class has 10 steps (2 samples in its window): allowed here, where the mechanics are tested.
+      "[base.run]\nmin_window_samples=2\n";
   const sph::SweepSpec spec = sph::parse_sweep_spec(text, "seeds.toml", ".");
   EXPECT_EQ(spec.seeds, 3);
   const sph::SweepPlan plan = sph::plan_sweep(spec, "");

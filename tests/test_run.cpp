@@ -13,9 +13,11 @@
 
 namespace {
 
+// A path in the tests' directory, with no file there (a run refuses an existing output without --overwrite).
 std::string temp_file(const std::string& name) {
   const auto dir = std::filesystem::temp_directory_path() / "sphshear-tests";
   std::filesystem::create_directories(dir);
+  std::filesystem::remove(dir / name);
   return (dir / name).string();
 }
 
@@ -135,11 +137,11 @@ TEST(Run, StepLimitRefusesLongRunsWithAnEstimate) {
   EXPECT_FALSE(std::filesystem::exists(c.output.file));
 }
 
-// A short run (strain 1, 200 steps) for the stop tests.
+// A short run (strain 2, 400 steps, 20 samples in the averaging window) for the stop tests.
 sph::Config short_case(const std::string& file) {
   sph::Config c = sph::default_config();
   c.packing.start = "lattice";  // the perfect lattice needs no packing: these tests are about the time loop
-  c.shear.total_strain = 1.0;
+  c.shear.total_strain = 2.0;
   c.output.file = temp_file(file);
   return c;
 }

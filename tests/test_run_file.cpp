@@ -539,6 +539,36 @@ TEST(RunFile, ValidateReportsBrokenFiles) {
   EXPECT_TRUE(reports(validate_run_file(tmp.path(), false), {"/results"}));
 }
 
+// validate reads every value: a NaN in a time series or in the last snapshot is damage, and so is a dataset
+// whose data cannot be read.
+TEST(RunFile, ValidateReadsEveryValue) {
+  TempFile tmp("values");
+  write_complete_file(tmp.path());
+  ASSERT_TRUE(validate_run_file(tmp.path(), true).empty());
+  {
+    const hid_t file = H5Fopen(tmp.path().c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    ASSERT_GE(file, 0);
+    for (const char* name : {"/timeseries/density_mean", "/snapshots/0000000040/position"}) {
+      const hid_t dset = H5Dopen2(file, name, H5P_DEFAULT);
+      ASSERT_GE(dset, 0);
+      const hid_t space = H5Dget_space(dset);
+      const hsize_t start[2] = {1, 0}, count[2] = {1, 1};
+      H5Sselect_hyperslab(space, H5S_SELECT_SET, start, nullptr, count, nullptr);
+      const hid_t mem = H5Screate_simple(1, count, nullptr);
+      const double bad = nan_value;
+      ASSERT_GE(H5Dwrite(dset, H5T_NATIVE_DOUBLE, mem, space, H5P_DEFAULT, &bad), 0);
+      H5Sclose(mem);
+      H5Sclose(space);
+      H5Dclose(dset);
+    }
+    H5Fclose(file);
+  }
+  const std::vector<std::string> problems = validate_run_file(tmp.path(), false);
+  EXPECT_TRUE(reports(problems, {"/timeseries/density_mean", "non-finite", "element 1"})) << joined(problems);
+  EXPECT_TRUE(reports(problems, {"/snapshots/0000000040/position", "non-finite", "element 3"})) << joined(problems);
+  EXPECT_EQ(problems.size(), 2u) << joined(problems);
+}
+
 // /timeseries/row_blocks came after the first run files: a file without it is valid and reads as 0 (not
 // recorded); a negative value is reported.
 TEST(RunFile, RowBlocksColumnIsOptionalAndChecked) {

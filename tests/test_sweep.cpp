@@ -105,7 +105,9 @@ std::string small_sweep(const std::string& dir) {
   return "[sweep]\nname='small'\noutput_dir='" + dir + "'\nsimilarity_checks=1\nseeds=1\ndefault_tier='test'\n"
          "[grid]\nspacing=[1e-4, 1e-3]\nshear_rate=[10.0, 1000.0]\neta0=[0.1]\nB=[400.0, 4e4]\n"
          "[tiers]\ntest=400\n"
-         "[base.shear]\ntotal_strain=0.05\n[base.packing]\nstart='lattice'\nperturbation=0.2\n[base.output]\nsample_every=2\n";
+         "[base.shear]\ntotal_strain=0.05\n[base.packing]\nstart='lattice'\nperturbation=0.2\n[base.output]\nsample_every=2\n"
+      // The shortest class has 10 steps (2 samples in its window): allowed here, where the mechanics are tested.
+      "[base.run]\nmin_window_samples=2\n";
 }
 
 // The sweep's children: unpinned threads, and short spin-waits unless the user chose how threads wait.
