@@ -52,6 +52,23 @@ def deviation(value, err, target):
     return (value - target) / err, (value - target) / target
 
 
+def resting_pressures(sweep_path):
+    """P_rest / Σ_stiff of every complete run file in the sweep's runs/ directory (empty if none is readable)."""
+    import glob
+    values = []
+    for path in sorted(glob.glob(os.path.join(os.path.dirname(os.path.abspath(sweep_path)), "runs", "*.h5"))):
+        try:
+            with h5py.File(path, "r") as f:
+                if text(f, "status") != "complete":
+                    continue
+                p = f["parameters"]
+                values.append(float(f["packing"].attrs["resting_pressure"]) /
+                              (float(p.attrs["eos_exponent"]) * float(p.attrs["B"])))
+        except (OSError, KeyError):
+            continue
+    return values
+
+
 def duration(seconds):
     if seconds is None or not math.isfinite(seconds):
         return "n/a"
@@ -270,9 +287,14 @@ def main():
         w("")
     w("## Caveats")
     w("")
-    w("- The packed initial state has a negative resting pressure of about −3.9e-3 Σ_stiff (docs/physics.md,")
-    w("  note 9). Classes at low shear can end with P_tot ≤ 0; they drop out of Eqs. 18, 19 and the threshold,")
-    w("  which biases the low-pressure end.")
+    rest = resting_pressures(args.sweep)
+    nonpositive = int(np.sum(pts["P_norm"] <= 0)) if "P_norm" in pts else 0
+    if rest:
+        w(f"- The packed start has a negative resting pressure: P_rest/Σ_stiff from {fmt(min(rest))} to "
+          f"{fmt(max(rest))} over the {len(rest)} complete run files of the sweep (docs/physics.md, note 9). "
+          + (f"{nonpositive} of the {n} classes end with P_tot ≤ 0 and drop out of Eqs. 18, 19 and the threshold, "
+             "which biases the low-pressure end." if nonpositive > 0 else
+             f"No class of this tier ends with P_tot ≤ 0, so none drops out of Eqs. 18, 19 or the threshold."))
     w(f"- The `{tier}` tier covers {n} of the 27 classes (docs/sweep.md): the low-Re, low-Ma corner of Table 1")
     w("  needs up to 3.3e9 steps per run and is only in the `complete` tier.")
     w("")
