@@ -200,35 +200,36 @@ def main():
         return math.isfinite(p[0]) and math.isfinite(p[1]) and p[1] < 0.25 * abs(p[0])
 
     def verdict(ok):
-        return "**reproduced**" if ok is True else ("**not reproduced**" if ok is False else "**not decided**")
+        return "**reproduced**" if ok is True else ("**refuted**" if ok is False else "**undecided**")
 
     # Eq. 16
     z, rel = deviation(k[0], k[1], 1.0)
     ok16 = None if not math.isfinite(z) else abs(z) <= 3.0
     w(f"1. *Eq. 16: the total pressure follows the density error linearly, P_tot/Σ_stiff = ρ/ρ0 − 1.* "
       f"{verdict(ok16)}: k = {pm(*k)}, {fmt(z, 2)} standard errors and {fmt(100 * rel, 2)} % from 1.")
-    # Threshold
+    # Threshold: the statement is about the classes below 1e-3; where the band is left is reported beside it.
+    statement2 = "2. *Below P_tot/Σ_stiff ≈ 1e-3 the dissipative stress is within 0.5 % of Σ_shear (xi = 23.9).* "
+    where = ""
     if math.isfinite(thv) and thv > 0:
-        ratio = thv / 1e-3
-        ok_t = 0.3 <= ratio <= 3.0
-        w(f"2. *Below P_tot/Σ_stiff ≈ 1e-3 the dissipative stress is within 0.5 % of Σ_shear (xi = 23.9).* "
-          f"{verdict(ok_t)}: the threshold found is {fmt(thv)} ({fmt(ratio, 2)} times the paper's value; "
-          f"status {text(th, 'status')}).")
+        where = (f" The band of 0.5 % is left at P_tot/Σ_stiff = {fmt(thv)} (status {text(th, 'status')}; "
+                 f"lower {fmt(attr(th, 'lower'))}, upper {fmt(attr(th, 'upper'))}), {fmt(thv / 1e-3, 2)} times the "
+                 f"paper's 1e-3" + (", within the factor 3 of a value read off a log-log plot." if 1 / 3 <= thv / 1e-3 <= 3
+                                    else ", outside the factor 3 of a value read off a log-log plot."))
+    elif th is not None:
+        where = f" Threshold status {text(th, 'status')}."
+    low = (pts["P_norm"] < 1e-3) & np.isfinite(pts["diss_dev"])
+    if np.any(low):
+        dev, err = pts["diss_dev"][low], pts["diss_dev_stderr"][low]
+        outside = np.abs(dev) - 3.0 * err > 0.005   # outside the band by more than 3 standard errors
+        inside = np.abs(dev) <= 0.005
+        ok_t = False if np.any(outside) else (True if np.all(inside) else None)
+        nlow = int(np.sum(low))
+        w(statement2 + f"{verdict(ok_t)}: {nlow} {'class lies' if nlow == 1 else 'classes lie'} below 1e-3, with "
+          f"S_diss/Σ_shear − 1 from "
+          f"{fmt(float(dev.min()))} to {fmt(float(dev.max()))} (largest standard error {fmt(float(err.max()))})."
+          + where)
     else:
-        low = (pts["P_norm"] < 1e-3) & np.isfinite(pts["diss_dev"])
-        dev = pts["diss_dev"][low] if np.any(low) else np.array([])
-        if dev.size:
-            ok_t = bool(np.all(np.abs(dev) <= 0.005))
-            w(f"2. *Below P_tot/Σ_stiff ≈ 1e-3 the dissipative stress is within 0.5 % of Σ_shear (xi = 23.9).* "
-              f"{verdict(ok_t)}: {int(np.sum(low))} classes lie below 1e-3, with S_diss/Σ_shear − 1 from "
-              f"{fmt(float(dev.min()))} to {fmt(float(dev.max()))} (threshold status "
-              f"{text(th, 'status') if th is not None else 'n/a'}). With sphshear's packed states, xi = 23.9 gives a "
-              f"dissipative stress a few per cent low at every pressure; `sphshear calibrate` measures the xi that "
-              f"makes it 1 (docs/calibrate.md).")
-        else:
-            w(f"2. *Below P_tot/Σ_stiff ≈ 1e-3 the dissipative stress is within 0.5 % of Σ_shear (xi = 23.9).* "
-              f"{verdict(None)}: no class lies below P_tot/Σ_stiff = 1e-3 (threshold status "
-              f"{text(th, 'status') if th is not None else 'n/a'}).")
+        w(statement2 + f"{verdict(None)}: no class lies below P_tot/Σ_stiff = 1e-3." + where)
     # Eq. 17
     z, rel = deviation(eb[0], eb[1], 2.0)
     ok17 = None if not determined(eb) else abs(z) <= 3.0 or abs(rel) <= 0.15
@@ -272,8 +273,9 @@ def main():
     w("")
     w("A finding counts as reproduced when the fitted value lies within 3 standard errors of the paper's value")
     w("or, for the approximate values (\"about\"), within 15 % (exponents) or a factor 3 (the crossover and the")
-    w("threshold, which the paper reads off log-log plots). No verdict is drawn from a value whose standard error")
-    w("exceeds 25 % of it, or from a regime the tier does not sample.")
+    w("threshold, which the paper reads off log-log plots), and as refuted (at this uncertainty) when it lies")
+    w("outside. It is undecided when the value's standard error exceeds 25 % of it, or when the tier does not")
+    w("sample the regime. The standard errors include the spread between seeds (docs/analysis.md).")
     w("")
     w("## Figures")
     w("")
