@@ -37,7 +37,6 @@ struct PairConstants {
   double eps_h2;  // eps h^2
   double m2;      // m^2
   double visc;    // m^2 eta0 xi / 2
-  double r_floor; // CubicSpline::r_floor_over_h h: the smallest distance the gradient is evaluated at
 };
 KOKKOS_INLINE_FUNCTION PairConstants pair_constants(const SPHParams& p) {
   PairConstants c;
@@ -46,17 +45,13 @@ KOKKOS_INLINE_FUNCTION PairConstants pair_constants(const SPHParams& p) {
   c.eps_h2 = p.epsilon * p.h * p.h;
   c.m2 = p.mass * p.mass;
   c.visc = 0.5 * c.m2 * p.eta0 * p.xi;
-  c.r_floor = CubicSpline::r_floor_over_h * p.h;
   return c;
 }
 
 // One division per pair: with c = 1 / (r (r^2 + eps h^2)), 1/r = c (r^2 + eps h^2) and 1/(r^2 + eps h^2) = c r.
-// r = |d| comes from the caller (computed, or kept from the filter pass). Below k.r_floor the gradient is
-// evaluated at k.r_floor (CubicSpline::grad_factor): finite for coincident particles, the same bits otherwise.
-KOKKOS_INLINE_FUNCTION PairTerms pair_terms(const PairConstants& k, const double d[3], const double r_pair,
-                                            const double dv[3], double p_rho2_i, double p_rho2_j, double inv_rho_i,
-                                            double inv_rho_j) {
-  const double r = math::max(r_pair, k.r_floor);
+// r = |d| comes from the caller (computed, or kept from the filter pass).
+KOKKOS_INLINE_FUNCTION PairTerms pair_terms(const PairConstants& k, const double d[3], const double r, const double dv[3],
+                                            double p_rho2_i, double p_rho2_j, double inv_rho_i, double inv_rho_j) {
   const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
   const double reg = r2 + k.eps_h2;
   const double c = 1.0 / (r * reg);

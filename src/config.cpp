@@ -239,6 +239,9 @@ std::vector<std::string> config_key_names() {
 }
 
 Config parse_config(const std::string& toml_text, const std::string& origin) {
+  if (const std::string at = toml_text::unparseable_byte(toml_text); !at.empty())
+    throw ConfigError(fmt::format("{}: TOML syntax error at {}",
+                                  origin, at));
   toml::table root;
   try {
     root = toml::parse(toml_text, origin);
@@ -315,6 +318,10 @@ void apply_overrides(Config& config, const std::vector<std::string>& overrides) 
 
     // Otherwise the value is read as the right-hand side of a TOML key/value pair.
     toml::table parsed;
+    if (!toml_text::unparseable_byte(value).empty())
+      throw ConfigError(fmt::format("{}'{}' is not a valid TOML value (a control character, or a non-ASCII one outside a string); key "
+                                    "'{}' expects {}",
+                                    where, value, full_name(*spec), expected_type(field)));
     try {
       const std::string text = "value = " + value;
       parsed = toml::parse(text, std::string_view("override"));

@@ -844,14 +844,4 @@ DissipativeThreshold dissipative_threshold(const std::vector<double>& pressure, 
   return out;
 }
 
-const char* to_string(ThresholdStatus status) {
-  switch (status) {
-    case ThresholdStatus::bracketed: return "bracketed";
-    case ThresholdStatus::all_within: return "all_within";
-    case ThresholdStatus::none_within: return "none_within";
-    case ThresholdStatus::no_data: return "no_data";
-  }
-  return "unknown";
-}
-
 }  // namespace sph::fit

@@ -210,6 +210,15 @@ DissipativeThreshold dissipative_threshold(const std::vector<double>& pressure, 
                                            const std::vector<double>& s_diss_err,
                                            const ThresholdOptions& options = {});
 
-const char* to_string(ThresholdStatus status);
+// Inline, so that the readers of analysis and laws files (predict.cpp) need no Kokkos Kernels.
+inline const char* to_string(ThresholdStatus status) {
+  switch (status) {
+    case ThresholdStatus::bracketed: return "bracketed";
+    case ThresholdStatus::all_within: return "all_within";
+    case ThresholdStatus::none_within: return "none_within";
+    case ThresholdStatus::no_data: return "no_data";
+  }
+  return "unknown";
+}
 
 }  // namespace sph::fit

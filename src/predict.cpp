@@ -400,6 +400,8 @@ std::string scaling_laws_to_toml(const ScalingLaws& L) {
 }
 
 ScalingLaws parse_scaling_laws(const std::string& text, const std::string& origin) {
+  if (const std::string at = toml_text::unparseable_byte(text); !at.empty())
+    fail(fmt::format("{}: TOML syntax error at {}", origin, at));
   toml::table root;
   try {
     root = toml::parse(text, origin);

@@ -14,6 +14,7 @@
 #include <toml++/toml.h>
 
 #include "sweep.hpp"
+#include "toml_text.hpp"
 
 namespace fs = std::filesystem;
 
@@ -59,6 +60,9 @@ void reject_unknown(const toml::table& t, const std::vector<std::string>& allowe
 }  // namespace
 
 SweepSpec parse_sweep_spec(const std::string& text, const std::string& origin, const std::string& base_dir) {
+  if (const std::string at = toml_text::unparseable_byte(text); !at.empty())
+    throw ConfigError(fmt::format("{}: TOML syntax error at {}",
+                                  origin, at));
   toml::table root;
   try {
     root = toml::parse(text, origin);

@@ -1,5 +1,6 @@
 // Tests of the input module (src/config.hpp): parsing, validation, overrides, TOML round trip, derived values.
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <limits>
 #include <sstream>
@@ -304,6 +305,38 @@ TEST(ConfigValidate, MethodRangeRefusedWithTheNumbers) {
   EXPECT_CONTAINS(error_of([] { sph::validate(with_overrides({"run.min_window_samples=1"})); }), "[2, 1e9]");
   // No shear rate: no run length, left to `run` (it refuses with its own message).
   EXPECT_NO_THROW(sph::validate(with_overrides({"shear.shear_rate=0"})));
+}
+
+// Bytes the TOML parser (toml++ 3.3) must not see are refused first (toml_text::unparseable_byte): a control
+// character, and U+00A1..U+0499 outside a comment, on which the parser has undefined behaviour (found by
+// fuzz/fuzz_config.cpp); in a basic string the \u escape gives the same character.
+TEST(ConfigParse, BytesTheTomlParserCannotReadAreRefusedFirst) {
+  EXPECT_CONTAINS(error_of([] { sph::parse_config("[output]\nfile = \"x.h5\" \xc3\xa9\n", "u.toml"); }),
+                  "u.toml: TOML syntax error at line 2, column 15: the character U+00E9");
+  EXPECT_CONTAINS(error_of([] { sph::parse_config("[output]\nfile = \"r\xc3\xa9s.h5\"\n", "u.toml"); }),
+                  "write it as \\u00E9");
+  EXPECT_CONTAINS(error_of([] { sph::parse_config("[\x11output]\n", "c.toml"); }),
+                  "line 1, column 2: the control character U+0011");
+  // Allowed: the escape, Latin-1 in a comment, characters above U+0499 in strings.
+  EXPECT_EQ(sph::parse_config("[output]\nfile = \"r\\u00E9s.h5\"\n", "u.toml").output.file, "r\xc3\xa9s.h5");
+  EXPECT_NO_THROW(sph::parse_config("# caf\xc3\xa9\n[fluid]\neta0 = 0.1 # \xce\xb7\n", "u.toml"));
+  EXPECT_EQ(sph::parse_config("[output]\nfile = \"\xe6\xb5\x81.h5\"\n", "u.toml").output.file, "\xe6\xb5\x81.h5");
+  // Every input of the fuzz corpus is refused with a message or read (never a crash); the ones below must be
+  // refused.
+  for (const auto& e : std::filesystem::directory_iterator(SPHSHEAR_SOURCE_DIR "/tests/fuzz-corpus/config")) {
+    std::ifstream in(e.path(), std::ios::binary);
+    std::stringstream text;
+    text << in.rdbuf();
+    const std::string name = e.path().filename().string();
+    bool refused = false;
+    try {
+      sph::validate(sph::parse_config(text.str(), name));
+    } catch (const ConfigError&) {
+      refused = true;
+    }
+    for (const char* must : {"found-", "bad-mach", "bad-tiny-B", "bad-latin1", "bad-sweep", "bad-laws"})
+      if (name.rfind(must, 0) == 0) EXPECT_TRUE(refused) << name;
+  }
 }
 
 TEST(ConfigValidate, LeesEdwardsMinimumImageNeedsTwoHBelowHalfBox) {
