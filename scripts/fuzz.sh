@@ -34,7 +34,7 @@ done
 # clang with its libFuzzer runtime, and the loaders' libraries (Debian packages).
 missing=()
 command -v clang++ >/dev/null || missing+=(clang)
-ls /usr/lib/llvm-*/lib/clang/*/lib/linux/libclang_rt.fuzzer-x86_64.a >/dev/null 2>&1 || missing+=(libclang-rt-dev)
+ls /usr/lib/llvm-*/lib/clang/*/lib/linux/libclang_rt.fuzzer-x86_64.a >/dev/null 2>&1 || missing+=(libclang-rt-14-dev)
 for p in libhdf5-dev libfmt-dev libtomlplusplus-dev cmake ninja-build; do
   dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")
 done
