@@ -3,8 +3,6 @@
 // so a packed state is the same for every s. Plain periodic boundaries, no shear.
 #pragma once
 
-#include <cmath>
-
 #include <Kokkos_Core.hpp>
 
 #include "cell_list.hpp"
@@ -69,17 +67,6 @@ void compute_packing_field(const ExecutionSpace& exec, const Box& box, double h,
         gamma(i) = sum;
         if (want_nearest) nearest(i) = closest;
       });
-}
-
-// Gamma of the perfect simple cubic lattice at h/s (units of s): the value a uniform packed state is near.
-inline double lattice_gamma(double h) {
-  const int reach = static_cast<int>(2.0 * h) + 1;
-  double sum = 0.0;
-  for (int a = -reach; a <= reach; ++a)
-    for (int b = -reach; b <= reach; ++b)
-      for (int c = -reach; c <= reach; ++c)
-        sum += CubicSpline::W(std::sqrt(static_cast<double>(a * a + b * b + c * c)), h);
-  return sum;
 }
 
 // The norms of the packing field; with a non-empty nearest (compute_packing_field), also the closest pair.

@@ -84,6 +84,17 @@ void Simulation<E>::set_streaming_velocity() {
 
 namespace {
 
+// Gamma of the perfect simple cubic lattice at h/s (units of s): the value a uniform packed state is near.
+double lattice_gamma(double h) {
+  const int reach = static_cast<int>(2.0 * h) + 1;
+  double sum = 0.0;
+  for (int a = -reach; a <= reach; ++a)
+    for (int b = -reach; b <= reach; ++b)
+      for (int c = -reach; c <= reach; ++c)
+        sum += CubicSpline::W(std::sqrt(static_cast<double>(a * a + b * b + c * c)), h);
+  return sum;
+}
+
 // Why a packing is refused: the closest pair, <Gamma> against the lattice, and what to try.
 std::string packing_collapse_message(std::int64_t step, double min_distance, double mean_gamma, double h_over_s,
                                      const std::string& start) {
