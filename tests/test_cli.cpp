@@ -232,12 +232,17 @@ TEST(Cli, ValidateRequiresACompleteRunWhenAsked) {
   EXPECT_CONTAINS(o.err, "expected \"complete\"");
 }
 
+// A sweep of the default case alone (one class, one seed, the perfect lattice) into `out` beside `path`, with
+// the step cap `cap` of its tier and `extra` TOML appended.
+void write_one_class_sweep(const fs::path& path, long cap, const std::string& extra) {
+  std::ofstream(path) << "[sweep]\nname='one'\noutput_dir='out'\nseeds=1\ndefault_tier='test'\n"
+                         "[grid]\nspacing=[1e-4]\nshear_rate=[1000.0]\neta0=[0.1]\nB=[400.0]\n[tiers]\ntest="
+                      << cap << "\n[base.packing]\nstart='lattice'\nperturbation=0.0\n" << extra;
+}
+
 TEST(Cli, OneSweepPerOutputDirectory) {
   const fs::path dir = fresh_dir("sweep-lock");
-  std::ofstream(dir / "s.toml")
-      << "[sweep]\nname='lock'\noutput_dir='out'\nseeds=1\ndefault_tier='test'\n"
-         "[grid]\nspacing=[1e-4]\nshear_rate=[1000.0]\neta0=[0.1]\nB=[400.0]\n[tiers]\ntest=20000\n"
-         "[base.packing]\nstart='lattice'\nperturbation=0.0\n";
+  write_one_class_sweep(dir / "s.toml", 20000, "");
   fs::create_directories(dir / "out");
   {
     // Another sweep holds the directory: this one stops before it writes anything.
@@ -253,10 +258,7 @@ TEST(Cli, OneSweepPerOutputDirectory) {
 // SIGKILL of the sweep: its child gets SIGTERM from the kernel and stops as on SIGTERM, file kept.
 TEST(Cli, AChildStopsWhenItsSweepIsKilled) {
   const fs::path dir = fresh_dir("sweep-killed");
-  std::ofstream(dir / "s.toml")
-      << "[sweep]\nname='killed'\noutput_dir='out'\nseeds=1\ndefault_tier='test'\n"
-         "[grid]\nspacing=[1e-4]\nshear_rate=[1000.0]\neta0=[0.1]\nB=[400.0]\n[tiers]\ntest=0\n"
-         "[base.shear]\ntotal_strain=500\n[base.packing]\nstart='lattice'\nperturbation=0.0\n";
+  write_one_class_sweep(dir / "s.toml", 0, "[base.shear]\ntotal_strain=500\n");
   const pid_t pid = fork();
   ASSERT_GE(pid, 0);
   if (pid == 0) {
