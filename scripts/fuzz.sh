@@ -86,9 +86,9 @@ for t in config hdf5; do
   for f in "$out/fuzz_$t-"crash-* "$out/fuzz_$t-"timeout-* "$out/fuzz_$t-"leak-* "$out/fuzz_$t-"oom-*; do
     [ -e "$f" ] || continue
     # Replay for 20 s, then SIGABRT: the sanitizer prints where the process was. The first frame outside
-    # the sanitizer, libc and the fuzzer says whose code it was in.
+    # the sanitizer, libc (libc.so, or its sources under sysdeps/) and the fuzzer says whose code it was in.
     top=$(timeout -s ABRT 20 "$build/fuzz_$t" "$f" 2>&1 | grep -E '^ +#[0-9]+ ' \
-          | grep -v -E '__asan|__sanitizer|__lsan|__interceptor_|libc\.so|fuzzer::|in (raise|abort)' | head -1 || true)
+          | grep -v -E '__asan|__sanitizer|__lsan|__interceptor_|libc\.so|sysdeps/|fuzzer::|in (raise|abort)' | head -1 || true)
     case "$f" in *leak-*|*oom-*) top="" ;; esac
     if printf '%s' "$top" | grep -q 'libhdf5'; then
       known=$((known + 1))

@@ -296,7 +296,11 @@ void Ensemble<E, M>::count_blocks(Batch<memory_space>& b, const std::vector<int>
 template <class E, class M>
 void Ensemble<E, M>::rebuild_lists(const std::vector<int>& members) {
   if (members.empty()) return;
-  const int blocks = next_row_blocks();
+  rebuild_lists(members, next_row_blocks());
+}
+
+template <class E, class M>
+void Ensemble<E, M>::rebuild_lists(const std::vector<int>& members, const int blocks) {
   bool changed = false;
   for (int k : members) {
     changed = changed || members_[k].blocks != blocks;
@@ -539,6 +543,87 @@ void Ensemble<E, M>::set_state(int k, const std::vector<double>& x, const std::v
     }
   Kokkos::deep_copy(f_.x, xh);
   Kokkos::deep_copy(f_.v, vh);
+}
+
+template <class E, class M>
+void Ensemble<E, M>::write_rows(const VectorView<memory_space>& view, int k, const std::vector<double>& values) {
+  exec_.fence();
+  auto host = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), view);
+  for (int i = 0; i < n_; ++i)
+    for (int a = 0; a < 3; ++a) host(k * n_ + i, a) = values[3 * i + a];
+  Kokkos::deep_copy(view, host);
+}
+
+template <class E, class M>
+MemberState Ensemble<E, M>::member_state(int k) const {
+  const Member& m = members_.at(k);
+  MemberState s;
+  s.step = m.step;
+  s.build_step = m.build_step;
+  s.builds = m.builds;
+  s.filter_step = m.filter_step;
+  s.filters = m.filters;
+  s.row_blocks = m.blocks;
+  s.dt = m.dt;
+  exec_.fence();
+  s.x = copy_rows3(f_.x, k * n_, n_);
+  s.v = copy_rows3(f_.v, k * n_, n_);
+  s.a = copy_rows3(f_.a, k * n_, n_);
+  s.x_ref = copy_rows3(f_.x_ref, k * n_, n_);
+  s.x_filter = copy_rows3(f_.x_filter, k * n_, n_);
+  return s;
+}
+
+// The lists are made again as they were made: the stored list from x_ref with the member's offset at
+// build_step and its row blocks of then, the pair list from that stored list with x_filter at filter_step.
+// Both are functions of those inputs alone (cells sorted by particle index, rows in a fixed order:
+// kernels/cell_list.hpp), so they come out equal to the lists the state was stepped with.
+template <class E, class M>
+void Ensemble<E, M>::restore_member_state(int k, const MemberState& s) {
+  Member& m = members_.at(k);
+  const std::size_t values = 3 * static_cast<std::size_t>(n_);
+  for (const std::vector<double>* v : {&s.x, &s.v, &s.a, &s.x_ref, &s.x_filter})
+    if (v->size() != values)
+      throw std::invalid_argument(fmt::format("restore_member_state: a field holds {} values, the member has {} "
+                                              "particles ({} values)", v->size(), n_, values));
+  if (s.dt != m.dt)
+    throw std::invalid_argument(fmt::format("restore_member_state: the state's time step {:.17g} s is not the "
+                                            "member's {:.17g} s", s.dt, m.dt));
+  if (s.step < 0 || s.build_step < 0 || s.filter_step < 0 || s.build_step > s.filter_step || s.filter_step > s.step)
+    throw std::invalid_argument(fmt::format("restore_member_state: steps out of order (build {}, filter {}, "
+                                            "state {})", s.build_step, s.filter_step, s.step));
+  if (s.row_blocks < 1 || s.row_blocks > n_)
+    throw std::invalid_argument(fmt::format("restore_member_state: {} row blocks for {} particles", s.row_blocks, n_));
+  // A state taken with more threads than this engine has gets the blocks it can have (and, as after any
+  // change of the blocks, new lists at its next step: the same physics, not the same bits).
+  const int blocks = half_ ? std::min(static_cast<int>(s.row_blocks), max_row_blocks_) : 1;
+  const std::vector<int> one{k};
+  // The stored list.
+  write_rows(f_.x, k, s.x_ref);
+  m.step = s.build_step;
+  write_member_table();
+  rebuild_lists(one, blocks);
+  // The pair list.
+  write_rows(f_.x, k, s.x_filter);
+  m.step = s.filter_step;
+  write_member_table();
+  with_box([&](auto box) {
+    const Batch<memory_space> fb = batch_of(one, filter_storage_);
+    filter_pairs<decltype(box)>(exec_, fb, f_.x, f_.x_filter, stored_, exact_);
+  });
+  // The state, with the densities and pressures of its positions.
+  write_rows(f_.x, k, s.x);
+  write_rows(f_.v, k, s.v);
+  write_rows(f_.a, k, s.a);
+  m.step = s.step;
+  m.build_step = s.build_step;
+  m.builds = s.builds;
+  m.filter_step = s.filter_step;
+  m.filters = s.filters;
+  write_member_table();
+  Batch<memory_space> b = batch_of(one, task_storage_);
+  with_box([&](auto box) { compute_density<decltype(box)>(exec_, b, f_, exact_, false, density_scatter_); });
+  exec_.fence();
 }
 
 template <class E, class M>

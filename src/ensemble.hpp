@@ -125,6 +125,15 @@ class Ensemble {
   std::int64_t list_builds(int k) const { return members_[k].builds; }
   std::int64_t pair_list_filters(int k) const { return members_[k].filters; }
 
+  // The state member k continues from (MemberState), for a checkpoint; on the synchronised state after a step
+  // (or prepare()).
+  MemberState member_state(int k) const;
+  // Puts member k back into a state of member_state(), after prepare(): its step, fields and neighbour lists
+  // become those of the state, its lists made again from the recorded positions at the recorded steps, so that
+  // on the same backend and thread count the next steps give the same bits as the steps that followed the
+  // state where it was taken. Throws std::invalid_argument for a state of another particle count or time step.
+  void restore_member_state(int k, const MemberState& state);
+
   // ---- Which members step ----
   void set_active(int k, bool active);
   bool active(int k) const { return members_[k].active; }
@@ -201,6 +210,9 @@ class Ensemble {
   void lists_due(const std::vector<int>& members, std::vector<int>& rebuild, std::vector<int>& refilter) const;
   bool step_in_one_launch_applies(const Batch<memory_space>& b, const std::vector<int>& members) const;
   void rebuild_lists(const std::vector<int>& members);
+  void rebuild_lists(const std::vector<int>& members, int blocks);
+  // Rows [k n, (k+1) n) of an n x 3 View from host values, as they are (no wrapping).
+  void write_rows(const VectorView<memory_space>& view, int k, const std::vector<double>& values);
   void exact_lists_and_density(const Batch<memory_space>& batch, const std::vector<int>& refilter, bool predict);
   std::vector<int> active_members() const;
   std::vector<int> all_members() const;

@@ -49,6 +49,20 @@ struct Sample {
   std::int64_t row_blocks = 0;
 };
 
+// Everything the continuation of one member of the engine depends on besides its configuration
+// (Ensemble::member_state and restore_member_state; docs/hdf5-schema.md, "Checkpoint file"): the state of the
+// step, and the positions and steps at which its neighbour lists were built and filtered, from which the
+// same lists are made again. Positions n x 3, row-major, as the engine holds them (wrapped into the box).
+struct MemberState {
+  std::int64_t step = 0;
+  std::int64_t build_step = 0, builds = 0;    // the stored list's last build, and builds so far
+  std::int64_t filter_step = 0, filters = 0;  // the pair list's last filter, and filters so far
+  std::int64_t row_blocks = 1;                // row blocks of the lists (MemberData::blocks)
+  double dt = 0.0;
+  std::vector<double> x, v, a;                // positions, velocities, accelerations of the step
+  std::vector<double> x_ref, x_filter;        // positions at the build and at the filter
+};
+
 // A stored state; every field is evaluated on exactly these positions and velocities.
 struct Snapshot {
   std::int64_t step = 0;
