@@ -140,7 +140,7 @@ target_link_libraries(sphshear_core PRIVATE ${HDF5_C_LIBRARIES})
 # --host-only). A Kokkos include added to one of them shows up in the CUDA compile check
 # (scripts/gpu-compile-check.sh).
 set(SPHSHEAR_HOST_ONLY_SOURCES src/analysis.cpp src/averaging.cpp src/config.cpp src/h5io.cpp src/predict.cpp
-    src/run_file.cpp src/sweep_spec.cpp)
+    src/run_file.cpp src/sweep_spec.cpp src/checkpoint.cpp src/file_safety.cpp)
 if(CMAKE_CXX_COMPILER MATCHES "nvcc_wrapper$")
   set_source_files_properties(${SPHSHEAR_HOST_ONLY_SOURCES} PROPERTIES COMPILE_OPTIONS "--host-only")
 endif()

@@ -38,7 +38,8 @@ configure_file(${root}/cmake/sphshear_reference_laws.hpp.in
 set(_sanitize -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
 add_library(sphshear_loaders STATIC
   ${root}/src/config.cpp ${root}/src/sweep_spec.cpp ${root}/src/predict.cpp ${root}/src/h5io.cpp
-  ${root}/src/run_file.cpp ${root}/src/sweep_points.cpp ${root}/src/averaging.cpp ${root}/src/file_safety.cpp)
+  ${root}/src/run_file.cpp ${root}/src/sweep_points.cpp ${root}/src/averaging.cpp ${root}/src/file_safety.cpp
+  ${root}/src/checkpoint.cpp)
 target_include_directories(sphshear_loaders PUBLIC ${root}/src ${CMAKE_CURRENT_BINARY_DIR}/generated
                            ${HDF5_C_INCLUDE_DIRS})
 # (A function-like macro: CMake passes it as a compile option, not as a definition.)

@@ -11,6 +11,7 @@
 #include <unistd.h>
 
 #include "analysis.hpp"
+#include "checkpoint.hpp"
 #include "predict.hpp"
 #include "run_file.hpp"
 
@@ -49,6 +50,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   });
   guarded([&] { (void)sph::read_results(path); });
   guarded([&] { (void)sph::read_structure(path); });
+  guarded([&] { (void)sph::read_checkpoint(path, 125); });
+  guarded([&] { (void)sph::read_run_identity(path); });
   guarded([&] { (void)sph::load_sweep_points(path, sph::Arrangement::Unknown); });
   guarded([&] { (void)sph::load_scaling_laws(path); });
   std::remove(path.c_str());

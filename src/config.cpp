@@ -57,6 +57,8 @@ const KeySpec kKeys[] = {
     SPH_CONFIG_KEY(output, sample_every),
     SPH_CONFIG_KEY(output, snapshot_every),
     SPH_CONFIG_KEY(output, structure_every),
+    SPH_CONFIG_KEY(output, checkpoint_every),
+    SPH_CONFIG_KEY(output, checkpoint_seconds),
     SPH_CONFIG_KEY(run, step_limit),
     SPH_CONFIG_KEY(run, allow_long),
     SPH_CONFIG_KEY(run, neighbor_skin),
@@ -383,7 +385,10 @@ void validate(const Config& c) {
   if (!is_valid_utf8(o.file)) throw ConfigError("output.file is not valid UTF-8");
   require(o.sample_every >= 1, "output.sample_every", o.sample_every, ">= 1");
   require(o.snapshot_every >= 0, "output.snapshot_every", o.snapshot_every, ">= 0 (0: first and last state only)");
-  require(o.structure_every >= 0, "output.structure_every", o.structure_every, ">= 0 (0: at the snapshots only)");
+  require(o.structure_every >= 0, "output.structure_every", o.structure_every, ">= 0 (0: 20 samples per run)");
+  require(o.checkpoint_every >= 0, "output.checkpoint_every", o.checkpoint_every, ">= 0 (0: by output.checkpoint_seconds only)");
+  require(o.checkpoint_seconds >= 0.0 && o.checkpoint_seconds <= 1.0e9, "output.checkpoint_seconds", o.checkpoint_seconds,
+          "in [0, 1e9] (0: by output.checkpoint_every only)");
 
   require(c.run.step_limit >= 1, "run.step_limit", c.run.step_limit, ">= 1");
   require(c.run.neighbor_skin >= 0 && c.run.neighbor_skin <= 1, "run.neighbor_skin", c.run.neighbor_skin,

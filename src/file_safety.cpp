@@ -1,4 +1,5 @@
 #include "file_safety.hpp"
+#include "run_file.hpp"
 
 #include <cerrno>
 #include <cstring>
@@ -160,8 +161,8 @@ void check_output(const std::string& path, const std::string& key, bool overwrit
     throw OutputError(fmt::format("{} = '{}' exists and is {}: refusing to write over it (choose another {})", key,
                                   path, kind, key));
   if (!overwrite)
-    throw OutputError(fmt::format("{} = '{}' exists ({}): pass --overwrite to replace it, or choose another {}", key,
-                                  path, kind, key));
+    throw OutputError(fmt::format("{} = '{}' exists ({}): pass --overwrite to replace it{}, or choose another {}", key,
+                                  path, kind, schema == run_file_schema ? ", --resume to continue it" : "", key));
 }
 
 void rename_durably(const std::string& from, const std::string& to) {

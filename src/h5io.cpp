@@ -366,6 +366,13 @@ void Dataset::append_raw(const void* data, hid_t mem_type, hsize_t n_rows) const
   check(H5Dwrite(id(), mem_type, mem_space.id(), file_space.id(), H5P_DEFAULT, data), where("cannot append rows"));
 }
 
+void Dataset::set_rows(hsize_t n_rows) const {
+  Shape dims = shape();
+  if (dims.empty()) throw std::runtime_error("HDF5: " + where("a scalar dataset has no rows to set"));
+  dims[0] = n_rows;
+  check(H5Dset_extent(id(), dims.data()), where("cannot set the rows of the dataset"));
+}
+
 void Dataset::append_rows(const double* data, hsize_t n_rows) const { append_raw(data, H5T_NATIVE_DOUBLE, n_rows); }
 
 void Dataset::append_rows(const std::int64_t* data, hsize_t n_rows) const {

@@ -115,6 +115,8 @@ class Dataset : public Object {
   void append_rows(const std::int64_t* data, hsize_t n_rows) const;
   void append_rows(const std::vector<double>& data) const;
   void append_rows(const std::vector<std::int64_t>& data) const;
+  // Sets the first (unlimited) dimension to n_rows: rows past it are dropped, new ones read as the fill value.
+  void set_rows(hsize_t n_rows) const;
 
  private:
   void append_raw(const void* data, hid_t mem_type, hsize_t n_rows) const;

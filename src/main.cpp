@@ -75,7 +75,7 @@ int cmd_info() {
 }
 
 int cmd_run(const std::string& file, const std::vector<std::string>& overrides, bool allow_long,
-            const std::string& progress, bool print_config, bool overwrite) {
+            const std::string& progress, bool print_config, bool overwrite, bool resume) {
   sph::Config config = file.empty() ? sph::default_config() : sph::load_config_file(file);
   sph::apply_overrides(config, overrides);
   sph::validate(config);
@@ -86,6 +86,7 @@ int cmd_run(const std::string& file, const std::vector<std::string>& overrides, 
   sph::RunOptions options;
   options.allow_long = allow_long;
   options.overwrite = overwrite;
+  options.resume = resume;
   if (!file.empty()) options.input_files.push_back(file);
   options.progress = progress == "none" ? sph::ProgressMode::None
                      : progress == "lines" ? sph::ProgressMode::Lines
@@ -96,7 +97,7 @@ int cmd_run(const std::string& file, const std::vector<std::string>& overrides, 
 }
 
 int cmd_ensemble(const std::vector<std::string>& files, const std::vector<std::string>& overrides, bool allow_long,
-                 const std::string& progress, bool overwrite) {
+                 const std::string& progress, bool overwrite, bool resume) {
   std::vector<sph::Config> configs;
   for (const std::string& file : files) {
     sph::Config config = sph::load_config_file(file);
@@ -117,6 +118,7 @@ int cmd_ensemble(const std::vector<std::string>& files, const std::vector<std::s
   sph::RunOptions options;
   options.allow_long = true;
   options.overwrite = overwrite;
+  options.resume = resume;
   options.input_files = files;
   options.progress = progress == "none" ? sph::ProgressMode::None
                      : progress == "lines" ? sph::ProgressMode::Lines
@@ -369,6 +371,10 @@ int main(int argc, char* argv[]) {
   bool run_overwrite = false;
   run->add_flag("--overwrite", run_overwrite, "replace an existing output.file (a sphshear run file no other process "
                                               "has open; anything else is refused)");
+  bool run_resume = false;
+  run->add_flag("--resume", run_resume, "continue the run in output.file from its checkpoint (the same input), or "
+                                        "start it if there is none; with --overwrite a run of another input is "
+                                        "replaced");
 
   auto* ens = app.add_subcommand("ensemble", "run several cases at once through the ensemble engine (same "
                                              "n_per_side, h_over_s, run.neighbor_skin and run.pair_list)");
@@ -381,6 +387,9 @@ int main(int argc, char* argv[]) {
   bool ens_overwrite = false;
   ens->add_flag("--overwrite", ens_overwrite, "replace existing output files (sphshear run files no other process "
                                               "has open)");
+  bool ens_resume = false;
+  ens->add_flag("--resume", ens_resume, "continue each member from its checkpoint (the same input), start those "
+                                        "without one, skip complete ones");
   ens->add_option("--progress", ens_progress, "progress display: auto (live line on a terminal), lines, none")
       ->check(CLI::IsMember({"auto", "lines", "none"}));
 
@@ -485,13 +494,13 @@ int main(int argc, char* argv[]) {
   KokkosSession kokkos(argc, argv);
   try {
     if (*info) return cmd_info();
-    if (*run) return cmd_run(run_file, overrides, allow_long, progress, print_config, run_overwrite);
+    if (*run) return cmd_run(run_file, overrides, allow_long, progress, print_config, run_overwrite, run_resume);
     if (*validate) return cmd_validate(validate_path, validate_complete);
     if (*structure) return cmd_structure(structure_path, structure_write);
     if (*predict) return cmd_predict(pin, h_over_s, fits_file);
     if (*analyze) return cmd_analyze(analyze_file, analyze_prefix, analyze_branch);
     if (*calibrate) return cmd_calibrate(cal, cal_out, cal_progress);
-    if (*ens) return cmd_ensemble(ens_files, ens_overrides, ens_allow_long, ens_progress, ens_overwrite);
+    if (*ens) return cmd_ensemble(ens_files, ens_overrides, ens_allow_long, ens_progress, ens_overwrite, ens_resume);
     if (*sweep) return cmd_sweep(sweep_file, tier, jobs, threads, sweep_seeds, dry_run, sweep_progress, engine);
   } catch (const sph::ConfigError& e) {
     std::cerr << "sphshear: input error: " << e.what() << "\n";

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <csignal>
 #include <ctime>
+#include <filesystem>
 #include <iostream>
 #include <limits>
 #include <memory>
@@ -17,6 +18,7 @@
 
 #include "averaging.hpp"
 #include "build_space.hpp"
+#include "checkpoint.hpp"
 #include "file_safety.hpp"
 #include "run_file.hpp"
 #include "ensemble.hpp"
@@ -62,8 +64,8 @@ std::string describe_space(const E& exec) {
 // Progress of the time loop: a live line on a terminal, log lines otherwise.
 class Progress {
  public:
-  Progress(ProgressMode mode, std::ostream& out, std::int64_t total)
-      : out_(out), total_(total), start_(Clock::now()), last_(start_) {
+  Progress(ProgressMode mode, std::ostream& out, std::int64_t total, std::int64_t first = 0)
+      : out_(out), total_(total), first_(first), start_(Clock::now()), last_(start_) {
     if (mode == ProgressMode::Auto) mode = isatty(STDERR_FILENO) && &out == &std::cerr ? ProgressMode::Auto : ProgressMode::Lines;
     mode_ = mode;
   }
@@ -82,7 +84,7 @@ class Progress {
     if (!show) return;
     last_ = now;
     last_decile_ = percent / 10;
-    const double rate = elapsed > 0 ? step / elapsed : 0.0;
+    const double rate = elapsed > 0 ? (step - first_) / elapsed : 0.0;
     const double left = rate > 0 ? (total_ - step) / rate : NAN;
     const std::string line = fmt::format("step {}/{} ({:3d}%)  strain {:.3g}  {:.0f} steps/s  elapsed {}  left {}",
                                          step, total_, percent, strain, rate, format_duration(elapsed),
@@ -103,7 +105,7 @@ class Progress {
  private:
   std::ostream& out_;
   ProgressMode mode_ = ProgressMode::Lines;
-  std::int64_t total_;
+  std::int64_t total_, first_;
   Clock::time_point start_, last_;
   int last_decile_ = 0;
   bool live_ = false;
@@ -130,6 +132,9 @@ class MemberRun {
   std::unique_ptr<OutputLock> lock;  // held from before packing until the run file is closed
   std::unique_ptr<RunFileWriter> file;
   std::unique_ptr<Averager> averager;
+  std::string created_utc;  // of its run file: the checkpoints name it
+  std::unique_ptr<CheckpointRecord> resume_from;  // the checkpoint it continues from (--resume), until restored
+  Clock::time_point last_checkpoint = Clock::now();
   std::int64_t structure_interval = 1;  // steps between structure samples (structure_interval_of)
   // Structure samples in the averaging window: layer order, Q6, q6, coordination.
   std::vector<double> w_layer, w_Q6, w_q6, w_coord;
@@ -311,6 +316,119 @@ PackingOutcome initial_state(const Config& config, const E& exec, std::vector<do
   return out;
 }
 
+// The input of a run as far as its continuation must match it: where and how often checkpoints go, the step
+// limit and the output path as typed may differ.
+std::string resume_relevant_toml(Config c) {
+  c.output.file.clear();
+  c.output.checkpoint_every = 0;
+  c.output.checkpoint_seconds = 0.0;
+  c.run.step_limit = 0;
+  c.run.allow_long = false;
+  return to_toml(c);
+}
+
+// The first line in which two TOML texts of to_toml differ, as "key = value (file) against key = value
+// (here)", with the section; "" when they are equal.
+std::string first_difference(const std::string& stored, const std::string& here) {
+  std::istringstream a(stored), b(here);
+  std::string la, lb, section;
+  for (;;) {
+    const bool ga = static_cast<bool>(std::getline(a, la)), gb = static_cast<bool>(std::getline(b, lb));
+    if (!ga && !gb) return std::string();
+    if (ga && gb && la == lb) {
+      if (!la.empty() && la.front() == '[') section = la.substr(1, la.find(']') - 1) + ".";
+      continue;
+    }
+    return fmt::format("{}{} in the file, {}{} here", section, ga ? la : std::string("(nothing)"), section,
+                       gb ? lb : std::string("(nothing)"));
+  }
+}
+
+// What --resume does with a member whose output is `path` (locked by us): start it (Fresh), continue it from
+// its checkpoint (Continue), or nothing (Complete). Throws RunError (exit status 5) when the file is not a
+// run of this input and `overwrite` is not given, or when its run failed in a way a continuation repeats.
+enum class ResumeKind { Fresh, Continue, Complete };
+ResumeKind plan_resume(const std::string& path, const Config& config, bool overwrite, CheckpointRecord& checkpoint,
+                       std::string& note) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (!fs::exists(path, ec)) {
+    note = "no run file yet: starting the run";
+    return ResumeKind::Fresh;
+  }
+  RunFileIdentity id;
+  try {
+    id = read_run_identity(path);
+  } catch (const std::exception& e) {
+    if (overwrite) {
+      note = "the run file cannot be read: replaced (--overwrite)";
+      return ResumeKind::Fresh;
+    }
+    throw RunError(fmt::format("output.file = '{}' cannot be read as a run file ({}): nothing to resume; pass "
+                               "--overwrite to start the run again",
+                               path, e.what()),
+                   5);
+  }
+  std::string diff;
+  try {
+    diff = first_difference(resume_relevant_toml(parse_config(id.input_toml, path)), resume_relevant_toml(config));
+  } catch (const std::exception& e) {
+    diff = fmt::format("its input cannot be read: {}", e.what());
+  }
+  if (!diff.empty()) {
+    if (overwrite) {
+      note = fmt::format("the run file holds a run of another input ({}): replaced (--overwrite)", diff);
+      return ResumeKind::Fresh;
+    }
+    throw RunError(fmt::format("output.file = '{}' holds a run of another input ({}): --resume continues the same "
+                               "run only; choose another output.file, or pass --overwrite to replace it",
+                               path, diff),
+                   5);
+  }
+  if (id.status == "complete") {
+    const std::vector<std::string> problems = validate_run_file(path, true);
+    if (problems.empty()) {
+      note = "the run is complete: nothing to run";
+      return ResumeKind::Complete;
+    }
+    if (!overwrite)
+      throw RunError(fmt::format("output.file = '{}' says complete but is not valid ({}): pass --overwrite to run it "
+                                 "again",
+                                 path, problems.front()),
+                     5);
+    note = "the complete run file is not valid: started again (--overwrite)";
+    return ResumeKind::Fresh;
+  }
+  if (id.status.rfind("failed: non-finite", 0) == 0) {
+    if (!overwrite)
+      throw RunError(fmt::format("output.file = '{}' holds a run that {}: a continuation would repeat it; pass "
+                                 "--overwrite to start it again (after changing the input)",
+                                 path, id.status),
+                     5);
+    note = "the run had failed with a non-finite state: started again (--overwrite)";
+    return ResumeKind::Fresh;
+  }
+  const std::string cp = checkpoint_path(path);
+  if (!fs::exists(cp, ec)) {
+    note = "no checkpoint yet: starting the run again from the beginning";
+    return ResumeKind::Fresh;
+  }
+  try {
+    checkpoint = read_checkpoint(cp, derive(config).n_particles);
+  } catch (const std::exception& e) {
+    note = fmt::format("the checkpoint cannot be read ({}): starting the run again from the beginning", e.what());
+    return ResumeKind::Fresh;
+  }
+  if (checkpoint.run_created_utc != id.created_utc || resume_relevant_toml(parse_config(checkpoint.input_toml, cp)) !=
+                                                          resume_relevant_toml(config)) {
+    note = "the checkpoint belongs to another run file: starting the run again from the beginning";
+    return ResumeKind::Fresh;
+  }
+  note = fmt::format("continuing from the checkpoint at step {} of {} (written {} on {})", checkpoint.state.step,
+                     derive(config).n_steps, checkpoint.written_utc, checkpoint.execution_space);
+  return ResumeKind::Continue;
+}
+
 }  // namespace
 
 template <class E>
@@ -337,23 +455,61 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
     MemberRun& r = runs[k];
     try {
       check_runnable(configs[k]);
+      ResumeKind plan = ResumeKind::Fresh;
       if (options.write_file) {
+        const std::string& path = configs[k].output.file;
         try {
-          const std::string& path = configs[k].output.file;
           r.lock = std::make_unique<OutputLock>(path, "output.file");
-          check_output(path, "output.file", options.overwrite, run_file_schema, options.input_files);
+          if (options.resume) {
+            // Never an input, a file of another kind or one that another process holds open.
+            check_output(path, "output.file", true, run_file_schema, options.input_files);
+            CheckpointRecord checkpoint;
+            std::string note;
+            plan = plan_resume(path, configs[k], options.overwrite, checkpoint, note);
+            if (!quiet) log << fmt::format("[sphshear] {}--resume: {}\n", tag(k), note);
+            if (plan == ResumeKind::Continue) r.resume_from = std::make_unique<CheckpointRecord>(std::move(checkpoint));
+          } else {
+            check_output(path, "output.file", options.overwrite, run_file_schema, options.input_files);
+          }
+          // A fresh start leaves no checkpoint of an earlier run beside its file.
+          if (plan == ResumeKind::Fresh) std::remove(checkpoint_path(path).c_str());
         } catch (const OutputError& e) {
           throw RunError(e.what(), 5);
         }
       }
+      if (plan == ResumeKind::Complete) {
+        const std::string& path = configs[k].output.file;
+        try {
+          r.summary.packing = read_packing(path);
+          r.summary.results = read_results(path);
+        } catch (const std::exception& e) {
+          throw RunError(fmt::format("cannot read the complete run file '{}': {}", path, e.what()), 5);
+        }
+        r.summary.steps = r.summary.derived.n_steps;
+        r.summary.file = path;
+        r.summary.already_complete = true;
+        r.lock.reset();
+        r.done = true;
+        continue;
+      }
       std::vector<double> x, v;
-      r.summary.packing = initial_state(configs[k], exec, x, v, r.summary.packing_seconds);
+      if (r.resume_from) {
+        try {
+          r.summary.packing = read_packing(configs[k].output.file);
+        } catch (const std::exception& e) {
+          throw RunError(fmt::format("cannot read /packing of '{}': {}", configs[k].output.file, e.what()), 5);
+        }
+        x = r.resume_from->state.x;
+        v = r.resume_from->state.v;
+      } else {
+        r.summary.packing = initial_state(configs[k], exec, x, v, r.summary.packing_seconds);
+      }
       if (g_stop_signal != 0)
-        throw RunError(fmt::format("interrupted by signal {} after packing (nothing was written)",
-                                   static_cast<int>(g_stop_signal)),
+        throw RunError(fmt::format("interrupted by signal {} {} (nothing was written)", static_cast<int>(g_stop_signal),
+                                   r.resume_from ? "before the run continued" : "after packing"),
                        130);
       const PackingOutcome& p = r.summary.packing;
-      if (!quiet)
+      if (!quiet && !r.resume_from)
         log << fmt::format("[sphshear] {}packing: {} steps, max|grad Gamma| s = {:.2e}, <Gamma> = {:.8f}, resting "
                            "P_tot = {:.6g} Pa, <rho> = {:.6f} kg/m^3 ({:.2f} s)\n",
                            tag(k), p.steps, p.max_grad_gamma, p.mean_gamma, p.resting_pressure, p.resting_density_mean,
@@ -393,7 +549,45 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
     const Derived& d = r.summary.derived;
     r.averager = std::make_unique<Averager>(config, d);
     r.structure_interval = structure_interval_of(config, d.n_steps);
-    if (options.write_file) {
+    if (r.resume_from) {
+      // The state, the run file cut back to the checkpoint, and the samples up to it into the averages (read
+      // before the file is opened for writing). The same samples in the same order give the same sums.
+      const CheckpointRecord& cp = *r.resume_from;
+      const std::string& path = config.output.file;
+      const std::int64_t step = cp.state.step;
+      try {
+        ens.restore_member_state(m, cp.state);
+        for (const Sample& sample : read_timeseries(path))
+          if (sample.step <= step) r.averager->add(sample);
+        const StructureSeries st = read_structure(path);
+        const double start = config.shear.pre_strain + 0.5 * config.shear.total_strain;
+        for (std::size_t q = 0; q < st.step.size(); ++q)
+          if (st.step[q] <= step && st.strain[q] >= start * (1.0 - 1e-12)) {
+            r.w_layer.push_back(st.layer_order[q]);
+            r.w_Q6.push_back(st.Q6_global[q]);
+            r.w_q6.push_back(st.q6_mean[q]);
+            r.w_coord.push_back(st.coordination[q]);
+          }
+        r.file = std::make_unique<RunFileWriter>(
+            RunFileWriter::continue_after(path, step, cp.timeseries_rows, cp.structure_rows));
+        r.created_utc = cp.run_created_utc;
+        r.summary.file = path;
+        r.summary.resumed_from_step = step;
+        if (cp.execution_space != space && !quiet)
+          log << fmt::format("[sphshear] {}note: the checkpoint was written on {}, the run continues on {}: the "
+                             "same physics, but not the same bits as a run on one of them alone\n",
+                             tag(index[m]), cp.execution_space, space);
+      } catch (const std::exception& e) {
+        r.file.reset();
+        r.fail(fmt::format("cannot continue the run in '{}' from its checkpoint: {} (pass --overwrite with --resume "
+                           "to start it again)",
+                           path, e.what()),
+               5);
+        ens.set_active(m, false);
+        continue;
+      }
+      r.resume_from.reset();
+    } else if (options.write_file) {
       RunHeader header;
       header.config = config;
       header.derived = d;
@@ -402,6 +596,7 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
       header.execution_space = space;
       header.created_utc = utc_now();
       header.packing = r.summary.packing;
+      r.created_utc = header.created_utc;
       try {
         // Created as path.part and renamed into place once it holds the packed start: the run file never
         // exists without its first snapshot, and an old file (--overwrite) is replaced only now.
@@ -424,9 +619,13 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
       }
     }
     if (!quiet)
-      log << fmt::format("[sphshear] {}run: N = {}, dt = {:.6g} s, {} steps to strain {}, Re = {:.4g}, Ma = {:.4g}, on {}\n",
+      log << fmt::format("[sphshear] {}run: N = {}, dt = {:.6g} s, {} steps to strain {}, Re = {:.4g}, Ma = {:.4g}, on "
+                         "{}{}\n",
                          tag(index[m]), d.n_particles, d.dt, d.n_steps, config.shear.pre_strain + config.shear.total_strain,
-                         d.Re, d.Ma, space);
+                         d.Re, d.Ma, space,
+                         r.summary.resumed_from_step >= 0
+                             ? fmt::format(", from step {}", r.summary.resumed_from_step)
+                             : std::string());
   }
 
   // Samples of the members due at this point, in one launch.
@@ -438,23 +637,58 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
       if (!r.take(ens.sample_from(due[q], sums[q]))) ens.set_active(due[q], false);
     }
   };
-  std::vector<int> all;
+  // The first sample of the members that start here (a continued one has its samples up to its checkpoint).
+  std::vector<int> fresh;
   std::int64_t total_steps = 0;
   for (int m = 0; m < K; ++m)
     if (ens.active(m)) {
-      all.push_back(m);
-      total_steps += runs[index[m]].summary.derived.n_steps;
+      if (ens.step_count(m) == 0) fresh.push_back(m);
+      total_steps += runs[index[m]].summary.derived.n_steps - ens.step_count(m);
     }
-  take_samples(all);
+  take_samples(fresh);
+
+  // A checkpoint of member m (docs/hdf5-schema.md, "Checkpoint file"): everything sampled so far into the run
+  // file, then the member's state into a new checkpoint file renamed over the old one. A member whose
+  // checkpoint cannot be written stops (its run file keeps everything so far).
+  auto checkpoint = [&](int m, Clock::time_point now) {
+    MemberRun& r = runs[index[m]];
+    if (!r.file) return;
+    const auto tc = Clock::now();
+    try {
+      r.flush(true);
+      r.file->flush();
+      CheckpointRecord c;
+      c.input_toml = to_toml(r.summary.config);
+      c.run_created_utc = r.created_utc;
+      c.code_version = SPHSHEAR_VERSION_STRING;
+      c.execution_space = space;
+      c.written_utc = utc_now();
+      c.timeseries_rows = r.file->n_samples();
+      c.structure_rows = r.file->n_structure();
+      c.state = ens.member_state(m);
+      write_checkpoint(checkpoint_path(r.summary.file), c);
+    } catch (const std::exception& e) {
+      r.fail(fmt::format("cannot write the checkpoint at step {}: {}", ens.step_count(m), e.what()), 5);
+      ens.set_active(m, false);
+      return;
+    }
+    r.last_checkpoint = now;
+    ++r.summary.checkpoints;
+    r.summary.checkpoint_seconds += std::chrono::duration<double>(Clock::now() - tc).count();
+  };
 
   std::unique_ptr<Progress> progress;
   std::unique_ptr<EnsembleProgress> eprogress;
   if (single)
-    progress = std::make_unique<Progress>(options.progress, log, runs[0].summary.derived.n_steps);
+    progress = std::make_unique<Progress>(options.progress, log, runs[index[0]].summary.derived.n_steps,
+                                          ens.step_count(0));
   else
     eprogress = std::make_unique<EnsembleProgress>(options.progress, log, total_steps, K);
   const auto t0 = Clock::now();
-  for (int m = 0; m < K; ++m) runs[index[m]].started = t0;
+  for (int m = 0; m < K; ++m) {
+    runs[index[m]].started = t0;
+    runs[index[m]].last_checkpoint = t0;
+  }
   std::int64_t done_steps = 0;
   int finished = 0;
   std::vector<int> due;
@@ -487,7 +721,8 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
       if (k == n) {
         r.summary.wall_seconds = std::chrono::duration<double>(Clock::now() - r.started).count();
         r.summary.steps = n;
-        r.summary.microseconds_per_step = 1e6 * r.summary.wall_seconds / std::max<std::int64_t>(1, n);
+        const std::int64_t here = n - std::max<std::int64_t>(0, r.summary.resumed_from_step);
+        r.summary.microseconds_per_step = 1e6 * r.summary.wall_seconds / std::max<std::int64_t>(1, here);
         r.summary.results = r.averager->results();
         add_structure_results(r, r.summary.results);
         if (r.summary.results.max_abs_drift > kDriftLimit && !quiet)
@@ -503,6 +738,7 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
           r.file->write_results(r.summary.results);
           r.file->set_status("complete");
           r.file.reset();  // closed: other processes (a sweep) may read it from now on
+          std::remove(checkpoint_path(r.summary.file).c_str());  // the run needs it no more
         }
         r.lock.reset();
         r.done = true;
@@ -511,6 +747,18 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
         if (eprogress) eprogress->note(fmt::format("member {} complete: {} steps{}", index[m], n,
                                                    r.summary.file.empty() ? "" : ", " + r.summary.file));
       }
+    }
+    // Checkpoints due: every output.checkpoint_every steps, or output.checkpoint_seconds after the last one
+    // (members started together stay together: the same clock reading for all).
+    const auto now = Clock::now();
+    for (int m = 0; m < K; ++m) {
+      if (!ens.active(m)) continue;
+      const MemberRun& r = runs[index[m]];
+      const OutputConfig& o = r.summary.config.output;
+      const bool by_steps = o.checkpoint_every > 0 && ens.step_count(m) % o.checkpoint_every == 0;
+      const bool by_time = o.checkpoint_seconds > 0.0 &&
+                           std::chrono::duration<double>(now - r.last_checkpoint).count() >= o.checkpoint_seconds;
+      if (by_steps || by_time) checkpoint(m, now);
     }
     for (int m = 0; m < K; ++m) {
       MemberRun& r = runs[index[m]];
@@ -527,8 +775,11 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
       for (int m = 0; m < K; ++m) {
         if (!ens.active(m)) continue;
         MemberRun& r = runs[index[m]];
-        r.fail(fmt::format("interrupted by signal {} at step {} of {}", static_cast<int>(g_stop_signal),
-                           ens.step_count(m), r.summary.derived.n_steps),
+        checkpoint(m, now);
+        if (r.failed) continue;  // the checkpoint could not be written: that is the reason given
+        r.fail(fmt::format("interrupted by signal {} at step {} of {}{}", static_cast<int>(g_stop_signal),
+                           ens.step_count(m), r.summary.derived.n_steps,
+                           r.file ? "; checkpoint written: continue with --resume" : ""),
                130);
         ens.set_active(m, false);
       }
@@ -607,8 +858,17 @@ std::string format_results_table(const RunSummary& r) {
                        s.n_structure_averaged, s.layer_order, s.Q6_global, s.q6_mean, s.coordination, s.arrangement);
   out << fmt::format("  packing: {} steps, resting P_tot = {:.6g} Pa, <Gamma> = {:.8f}\n", r.packing.steps,
                      r.packing.resting_pressure, r.packing.mean_gamma);
-  out << fmt::format("  time loop: {:.2f} s, {:.1f} us/step, {:.3g} particle-steps/s on {}\n", r.wall_seconds,
-                     r.microseconds_per_step, d.n_particles * 1e6 / r.microseconds_per_step, r.execution_space);
+  if (r.already_complete) {
+    out << "  (complete before: read from the run file, nothing ran)\n";
+  } else {
+    out << fmt::format("  time loop: {:.2f} s, {:.1f} us/step, {:.3g} particle-steps/s on {}{}\n", r.wall_seconds,
+                       r.microseconds_per_step, d.n_particles * 1e6 / r.microseconds_per_step, r.execution_space,
+                       r.resumed_from_step >= 0 ? fmt::format(" (continued from step {})", r.resumed_from_step)
+                                                : std::string());
+    if (r.checkpoints > 0)
+      out << fmt::format("  checkpoints: {} written in {:.3f} s ({:.2g} % of the time loop)\n", r.checkpoints,
+                         r.checkpoint_seconds, 100.0 * r.checkpoint_seconds / std::max(r.wall_seconds, 1e-9));
+  }
   if (!r.file.empty()) out << "  run file: " << r.file << "\n";
   return out.str();
 }

@@ -26,6 +26,11 @@ struct RunOptions {
   // An existing output.file is refused unless overwrite (and then only if it is a sphshear run file that no
   // other process holds open); an output.file that is one of input_files is always refused (file_safety.hpp).
   bool overwrite = false;
+  // Continue each member's run from the checkpoint beside its output.file (docs/hdf5-schema.md, "Checkpoint
+  // file") when the file holds an interrupted run of the same input; start it when there is none (no file, or
+  // no checkpoint yet); report it when it is complete. A file of another input is refused, or with overwrite
+  // replaced.
+  bool resume = false;
   std::vector<std::string> input_files;
   std::ostream* log = nullptr; // where progress and log lines go (default std::cerr)
   // Fault injection for tests (0: never): after this step, make one velocity NaN, or raise SIGINT.
@@ -44,6 +49,10 @@ struct RunSummary {
   double microseconds_per_step = 0.0;
   std::string file;               // run file written ("" if none)
   std::string execution_space;
+  std::int64_t resumed_from_step = -1;  // the checkpoint's step when the run was continued (-1: started here)
+  bool already_complete = false;        // --resume found the run complete: nothing ran
+  std::int64_t checkpoints = 0;         // checkpoints written by this process
+  double checkpoint_seconds = 0.0;      // wall time they took (part of wall_seconds)
 };
 
 // The run was refused or stopped; the message is one line for the user. `exit_code` is what the CLI returns.

@@ -165,6 +165,19 @@ struct StructureWriter {
   std::vector<h5::Dataset> doubles, ints;
   h5::Dataset g_r;
   int bins = -1;
+  std::int64_t rows = 0;
+  // The /structure of an existing file, its rows cut to `keep`.
+  void open(const h5::Group& root, std::int64_t keep) {
+    const h5::Group g = root.open_group("structure");
+    bins = static_cast<int>(g.read_attribute_int64("bins"));
+    for (const char* c : structure_double_columns) doubles.push_back(g.open_dataset(c));
+    for (const char* c : structure_int_columns) ints.push_back(g.open_dataset(c));
+    g_r = g.open_dataset("g_r");
+    g_r.set_rows(static_cast<hsize_t>(keep));
+    for (const h5::Dataset& d : doubles) d.set_rows(static_cast<hsize_t>(keep));
+    for (const h5::Dataset& d : ints) d.set_rows(static_cast<hsize_t>(keep));
+    rows = keep;
+  }
   void append(const h5::Group& root, std::int64_t step, double strain, const StructureSample& x) {
     if (bins < 0) {
       const h5::Group g = root.create_group("structure");
@@ -184,6 +197,7 @@ struct StructureWriter {
     for (std::size_t c = 0; c < doubles.size(); ++c) doubles[c].append_rows(&d[c], 1);
     for (std::size_t c = 0; c < ints.size(); ++c) ints[c].append_rows(&i[c], 1);
     g_r.append_rows(x.g_r.data(), 1);
+    ++rows;
   }
 };
 
@@ -264,6 +278,53 @@ RunFileWriter::RunFileWriter(const std::string& path, const RunHeader& header) :
   }
   root.create_group("snapshots");
   m.file.flush();
+}
+
+namespace {
+
+// How many of the ascending `steps` are at most `step`.
+std::int64_t rows_up_to(const std::vector<std::int64_t>& steps, std::int64_t step) {
+  return static_cast<std::int64_t>(std::upper_bound(steps.begin(), steps.end(), step) - steps.begin());
+}
+
+}  // namespace
+
+RunFileWriter RunFileWriter::continue_after(const std::string& path, std::int64_t step, std::int64_t timeseries_rows,
+                                            std::int64_t structure_rows) {
+  RunFileWriter w;
+  w.impl_ = std::make_unique<Impl>();
+  Impl& m = *w.impl_;
+  m.path = path;
+  m.file = h5::File::open(path, true);
+  m.n_particles = m.file.open_group("parameters").read_attribute_int64("n_particles");
+  const h5::Group ts = m.file.open_group("timeseries");
+  const std::int64_t rows = rows_up_to(ts.open_dataset("step").read_int64s(), step);
+  if (rows != timeseries_rows)
+    throw std::runtime_error("'" + path + "' holds " + std::to_string(rows) + " /timeseries rows up to step " +
+                             std::to_string(step) + ", its checkpoint recorded " + std::to_string(timeseries_rows));
+  for (const SeriesColumn& col : series_columns) {
+    m.series.push_back(ts.open_dataset(col.name));
+    m.series.back().set_rows(static_cast<hsize_t>(rows));
+  }
+  m.n_samples = rows;
+  if (m.file.has_link("structure")) {
+    const std::int64_t kept =
+        rows_up_to(m.file.open_group("structure").open_dataset("step").read_int64s(), step);
+    if (kept != structure_rows)
+      throw std::runtime_error("'" + path + "' holds " + std::to_string(kept) + " /structure rows up to step " +
+                               std::to_string(step) + ", its checkpoint recorded " + std::to_string(structure_rows));
+    m.structure.open(m.file, kept);
+  } else if (structure_rows != 0) {
+    throw std::runtime_error("'" + path + "' has no /structure, its checkpoint recorded " +
+                             std::to_string(structure_rows) + " rows");
+  }
+  const h5::Group snapshots = m.file.open_group("snapshots");
+  for (const std::string& name : snapshots.link_names())
+    if (snapshots.open_group(name).read_attribute_int64("step") > step) snapshots.delete_link(name);
+  if (m.file.has_link("results")) m.file.delete_link("results");
+  m.file.write_attribute("status", "running");
+  m.file.flush();
+  return w;
 }
 
 RunFileWriter::~RunFileWriter() = default;
@@ -372,6 +433,8 @@ void RunFileWriter::renamed_to(const std::string& path) { impl().path = path; }
 
 std::int64_t RunFileWriter::n_samples() const { return impl().n_samples; }
 
+std::int64_t RunFileWriter::n_structure() const { return impl().structure.rows; }
+
 // ---- Readers ------------------------------------------------------------------------------------------
 
 namespace {
@@ -397,6 +460,12 @@ Tensor read_tensor(const h5::Group& g, const std::string& name) {
 }  // namespace
 
 std::string read_status(const std::string& path) { return h5::File::open(path).read_attribute_string("status"); }
+
+RunFileIdentity read_run_identity(const std::string& path) {
+  const h5::File f = h5::File::open(path);
+  return RunFileIdentity{f.read_attribute_string("status"), f.read_attribute_string("input_toml"),
+                         f.read_attribute_string("created_utc")};
+}
 
 std::map<std::string, double> read_parameters(const std::string& path) {
   return read_all_attributes(path, "parameters");

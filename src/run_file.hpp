@@ -26,6 +26,13 @@ class RunFileWriter {
   // Creates `path` (replacing an existing file) and writes the root attributes (status "running"),
   // /parameters, /dimensionless, /packing, the empty extendible /timeseries datasets and an empty /snapshots.
   RunFileWriter(const std::string& path, const RunHeader& header);
+  // Opens the run file of an interrupted run to continue it after `step`, the step of its checkpoint, which
+  // recorded that the file then held `timeseries_rows` rows of /timeseries and `structure_rows` of /structure:
+  // drops the rows, snapshots and /results of later steps (written after the checkpoint) and sets the status
+  // back to "running". Throws std::runtime_error when the file cannot be read or written or holds fewer rows
+  // up to `step` than the checkpoint recorded (it is not the file the checkpoint belongs to).
+  static RunFileWriter continue_after(const std::string& path, std::int64_t step, std::int64_t timeseries_rows,
+                                      std::int64_t structure_rows);
   ~RunFileWriter();  // closes the file; the status stays whatever was set last
   RunFileWriter(RunFileWriter&&) noexcept;
   RunFileWriter& operator=(RunFileWriter&&) noexcept;
@@ -53,9 +60,11 @@ class RunFileWriter {
   // The file was renamed (by the caller, while open) to `path`: messages name it from now on.
   void renamed_to(const std::string& path);
   std::int64_t n_samples() const;  // rows of /timeseries so far
+  std::int64_t n_structure() const;  // rows of /structure so far
 
  private:
   struct Impl;
+  RunFileWriter() = default;
   Impl& impl() const;  // throws std::logic_error after a move
   std::unique_ptr<Impl> impl_;
 };
@@ -70,6 +79,11 @@ std::vector<std::string> validate_run_file(const std::string& path, bool require
 
 // Readers (throw std::runtime_error if the file or an object is missing).
 std::string read_status(const std::string& path);
+// The root attributes that say which run a file holds: its status, its input and when it was created.
+struct RunFileIdentity {
+  std::string status, input_toml, created_utc;
+};
+RunFileIdentity read_run_identity(const std::string& path);
 // All numeric attributes of /parameters and /dimensionless by name, int64 values converted to double (string
 // attributes such as packing_start are left out).
 std::map<std::string, double> read_parameters(const std::string& path);

@@ -238,8 +238,9 @@ namespace {
 void start_child(Child& child, std::vector<Job>& jobs, const std::string& exe, int threads) {
   std::vector<std::string> args = {exe, child.jobs.size() == 1 ? "run" : "ensemble"};
   for (std::size_t j : child.jobs) args.push_back(jobs[j].toml_path);
-  // --overwrite: a run that is redone replaces the incomplete file of an earlier start (the sweep's own).
-  for (const char* a : {"--allow-long", "--overwrite", "--progress", "lines"}) args.emplace_back(a);
+  // --resume: a run interrupted in an earlier start continues from its checkpoint (or starts, without one);
+  // --overwrite: one that cannot (another input, a damaged file) replaces the file (the sweep's own).
+  for (const char* a : {"--allow-long", "--resume", "--overwrite", "--progress", "lines"}) args.emplace_back(a);
   args.push_back(fmt::format("--kokkos-threads={}", threads));
   // Everything the child needs is built before fork(): after it, the child only calls what is safe in a copy
   // of a threaded process (dup2, open, close, execve, write).

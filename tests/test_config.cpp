@@ -334,8 +334,11 @@ TEST(ConfigParse, BytesTheTomlParserCannotReadAreRefusedFirst) {
     } catch (const ConfigError&) {
       refused = true;
     }
-    for (const char* must : {"found-", "bad-mach", "bad-tiny-B", "bad-latin1", "bad-sweep", "bad-laws"})
-      if (name.rfind(must, 0) == 0) EXPECT_TRUE(refused) << name;
+    for (const char* must : {"found-", "bad-mach", "bad-tiny-B", "bad-latin1", "bad-sweep", "bad-laws"}) {
+      if (name.rfind(must, 0) == 0) {
+        EXPECT_TRUE(refused) << name;
+      }
+    }
   }
 }
 

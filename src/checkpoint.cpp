@@ -1,0 +1,113 @@
+#include "checkpoint.hpp"
+
+#include <csignal>
+#include <cstdio>
+#include <cstdlib>
+#include <stdexcept>
+
+#include <unistd.h>
+
+#include <fmt/format.h>
+
+#include "file_safety.hpp"
+#include "h5io.hpp"
+
+namespace sph {
+
+namespace {
+
+const char* const kVectors[] = {"x", "v", "a", "x_ref", "x_filter"};
+
+std::vector<double> MemberState::*vector_of(int k) {
+  static std::vector<double> MemberState::*const members[] = {&MemberState::x, &MemberState::v, &MemberState::a,
+                                                              &MemberState::x_ref, &MemberState::x_filter};
+  return members[k];
+}
+
+const std::pair<const char*, std::int64_t MemberState::*> kCounters[] = {
+    {"step", &MemberState::step},         {"build_step", &MemberState::build_step},
+    {"builds", &MemberState::builds},     {"filter_step", &MemberState::filter_step},
+    {"filters", &MemberState::filters},   {"row_blocks", &MemberState::row_blocks},
+};
+
+// The write of this process at which SPHSHEAR_TEST_KILL_IN_CHECKPOINT asks for a kill (0: none).
+long kill_at_write() {
+  const char* v = std::getenv("SPHSHEAR_TEST_KILL_IN_CHECKPOINT");
+  return v ? std::strtol(v, nullptr, 10) : 0;
+}
+
+}  // namespace
+
+std::string checkpoint_path(const std::string& run_file) { return run_file + ".checkpoint"; }
+
+void write_checkpoint(const std::string& path, const CheckpointRecord& c) {
+  static long writes = 0;
+  const long kill_at = kill_at_write();
+  ++writes;
+  const std::string part = path + ".new";
+  const std::size_t n = c.state.x.size() / 3;
+  try {
+    {
+      const h5::File f = h5::File::create(part);
+      f.write_attribute("schema", checkpoint_schema);
+      f.write_attribute("input_toml", c.input_toml);
+      f.write_attribute("run_created_utc", c.run_created_utc);
+      f.write_attribute("code_version", c.code_version);
+      f.write_attribute("execution_space", c.execution_space);
+      f.write_attribute("written_utc", c.written_utc);
+      f.write_attribute("timeseries_rows", c.timeseries_rows);
+      f.write_attribute("structure_rows", c.structure_rows);
+      f.write_attribute("n_particles", static_cast<std::int64_t>(n));
+      f.write_attribute("dt", c.state.dt);
+      for (const auto& [name, member] : kCounters) f.write_attribute(name, c.state.*member);
+      for (int k = 0; k < 5; ++k) {
+        const std::vector<double>& v = c.state.*vector_of(k);
+        if (v.size() != 3 * n)
+          throw std::invalid_argument(fmt::format("checkpoint field {} holds {} values, expected {}", kVectors[k],
+                                                  v.size(), 3 * n));
+        f.write_dataset(kVectors[k], v, h5::Shape{n, 3});
+        if (k == 2 && kill_at == writes) {
+          f.flush();
+          std::raise(SIGKILL);
+        }
+      }
+    }  // closed before it is flushed to disk and renamed
+    rename_durably(part, path);
+  } catch (const OutputError&) {
+    std::remove(part.c_str());
+    throw;
+  } catch (const std::exception& e) {
+    std::remove(part.c_str());
+    throw OutputError(fmt::format("cannot write the checkpoint '{}': {}", path, e.what()));
+  }
+}
+
+CheckpointRecord read_checkpoint(const std::string& path, std::int64_t n_particles) {
+  const h5::File f = h5::File::open(path);
+  if (!f.has_attribute("schema") || f.read_attribute_string("schema") != checkpoint_schema)
+    throw std::runtime_error(fmt::format("'{}' is not a {} file", path, checkpoint_schema));
+  CheckpointRecord c;
+  c.input_toml = f.read_attribute_string("input_toml");
+  c.run_created_utc = f.read_attribute_string("run_created_utc");
+  c.code_version = f.read_attribute_string("code_version");
+  c.execution_space = f.read_attribute_string("execution_space");
+  c.written_utc = f.read_attribute_string("written_utc");
+  c.timeseries_rows = f.read_attribute_int64("timeseries_rows");
+  c.structure_rows = f.read_attribute_int64("structure_rows");
+  if (f.read_attribute_int64("n_particles") != n_particles)
+    throw std::runtime_error(fmt::format("'{}' holds {} particles, the run has {}", path,
+                                         f.read_attribute_int64("n_particles"), n_particles));
+  c.state.dt = f.read_attribute_double("dt");
+  for (const auto& [name, member] : kCounters) c.state.*member = f.read_attribute_int64(name);
+  const h5::Shape shape{static_cast<hsize_t>(n_particles), 3};
+  for (int k = 0; k < 5; ++k) {
+    const h5::Dataset d = f.open_dataset(kVectors[k]);
+    if (d.shape() != shape)
+      throw std::runtime_error(fmt::format("'{}': {} has shape {}, expected {}", path, kVectors[k],
+                                           h5::describe(d.shape()), h5::describe(shape)));
+    c.state.*vector_of(k) = d.read_doubles();
+  }
+  return c;
+}
+
+}  // namespace sph
