@@ -1,8 +1,11 @@
 #include "checkpoint.hpp"
 
+#include <algorithm>
 #include <csignal>
 #include <cstdio>
+#include <cerrno>
 #include <cstdlib>
+#include <cstring>
 #include <stdexcept>
 
 #include <unistd.h>
@@ -40,11 +43,16 @@ long kill_at_write() {
 
 std::string checkpoint_path(const std::string& run_file) { return run_file + ".checkpoint"; }
 
-void write_checkpoint(const std::string& path, const CheckpointRecord& c) {
+namespace {
+std::string previous_path(const std::string& run_file) { return run_file + ".checkpoint.prev"; }
+std::string new_path(const std::string& run_file) { return run_file + ".checkpoint.new"; }
+}  // namespace
+
+void write_checkpoint(const std::string& run_file, const CheckpointRecord& c) {
   static long writes = 0;
   const long kill_at = kill_at_write();
   ++writes;
-  const std::string part = path + ".new";
+  const std::string path = checkpoint_path(run_file), part = new_path(run_file), prev = previous_path(run_file);
   const std::size_t n = c.state.x.size() / 3;
   try {
     {
@@ -72,6 +80,10 @@ void write_checkpoint(const std::string& path, const CheckpointRecord& c) {
         }
       }
     }  // closed before it is flushed to disk and renamed
+    // The newest becomes the previous one (a kill right after leaves the new one complete under its own
+    // name: read_checkpoints finds it).
+    if (::access(path.c_str(), F_OK) == 0 && std::rename(path.c_str(), prev.c_str()) != 0)
+      throw OutputError(fmt::format("cannot rename '{}' to '{}': {}", path, prev, std::strerror(errno)));
     rename_durably(part, path);
   } catch (const OutputError&) {
     std::remove(part.c_str());
@@ -108,6 +120,30 @@ CheckpointRecord read_checkpoint(const std::string& path, std::int64_t n_particl
     c.state.*vector_of(k) = d.read_doubles();
   }
   return c;
+}
+
+std::vector<CheckpointRecord> read_checkpoints(const std::string& run_file, std::int64_t n_particles,
+                                               std::vector<std::string>* problems) {
+  std::vector<CheckpointRecord> out;
+  for (const std::string& path : {checkpoint_path(run_file), previous_path(run_file), new_path(run_file)}) {
+    if (::access(path.c_str(), F_OK) != 0) continue;
+    try {
+      CheckpointRecord c = read_checkpoint(path, n_particles);
+      bool seen = false;
+      for (const CheckpointRecord& o : out) seen = seen || o.state.step == c.state.step;
+      if (!seen) out.push_back(std::move(c));
+    } catch (const std::exception& e) {
+      if (problems) problems->push_back(e.what());
+    }
+  }
+  std::sort(out.begin(), out.end(),
+            [](const CheckpointRecord& a, const CheckpointRecord& b) { return a.state.step > b.state.step; });
+  return out;
+}
+
+void remove_checkpoints(const std::string& run_file) {
+  for (const std::string& path : {checkpoint_path(run_file), previous_path(run_file), new_path(run_file)})
+    std::remove(path.c_str());
 }
 
 }  // namespace sph

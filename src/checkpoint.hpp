@@ -1,11 +1,14 @@
-// The checkpoint file of a run (schema "sphshear-checkpoint/1", docs/hdf5-schema.md, "Checkpoint file"): the
-// member state the run continues from (MemberState) and what ties it to its run file and input. It lives
-// beside the run file as `<output.file>.checkpoint` and is replaced whole: written as `.checkpoint.new`,
-// flushed to disk and renamed over the previous one, which stays until the new one is complete.
+// The checkpoint files of a run (schema "sphshear-checkpoint/1", docs/hdf5-schema.md, "Checkpoint file"): the
+// member state the run continues from (MemberState) and what ties it to its run file and input. Two
+// generations live beside the run file, `<output.file>.checkpoint` (the newest) and `.checkpoint.prev` (the
+// one before), so that the members of an ensemble killed between their checkpoints can continue from a step
+// they all have. A new checkpoint is written whole as `.checkpoint.new`, flushed to disk, and renamed into
+// place only then: a kill at any moment leaves every complete checkpoint readable.
 #pragma once
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "run_record.hpp"
 
@@ -13,7 +16,7 @@ namespace sph {
 
 inline constexpr const char* checkpoint_schema = "sphshear-checkpoint/1";
 
-// `<run_file>.checkpoint`.
+// `<run_file>.checkpoint`, the newest checkpoint.
 std::string checkpoint_path(const std::string& run_file);
 
 struct CheckpointRecord {
@@ -27,14 +30,24 @@ struct CheckpointRecord {
   MemberState state;
 };
 
-// Writes `path` atomically (path + ".new", fsync, rename). Throws OutputError (file_safety.hpp) when it
-// cannot. For tests of a kill during the write: with SPHSHEAR_TEST_KILL_IN_CHECKPOINT = N in the
-// environment, the process kills itself (SIGKILL) in the Nth write of this process, with the new file half
-// written.
-void write_checkpoint(const std::string& path, const CheckpointRecord& record);
+// Writes a new checkpoint of the run in `run_file`: `.checkpoint.new`, fsync, then the newest becomes
+// `.checkpoint.prev` and the new one `.checkpoint` (renames, then an fsync of the directory). Throws
+// OutputError (file_safety.hpp) when it cannot. For tests of a kill during the write: with
+// SPHSHEAR_TEST_KILL_IN_CHECKPOINT = N in the environment, the process kills itself (SIGKILL) in the Nth write
+// of this process, with the new file half written.
+void write_checkpoint(const std::string& run_file, const CheckpointRecord& record);
 
-// Reads a checkpoint of a run of `n_particles` particles. Throws std::runtime_error (naming the file and what
-// is wrong) when it cannot be read, has another schema, or its arrays are not n_particles x 3.
+// Reads one checkpoint file of a run of `n_particles` particles. Throws std::runtime_error (naming the file and
+// what is wrong) when it cannot be read, has another schema, or its arrays are not n_particles x 3.
 CheckpointRecord read_checkpoint(const std::string& path, std::int64_t n_particles);
+
+// Every checkpoint of the run in `run_file` that can be read (the two generations, and a complete new one a
+// kill left before its rename), newest step first, one per step. The files that cannot be read are listed in
+// `problems` when given.
+std::vector<CheckpointRecord> read_checkpoints(const std::string& run_file, std::int64_t n_particles,
+                                               std::vector<std::string>* problems = nullptr);
+
+// Removes the checkpoint files of the run in `run_file` (a complete run, or a run started again).
+void remove_checkpoints(const std::string& run_file);
 
 }  // namespace sph

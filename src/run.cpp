@@ -135,6 +135,7 @@ class MemberRun {
   std::string created_utc;  // of its run file: the checkpoints name it
   std::unique_ptr<CheckpointRecord> resume_from;  // the checkpoint it continues from (--resume), until restored
   Clock::time_point last_checkpoint = Clock::now();
+  std::int64_t checkpoint_step = -1;  // of the last checkpoint written (or continued from)
   std::int64_t structure_interval = 1;  // steps between structure samples (structure_interval_of)
   // Structure samples in the averaging window: layer order, Q6, q6, coordination.
   std::vector<double> w_layer, w_Q6, w_q6, w_coord;
@@ -348,8 +349,8 @@ std::string first_difference(const std::string& stored, const std::string& here)
 // its checkpoint (Continue), or nothing (Complete). Throws RunError (exit status 5) when the file is not a
 // run of this input and `overwrite` is not given, or when its run failed in a way a continuation repeats.
 enum class ResumeKind { Fresh, Continue, Complete };
-ResumeKind plan_resume(const std::string& path, const Config& config, bool overwrite, CheckpointRecord& checkpoint,
-                       std::string& note) {
+ResumeKind plan_resume(const std::string& path, const Config& config, bool overwrite,
+                       std::vector<CheckpointRecord>& checkpoints, std::string& note) {
   namespace fs = std::filesystem;
   std::error_code ec;
   if (!fs::exists(path, ec)) {
@@ -408,24 +409,28 @@ ResumeKind plan_resume(const std::string& path, const Config& config, bool overw
     note = "the run had failed with a non-finite state: started again (--overwrite)";
     return ResumeKind::Fresh;
   }
-  const std::string cp = checkpoint_path(path);
-  if (!fs::exists(cp, ec)) {
-    note = "no checkpoint yet: starting the run again from the beginning";
+  std::vector<std::string> problems;
+  std::vector<CheckpointRecord> found = read_checkpoints(path, derive(config).n_particles, &problems);
+  checkpoints.clear();
+  for (CheckpointRecord& c : found) {
+    std::string other;
+    try {
+      other = resume_relevant_toml(parse_config(c.input_toml, checkpoint_path(path)));
+    } catch (const std::exception&) {
+    }
+    if (c.run_created_utc == id.created_utc && other == resume_relevant_toml(config)) checkpoints.push_back(std::move(c));
+  }
+  if (checkpoints.empty()) {
+    note = found.empty() && problems.empty() ? "no checkpoint yet: starting the run again from the beginning"
+           : problems.empty()
+               ? "the checkpoints belong to another run file: starting the run again from the beginning"
+               : fmt::format("no checkpoint can be read ({}): starting the run again from the beginning",
+                             problems.front());
     return ResumeKind::Fresh;
   }
-  try {
-    checkpoint = read_checkpoint(cp, derive(config).n_particles);
-  } catch (const std::exception& e) {
-    note = fmt::format("the checkpoint cannot be read ({}): starting the run again from the beginning", e.what());
-    return ResumeKind::Fresh;
-  }
-  if (checkpoint.run_created_utc != id.created_utc || resume_relevant_toml(parse_config(checkpoint.input_toml, cp)) !=
-                                                          resume_relevant_toml(config)) {
-    note = "the checkpoint belongs to another run file: starting the run again from the beginning";
-    return ResumeKind::Fresh;
-  }
-  note = fmt::format("continuing from the checkpoint at step {} of {} (written {} on {})", checkpoint.state.step,
-                     derive(config).n_steps, checkpoint.written_utc, checkpoint.execution_space);
+  const CheckpointRecord& newest = checkpoints.front();
+  note = fmt::format("continuing from the checkpoint at step {} of {} (written {} on {})", newest.state.step,
+                     derive(config).n_steps, newest.written_utc, newest.execution_space);
   return ResumeKind::Continue;
 }
 
@@ -451,33 +456,63 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
   std::vector<int> index;  // ensemble member -> configs index
   std::vector<Config> valid;
   std::vector<std::vector<double>> x0, v0;
+  // First every member's output: locked, checked and, with --resume, what is there (the checkpoints of each
+  // member, newest first).
+  std::vector<ResumeKind> plans(configs.size(), ResumeKind::Fresh);
+  std::vector<std::vector<CheckpointRecord>> candidates(configs.size());
   for (std::size_t k = 0; k < configs.size(); ++k) {
     MemberRun& r = runs[k];
     try {
       check_runnable(configs[k]);
-      ResumeKind plan = ResumeKind::Fresh;
-      if (options.write_file) {
-        const std::string& path = configs[k].output.file;
-        try {
-          r.lock = std::make_unique<OutputLock>(path, "output.file");
-          if (options.resume) {
-            // Never an input, a file of another kind or one that another process holds open.
-            check_output(path, "output.file", true, run_file_schema, options.input_files);
-            CheckpointRecord checkpoint;
-            std::string note;
-            plan = plan_resume(path, configs[k], options.overwrite, checkpoint, note);
-            if (!quiet) log << fmt::format("[sphshear] {}--resume: {}\n", tag(k), note);
-            if (plan == ResumeKind::Continue) r.resume_from = std::make_unique<CheckpointRecord>(std::move(checkpoint));
-          } else {
-            check_output(path, "output.file", options.overwrite, run_file_schema, options.input_files);
-          }
-          // A fresh start leaves no checkpoint of an earlier run beside its file.
-          if (plan == ResumeKind::Fresh) std::remove(checkpoint_path(path).c_str());
-        } catch (const OutputError& e) {
-          throw RunError(e.what(), 5);
+      if (!options.write_file) continue;
+      const std::string& path = configs[k].output.file;
+      try {
+        r.lock = std::make_unique<OutputLock>(path, "output.file");
+        if (options.resume) {
+          // Never an input, a file of another kind or one that another process holds open.
+          check_output(path, "output.file", true, run_file_schema, options.input_files);
+          std::string note;
+          plans[k] = plan_resume(path, configs[k], options.overwrite, candidates[k], note);
+          if (!quiet) log << fmt::format("[sphshear] {}--resume: {}\n", tag(k), note);
+        } else {
+          check_output(path, "output.file", options.overwrite, run_file_schema, options.input_files);
         }
+        // A fresh start leaves no checkpoint of an earlier run beside its file.
+        if (plans[k] == ResumeKind::Fresh) remove_checkpoints(path);
+      } catch (const OutputError& e) {
+        throw RunError(e.what(), 5);
       }
-      if (plan == ResumeKind::Complete) {
+    } catch (const RunError& e) {
+      r.fail(e.what(), e.exit_code);
+    } catch (const ConfigError& e) {
+      r.fail(e.what(), 2);
+    }
+  }
+  // Members that continue go on from one step where they can: the newest step they all have a checkpoint of
+  // (members killed between their checkpoints: one of them has a newer one), so that the ensemble continues
+  // as it ran. A member without a checkpoint of that step continues from its newest.
+  std::int64_t common = -1;
+  for (std::size_t k = 0; k < configs.size(); ++k)
+    if (!runs[k].failed && plans[k] == ResumeKind::Continue)
+      common = common < 0 ? candidates[k].front().state.step : std::min(common, candidates[k].front().state.step);
+  for (std::size_t k = 0; k < configs.size(); ++k) {
+    if (runs[k].failed || plans[k] != ResumeKind::Continue) continue;
+    const CheckpointRecord* pick = &candidates[k].front();
+    for (const CheckpointRecord& c : candidates[k])
+      if (c.state.step == common) pick = &c;
+    if (pick->state.step != candidates[k].front().state.step && !quiet)
+      log << fmt::format("[sphshear] {}--resume: from its checkpoint at step {} instead, the step the members continue "
+                         "from together\n",
+                         tag(k), pick->state.step);
+    runs[k].resume_from = std::make_unique<CheckpointRecord>(*pick);
+  }
+  candidates.clear();
+
+  for (std::size_t k = 0; k < configs.size(); ++k) {
+    MemberRun& r = runs[k];
+    if (r.failed) continue;
+    try {
+      if (plans[k] == ResumeKind::Complete) {
         const std::string& path = configs[k].output.file;
         try {
           r.summary.packing = read_packing(path);
@@ -573,6 +608,7 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
         r.created_utc = cp.run_created_utc;
         r.summary.file = path;
         r.summary.resumed_from_step = step;
+        r.checkpoint_step = step;
         if (cp.execution_space != space && !quiet)
           log << fmt::format("[sphshear] {}note: the checkpoint was written on {}, the run continues on {}: the "
                              "same physics, but not the same bits as a run on one of them alone\n",
@@ -652,7 +688,7 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
   // checkpoint cannot be written stops (its run file keeps everything so far).
   auto checkpoint = [&](int m, Clock::time_point now) {
     MemberRun& r = runs[index[m]];
-    if (!r.file) return;
+    if (!r.file || r.checkpoint_step == ens.step_count(m)) return;  // none, or this very state already
     const auto tc = Clock::now();
     try {
       r.flush(true);
@@ -666,13 +702,14 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
       c.timeseries_rows = r.file->n_samples();
       c.structure_rows = r.file->n_structure();
       c.state = ens.member_state(m);
-      write_checkpoint(checkpoint_path(r.summary.file), c);
+      write_checkpoint(r.summary.file, c);
     } catch (const std::exception& e) {
       r.fail(fmt::format("cannot write the checkpoint at step {}: {}", ens.step_count(m), e.what()), 5);
       ens.set_active(m, false);
       return;
     }
     r.last_checkpoint = now;
+    r.checkpoint_step = ens.step_count(m);
     ++r.summary.checkpoints;
     r.summary.checkpoint_seconds += std::chrono::duration<double>(Clock::now() - tc).count();
   };
@@ -738,7 +775,7 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
           r.file->write_results(r.summary.results);
           r.file->set_status("complete");
           r.file.reset();  // closed: other processes (a sweep) may read it from now on
-          std::remove(checkpoint_path(r.summary.file).c_str());  // the run needs it no more
+          remove_checkpoints(r.summary.file);  // the run needs them no more
         }
         r.lock.reset();
         r.done = true;

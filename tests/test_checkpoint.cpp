@@ -1,7 +1,11 @@
 // Checkpoints and resume: a member put back into a state taken from the engine continues with the same bits
 // as the uninterrupted run (its lists made again from the recorded positions), whatever the moment of the
-// state (just after a rebuild, after a filter, between them), with full and half lists and row blocks.
+// state (just after a rebuild, after a filter, between them), with full and half lists and row blocks; and a
+// run or an ensemble stopped by a signal and continued with --resume ends with the same run file contents
+// (time series, structure, snapshots, results) as the run that was not stopped.
+#include <cmath>
 #include <cstdint>
+#include <filesystem>
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -10,8 +14,11 @@
 #include <gtest/gtest.h>
 
 #include "backends.hpp"
+#include "checkpoint.hpp"
 #include "config.hpp"
 #include "ensemble.hpp"
+#include "run.hpp"
+#include "run_file.hpp"
 #include "simulation.hpp"
 
 namespace {
@@ -152,6 +159,180 @@ TYPED_TEST(Checkpoint, StateOfAnotherCaseIsRefused) {
   s = ens.member_state(0);
   s.build_step = s.step + 1;
   EXPECT_THROW(ens.restore_member_state(0, s), std::invalid_argument);
+}
+
+// ---- Runs and their files ----------------------------------------------------------------------------
+
+std::string temp_file(const std::string& name) {
+  const auto dir = std::filesystem::temp_directory_path() / "sphshear-tests" / "checkpoint";
+  std::filesystem::create_directories(dir);
+  for (const char* suffix : {"", ".checkpoint", ".checkpoint.prev", ".checkpoint.new"})
+    std::filesystem::remove(dir / (name + suffix));
+  return (dir / name).string();
+}
+
+// 216 particles to strain 8 (1600 steps), every output kind on, checkpoints only when asked.
+sph::Config small_run(const std::string& file, double shear_rate = 1000.0) {
+  sph::Config c = sph::default_config();
+  c.particles.n_per_side = 6;
+  c.shear.shear_rate = shear_rate;
+  c.shear.total_strain = 8.0;
+  c.output.sample_every = 2;
+  c.output.snapshot_every = 400;
+  c.output.structure_every = 100;
+  c.output.checkpoint_every = 0;
+  c.output.checkpoint_seconds = 0.0;
+  c.output.file = temp_file(file);
+  return c;
+}
+
+sph::RunOptions quiet_options() {
+  sph::RunOptions o;
+  o.progress = sph::ProgressMode::None;
+  return o;
+}
+
+// Every number of two run files' /timeseries, /structure, snapshots and /results, equal bit for bit (NaN
+// equal to NaN).
+void expect_same_run_file(const std::string& a, const std::string& b) {
+  auto same = [](double x, double y) { return x == y || (std::isnan(x) && std::isnan(y)); };
+  const std::vector<sph::Sample> sa = sph::read_timeseries(a), sb = sph::read_timeseries(b);
+  ASSERT_EQ(sa.size(), sb.size());
+  for (std::size_t i = 0; i < sa.size(); ++i) {
+    ASSERT_EQ(sa[i].step, sb[i].step) << i;
+    for (int q = 0; q < 9; ++q) {
+      ASSERT_EQ(sa[i].stress_kinetic[q], sb[i].stress_kinetic[q]) << i;
+      ASSERT_EQ(sa[i].stress_potential[q], sb[i].stress_potential[q]) << i;
+      ASSERT_EQ(sa[i].stress_dissipative[q], sb[i].stress_dissipative[q]) << i;
+    }
+    ASSERT_EQ(sa[i].density_mean, sb[i].density_mean) << i;
+    ASSERT_EQ(sa[i].kinetic_energy_peculiar, sb[i].kinetic_energy_peculiar) << i;
+  }
+  const sph::StructureSeries ta = sph::read_structure(a), tb = sph::read_structure(b);
+  EXPECT_EQ(ta.step, tb.step);
+  EXPECT_EQ(ta.layer_order, tb.layer_order);
+  EXPECT_EQ(ta.g_r, tb.g_r);
+  const std::vector<std::int64_t> steps = sph::read_snapshot_steps(a);
+  EXPECT_EQ(steps, sph::read_snapshot_steps(b));
+  for (std::int64_t step : steps) {
+    const sph::Snapshot pa = sph::read_snapshot(a, step), pb = sph::read_snapshot(b, step);
+    EXPECT_EQ(pa.position, pb.position) << step;
+    EXPECT_EQ(pa.velocity, pb.velocity) << step;
+    EXPECT_EQ(pa.acceleration, pb.acceleration) << step;
+  }
+  const sph::Results ra = sph::read_results(a), rb = sph::read_results(b);
+  for (auto m : {&sph::Results::S_kin, &sph::Results::S_pot, &sph::Results::S_diss, &sph::Results::P_tot,
+                 &sph::Results::I}) {
+    EXPECT_EQ((ra.*m).value, (rb.*m).value);
+    EXPECT_EQ((ra.*m).stderr_, (rb.*m).stderr_);
+    EXPECT_TRUE(same((ra.*m).drift, (rb.*m).drift));
+  }
+  EXPECT_EQ(ra.n_samples_averaged, rb.n_samples_averaged);
+  EXPECT_TRUE(same(ra.layer_order, rb.layer_order));
+  EXPECT_EQ(ra.n_structure_averaged, rb.n_structure_averaged);
+}
+
+int interrupted_exit_code(const std::vector<sph::Config>& configs, sph::RunOptions options) {
+  const std::vector<sph::MemberOutcome> out = sph::run_ensemble_default(configs, options);
+  for (const sph::MemberOutcome& o : out)
+    if (!o.ok) return o.exit_code;
+  return 0;
+}
+
+TEST(RunResume, InterruptedRunContinuesToTheSameFile) {
+  const sph::Config ref = small_run("whole.h5");
+  sph::run_case_default(ref, quiet_options());
+  sph::Config c = small_run("cut.h5");
+  c.output.checkpoint_every = 300;  // the signal comes between two of them
+  sph::RunOptions stop = quiet_options();
+  stop.raise_sigint_at_step = 777;
+  EXPECT_EQ(interrupted_exit_code({c}, stop), 130);
+  EXPECT_EQ(sph::read_status(c.output.file).rfind("failed: interrupted", 0), 0u);
+  ASSERT_TRUE(std::filesystem::exists(sph::checkpoint_path(c.output.file)));
+  EXPECT_EQ(sph::read_checkpoint(sph::checkpoint_path(c.output.file), 216).state.step, 777);
+  EXPECT_EQ(sph::read_checkpoint(c.output.file + ".checkpoint.prev", 216).state.step, 600);
+  sph::RunOptions resume = quiet_options();
+  resume.resume = true;
+  const sph::RunSummary r = sph::run_case_default(c, resume);
+  EXPECT_EQ(r.resumed_from_step, 777);
+  EXPECT_EQ(sph::read_status(c.output.file), "complete");
+  EXPECT_FALSE(std::filesystem::exists(sph::checkpoint_path(c.output.file)));  // removed once complete
+  EXPECT_TRUE(sph::validate_run_file(c.output.file, true).empty());
+  expect_same_run_file(ref.output.file, c.output.file);
+  // Resumed again: complete, nothing runs.
+  const sph::RunSummary again = sph::run_case_default(c, resume);
+  EXPECT_TRUE(again.already_complete);
+  EXPECT_EQ(again.results.S_diss.value, r.results.S_diss.value);
+}
+
+TEST(RunResume, RunsWrittenAfterTheCheckpointAreCutBack) {
+  // A run stopped at step 777 whose newest checkpoint is gone (as if killed before writing it) continues from
+  // step 600: the samples, structure rows and snapshot written after 600 are dropped and written again.
+  const sph::Config ref = small_run("whole2.h5");
+  sph::run_case_default(ref, quiet_options());
+  sph::Config c = small_run("cut2.h5");
+  c.output.checkpoint_every = 300;
+  sph::RunOptions stop = quiet_options();
+  stop.raise_sigint_at_step = 777;
+  EXPECT_EQ(interrupted_exit_code({c}, stop), 130);
+  std::filesystem::rename(c.output.file + ".checkpoint.prev", sph::checkpoint_path(c.output.file));
+  EXPECT_EQ(sph::read_snapshot_steps(c.output.file).back(), 400);  // (snapshot_every 400)
+  sph::RunOptions resume = quiet_options();
+  resume.resume = true;
+  EXPECT_EQ(sph::run_case_default(c, resume).resumed_from_step, 600);
+  expect_same_run_file(ref.output.file, c.output.file);
+}
+
+TEST(RunResume, EnsembleMembersKilledBetweenTheirCheckpointsContinueTogether) {
+  // Two members of different lengths stopped at step 350 (checkpoints at 300 and 350 for both); member 1's
+  // newest is removed, as if the process died between the two members' writes: both continue from 300.
+  std::vector<sph::Config> ref = {small_run("e0-whole.h5"), small_run("e1-whole.h5", 2000.0)};
+  ASSERT_EQ(interrupted_exit_code(ref, quiet_options()), 0);
+  std::vector<sph::Config> c = {small_run("e0-cut.h5"), small_run("e1-cut.h5", 2000.0)};
+  for (auto& x : c) x.output.checkpoint_every = 300;
+  sph::RunOptions stop = quiet_options();
+  stop.raise_sigint_at_step = 350;
+  EXPECT_EQ(interrupted_exit_code(c, stop), 130);
+  std::filesystem::rename(c[1].output.file + ".checkpoint.prev", sph::checkpoint_path(c[1].output.file));
+  sph::RunOptions resume = quiet_options();
+  resume.resume = true;
+  const std::vector<sph::MemberOutcome> out = sph::run_ensemble_default(c, resume);
+  for (int k = 0; k < 2; ++k) {
+    SCOPED_TRACE(k);
+    ASSERT_TRUE(out[k].ok) << out[k].error;
+    EXPECT_EQ(out[k].summary.resumed_from_step, 300);
+    expect_same_run_file(ref[k].output.file, c[k].output.file);
+  }
+}
+
+TEST(RunResume, ResumeRefusesAnotherInputAndStartsWithoutAFile) {
+  sph::Config c = small_run("refuse.h5");
+  c.output.checkpoint_every = 500;
+  sph::RunOptions stop = quiet_options();
+  stop.raise_sigint_at_step = 120;
+  EXPECT_EQ(interrupted_exit_code({c}, stop), 130);
+  sph::RunOptions resume = quiet_options();
+  resume.resume = true;
+  sph::Config other = c;
+  other.packing.seed = 7;
+  try {
+    sph::run_case_default(other, resume);
+    FAIL() << "a run of another input was resumed";
+  } catch (const sph::RunError& e) {
+    EXPECT_EQ(e.exit_code, 5);
+    EXPECT_NE(std::string(e.what()).find("packing.seed = 1 in the file, packing.seed = 7 here"), std::string::npos)
+        << e.what();
+  }
+  EXPECT_EQ(sph::read_status(c.output.file).rfind("failed: interrupted", 0), 0u);  // untouched
+  // Keys that do not change the run may differ.
+  sph::Config same = c;
+  same.output.checkpoint_every = 100;
+  same.run.step_limit = 5000000;
+  EXPECT_EQ(sph::run_case_default(same, resume).resumed_from_step, 120);
+  // No file: --resume starts the run.
+  sph::Config fresh = small_run("fresh.h5");
+  EXPECT_EQ(sph::run_case_default(fresh, resume).resumed_from_step, -1);
+  EXPECT_EQ(sph::read_status(fresh.output.file), "complete");
 }
 
 }  // namespace
