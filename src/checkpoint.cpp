@@ -55,6 +55,9 @@ void write_checkpoint(const std::string& run_file, const CheckpointRecord& c) {
   const std::string path = checkpoint_path(run_file), part = new_path(run_file), prev = previous_path(run_file);
   const std::size_t n = c.state.x.size() / 3;
   try {
+    // A new file under the name, not the old one truncated: a reader that has a left-over `.new` open (with
+    // HDF5's lock on it) keeps its copy and does not stop this write.
+    ::unlink(part.c_str());
     {
       const h5::File f = h5::File::create(part);
       f.write_attribute("schema", checkpoint_schema);

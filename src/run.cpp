@@ -684,15 +684,23 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
   take_samples(fresh);
 
   // A checkpoint of member m (docs/hdf5-schema.md, "Checkpoint file"): everything sampled so far into the run
-  // file, then the member's state into a new checkpoint file renamed over the old one. A member whose
-  // checkpoint cannot be written stops (its run file keeps everything so far).
+  // file, then the member's state into a new checkpoint file renamed over the old one. A checkpoint that
+  // cannot be written is reported and the run goes on (its previous checkpoint stays); a run file that cannot
+  // be written stops the member. Returns whether the checkpoint was written.
   auto checkpoint = [&](int m, Clock::time_point now) {
     MemberRun& r = runs[index[m]];
-    if (!r.file || r.checkpoint_step == ens.step_count(m)) return;  // none, or this very state already
+    if (!r.file) return false;
+    if (r.checkpoint_step == ens.step_count(m)) return true;  // this very state already
     const auto tc = Clock::now();
     try {
       r.flush(true);
       r.file->flush();
+    } catch (const std::exception& e) {
+      r.fail(fmt::format("cannot write the run file at step {}: {}", ens.step_count(m), e.what()), 5);
+      ens.set_active(m, false);
+      return false;
+    }
+    try {
       CheckpointRecord c;
       c.input_toml = to_toml(r.summary.config);
       c.run_created_utc = r.created_utc;
@@ -704,14 +712,19 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
       c.state = ens.member_state(m);
       write_checkpoint(r.summary.file, c);
     } catch (const std::exception& e) {
-      r.fail(fmt::format("cannot write the checkpoint at step {}: {}", ens.step_count(m), e.what()), 5);
-      ens.set_active(m, false);
-      return;
+      r.last_checkpoint = now;  // tried again at the next due step, not at every step
+      if (!quiet)
+        log << fmt::format("[sphshear] {}warning: no checkpoint at step {}: {}; the run goes on{}\n", tag(index[m]),
+                           ens.step_count(m), e.what(),
+                           r.checkpoint_step >= 0 ? fmt::format(" (the newest checkpoint is of step {})", r.checkpoint_step)
+                                                  : std::string());
+      return false;
     }
     r.last_checkpoint = now;
     r.checkpoint_step = ens.step_count(m);
     ++r.summary.checkpoints;
     r.summary.checkpoint_seconds += std::chrono::duration<double>(Clock::now() - tc).count();
+    return true;
   };
 
   std::unique_ptr<Progress> progress;
@@ -812,11 +825,15 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
       for (int m = 0; m < K; ++m) {
         if (!ens.active(m)) continue;
         MemberRun& r = runs[index[m]];
-        checkpoint(m, now);
-        if (r.failed) continue;  // the checkpoint could not be written: that is the reason given
+        const bool written = checkpoint(m, now);
+        if (r.failed) continue;  // the run file could not be written: that is the reason given
+        const std::string resume =
+            written ? std::string("; checkpoint written: continue with --resume")
+            : r.checkpoint_step >= 0
+                ? fmt::format("; no checkpoint of this step, continue with --resume from step {}", r.checkpoint_step)
+                : std::string();
         r.fail(fmt::format("interrupted by signal {} at step {} of {}{}", static_cast<int>(g_stop_signal),
-                           ens.step_count(m), r.summary.derived.n_steps,
-                           r.file ? "; checkpoint written: continue with --resume" : ""),
+                           ens.step_count(m), r.summary.derived.n_steps, r.file ? resume : std::string()),
                130);
         ens.set_active(m, false);
       }
