@@ -1,4 +1,4 @@
-// The checkpoint files of a run (schema "sphshear-checkpoint/1", docs/hdf5-schema.md, "Checkpoint file"): the
+// The checkpoint files of a run (schema "sphshear-checkpoint/1", docs/hdf5-schema.md, "Checkpoint files"): the
 // member state the run continues from (MemberState) and what ties it to its run file and input. Two
 // generations live beside the run file, `<output.file>.checkpoint` (the newest) and `.checkpoint.prev` (the
 // one before), so that the members of an ensemble killed between their checkpoints can continue from a step

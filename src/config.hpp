@@ -43,7 +43,7 @@ struct OutputConfig {
   std::int64_t sample_every = 10;
   std::int64_t snapshot_every = 0;
   std::int64_t structure_every = 0;  // steps between structure samples (0: 20 per run)
-  // A checkpoint (docs/hdf5-schema.md, "Checkpoint file") every checkpoint_every steps (0: none by steps) and
+  // A checkpoint (docs/hdf5-schema.md, "Checkpoint files") every checkpoint_every steps (0: none by steps) and
   // whenever checkpoint_seconds of wall time have passed since the last one (0: none by time); both 0: none.
   std::int64_t checkpoint_every = 0;
   double checkpoint_seconds = 120.0;

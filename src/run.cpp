@@ -683,7 +683,7 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
     }
   take_samples(fresh);
 
-  // A checkpoint of member m (docs/hdf5-schema.md, "Checkpoint file"): everything sampled so far into the run
+  // A checkpoint of member m (docs/hdf5-schema.md, "Checkpoint files"): everything sampled so far into the run
   // file, then the member's state into a new checkpoint file renamed over the old one. A checkpoint that
   // cannot be written is reported and the run goes on (its previous checkpoint stays); a run file that cannot
   // be written stops the member. Returns whether the checkpoint was written.

@@ -50,7 +50,7 @@ struct Sample {
 };
 
 // Everything the continuation of one member of the engine depends on besides its configuration
-// (Ensemble::member_state and restore_member_state; docs/hdf5-schema.md, "Checkpoint file"): the state of the
+// (Ensemble::member_state and restore_member_state; docs/hdf5-schema.md, "Checkpoint files"): the state of the
 // step, and the positions and steps at which its neighbour lists were built and filtered, from which the
 // same lists are made again. Positions n x 3, row-major, as the engine holds them (wrapped into the box).
 struct MemberState {
