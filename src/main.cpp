@@ -220,7 +220,7 @@ int cmd_calibrate(sph::CalibrateOptions options, const std::string& out_file, co
 }
 
 int cmd_validate(const std::string& path, bool require_complete) {
-  const std::vector<std::string> problems = sph::validate_run_file(path, require_complete);
+  const std::vector<std::string> problems = sph::validate_run_file_isolated(path, require_complete, 600.0);
   if (problems.empty()) {
     std::cout << path << ": valid " << sph::run_file_schema << " file, status " << sph::read_status(path) << "\n";
     return 0;

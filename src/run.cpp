@@ -359,6 +359,9 @@ ResumeKind plan_resume(const std::string& path, const Config& config, bool overw
   }
   RunFileIdentity id;
   try {
+    // Checked in a child process first: the file of a killed run must not hang or crash this one.
+    const std::vector<std::string> problems = validate_run_file_isolated(path, false);
+    if (!problems.empty()) throw std::runtime_error(problems.front());
     id = read_run_identity(path);
   } catch (const std::exception& e) {
     if (overwrite) {

@@ -2,11 +2,20 @@
 #include "run_file.hpp"
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <iterator>
 #include <stdexcept>
 #include <utility>
+
+#include <poll.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <string>
 
 #include "h5io.hpp"
 
@@ -922,6 +931,68 @@ std::vector<std::string> validate_run_file(const std::string& path, bool require
     v.problem(e.what());
   }
   return v.problems;
+}
+
+std::vector<std::string> validate_run_file_isolated(const std::string& path, bool require_complete,
+                                                    double timeout_seconds) {
+  int fds[2];
+  if (pipe(fds) != 0) return validate_run_file(path, require_complete);
+  const pid_t pid = fork();
+  if (pid < 0) {
+    close(fds[0]);
+    close(fds[1]);
+    return validate_run_file(path, require_complete);
+  }
+  if (pid == 0) {
+    // The child: HDF5 only (no threads of the parent exist here), the problems down the pipe, then _exit.
+    close(fds[0]);
+    std::string text;
+    for (const std::string& p : validate_run_file(path, require_complete)) text += p + '\n';
+    std::size_t done = 0;
+    while (done < text.size()) {
+      const ssize_t n = write(fds[1], text.data() + done, text.size() - done);
+      if (n <= 0) break;
+      done += static_cast<std::size_t>(n);
+    }
+    _exit(0);
+  }
+  close(fds[1]);
+  std::string text;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_seconds);
+  bool timed_out = false;
+  for (;;) {
+    const double left = std::chrono::duration<double>(deadline - std::chrono::steady_clock::now()).count();
+    if (left <= 0) {
+      timed_out = true;
+      break;
+    }
+    pollfd p{fds[0], POLLIN, 0};
+    const int r = poll(&p, 1, static_cast<int>(std::min(left * 1000.0, 1000.0)) + 1);
+    if (r < 0 && errno != EINTR) break;
+    if (r <= 0) continue;
+    char buf[4096];
+    const ssize_t n = read(fds[0], buf, sizeof buf);
+    if (n <= 0) break;  // end of file: the child is done
+    text.append(buf, static_cast<std::size_t>(n));
+  }
+  close(fds[0]);
+  if (timed_out) kill(pid, SIGKILL);
+  int status = 0;
+  while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+  }
+  if (timed_out)
+    return {"libhdf5 did not finish reading the file within " + std::to_string(static_cast<long>(timeout_seconds)) +
+            " s (a damaged file: docs/fuzzing.md); the reading was stopped"};
+  if (WIFSIGNALED(status))
+    return {"reading the file crashed libhdf5 (signal " + std::to_string(WTERMSIG(status)) +
+            "; a damaged file: docs/fuzzing.md)"};
+  std::vector<std::string> problems;
+  std::size_t start = 0, end;
+  while ((end = text.find('\n', start)) != std::string::npos) {
+    problems.push_back(text.substr(start, end - start));
+    start = end + 1;
+  }
+  return problems;
 }
 
 }  // namespace sph

@@ -76,6 +76,11 @@ class RunFileWriter {
 // problems as readable lines, empty if the file is valid. Never throws (a file that cannot be opened is a
 // problem).
 std::vector<std::string> validate_run_file(const std::string& path, bool require_complete);
+// validate_run_file in a child process (fork), for files that may be damaged: libhdf5 1.10 can crash or loop
+// without end on some damaged files (docs/fuzzing.md), and then this returns a problem saying so instead
+// of taking the caller with it. A child that has not finished after `timeout_seconds` is killed.
+std::vector<std::string> validate_run_file_isolated(const std::string& path, bool require_complete,
+                                                    double timeout_seconds = 60.0);
 
 // Readers (throw std::runtime_error if the file or an object is missing).
 std::string read_status(const std::string& path);

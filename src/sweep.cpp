@@ -198,7 +198,8 @@ std::string read_input_toml(const std::string& path) {
 // out of the comparison (it holds the output directory as typed, which may differ between starts).
 bool complete_and_matching(const Job& job) {
   if (!fs::exists(job.run_path)) return false;
-  if (!validate_run_file(job.run_path, true).empty()) return false;
+  // In a child process: a damaged file of an earlier start must not hang or crash the sweep.
+  if (!validate_run_file_isolated(job.run_path, true).empty()) return false;
   try {
     Config stored = parse_config(read_input_toml(job.run_path), job.run_path);
     stored.output.file = job.config.output.file;

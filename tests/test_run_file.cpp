@@ -3,7 +3,9 @@
 #include <hdf5.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <cstdint>
 #include <filesystem>
 #include <limits>
@@ -638,4 +640,21 @@ TEST(RunFile, ValidateReportsUnreadableFiles) {
   const std::vector<std::string> other = validate_run_file(tmp.path(), false);
   EXPECT_TRUE(reports(other, {"schema", "something-else/3"})) << joined(other);
   EXPECT_TRUE(reports(other, {"missing group /timeseries"})) << joined(other);
+}
+
+// In a child process: the same problems as in-process for a file libhdf5 reads, and a problem (not a hang)
+// for the damaged file of the fuzz corpus on which libhdf5 1.10.8 does not return (docs/fuzzing.md).
+TEST(RunFile, ValidateInAChildProcessSurvivesAFileLibhdf5HangsOn) {
+  const std::string good = std::string(SPHSHEAR_SOURCE_DIR) + "/tests/fuzz-corpus/hdf5/run.h5";
+  EXPECT_EQ(validate_run_file_isolated(good, false, 60.0), validate_run_file(good, false));
+  const std::string truncated = std::string(SPHSHEAR_SOURCE_DIR) + "/tests/fuzz-corpus/hdf5/bad-run-truncated.h5";
+  EXPECT_EQ(validate_run_file_isolated(truncated, true, 60.0), validate_run_file(truncated, true));
+  const std::string hang = std::string(SPHSHEAR_SOURCE_DIR) + "/tests/fuzz-corpus/hdf5/found-libhdf5-hang.h5";
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::vector<std::string> problems = validate_run_file_isolated(hang, false, 3.0);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_FALSE(problems.empty());
+  EXPECT_LT(seconds, 10.0);
+  // Whichever way libhdf5 fails on it here (it loops in 1.10.8), the caller gets a problem and goes on.
+  std::printf("[validate] damaged file: %s (%.1f s)\n", problems.front().c_str(), seconds);
 }
