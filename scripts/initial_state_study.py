@@ -138,9 +138,10 @@ def cmd_run(args):
         print(f"[study] class {name}: {len(pending)} of {len(runs_of(name))} runs to do", flush=True)
         if not pending or args.dry_run:
             continue
-        # --overwrite: a pending run replaces its own incomplete file of an earlier start.
-        r = subprocess.run(["nice", "-n", "10", args.exe, "ensemble", *pending, "--allow-long", "--overwrite",
-                            "--progress", "lines"])
+        # --resume: a pending run that an earlier start left unfinished continues from its checkpoint;
+        # --overwrite: one that cannot (another input, a damaged file) replaces its own file.
+        r = subprocess.run(["nice", "-n", "10", args.exe, "ensemble", *pending, "--allow-long", "--resume",
+                            "--overwrite", "--progress", "lines"])
         print(f"[study] class {name}: sphshear ensemble exited with {r.returncode}", flush=True)
 
 
