@@ -16,11 +16,25 @@ target_compile_definitions(sphshear_tests PRIVATE
 # process with the default; docs/sweep.md, "Other work on the same cores"). The speed of the tests alone is the
 # same or better (97 s against 114 s, one run each).
 set(_env "OMP_PROC_BIND=false;GOMP_SPINCOUNT=1000")
-add_test(NAME unit.threads1
-  COMMAND sphshear_tests --kokkos-threads=1 --gtest_filter=-LongPhysics.*)
+if(SPHSHEAR_SANITIZE)
+  # Under the sanitizers (three to four times slower) the one-thread suite runs as two GoogleTest shards,
+  # which the asan test preset runs at once (a core each), each with a temporary directory of its own.
+  foreach(shard 0 1)
+    set(_tmp ${CMAKE_CURRENT_BINARY_DIR}/tmp-shard${shard})
+    file(MAKE_DIRECTORY ${_tmp})
+    add_test(NAME unit.threads1.shard${shard}
+      COMMAND sphshear_tests --kokkos-threads=1 --gtest_filter=-LongPhysics.*)
+    set_tests_properties(unit.threads1.shard${shard} PROPERTIES LABELS "unit" TIMEOUT 3600
+      ENVIRONMENT "${_env};GTEST_TOTAL_SHARDS=2;GTEST_SHARD_INDEX=${shard};TMPDIR=${_tmp}")
+  endforeach()
+else()
+  add_test(NAME unit.threads1
+    COMMAND sphshear_tests --kokkos-threads=1 --gtest_filter=-LongPhysics.*)
+  set_tests_properties(unit.threads1 PROPERTIES LABELS "unit" ENVIRONMENT "${_env}" TIMEOUT 900)
+endif()
 add_test(NAME unit.threads2
   COMMAND sphshear_tests --kokkos-threads=2 --gtest_filter=*OpenMP*:-LongPhysics.*)
 add_test(NAME long.threads2
   COMMAND sphshear_tests --kokkos-threads=2 --gtest_filter=LongPhysics.*)
-set_tests_properties(unit.threads1 unit.threads2 PROPERTIES LABELS "unit" ENVIRONMENT "${_env}" TIMEOUT 900)
+set_tests_properties(unit.threads2 PROPERTIES LABELS "unit" ENVIRONMENT "${_env}" TIMEOUT 900)
 set_tests_properties(long.threads2 PROPERTIES LABELS "long" ENVIRONMENT "${_env}" TIMEOUT 3600)

@@ -342,6 +342,18 @@ TEST(ConfigParse, BytesTheTomlParserCannotReadAreRefusedFirst) {
   }
 }
 
+TEST(ConfigValidate, CheckpointKeys) {
+  EXPECT_EQ(sph::default_config().output.checkpoint_every, 0);
+  EXPECT_EQ(sph::default_config().output.checkpoint_seconds, 120.0);
+  EXPECT_NO_THROW(sph::validate(with_overrides({"output.checkpoint_every=500", "output.checkpoint_seconds=0"})));
+  EXPECT_CONTAINS(error_of([] { sph::validate(with_overrides({"output.checkpoint_every=-1"})); }),
+                  "output.checkpoint_every");
+  EXPECT_CONTAINS(error_of([] { sph::validate(with_overrides({"output.checkpoint_seconds=-5.0"})); }),
+                  "output.checkpoint_seconds");
+  EXPECT_CONTAINS(error_of([] { sph::validate(with_overrides({"output.checkpoint_seconds=nan"})); }),
+                  "output.checkpoint_seconds");
+}
+
 TEST(ConfigValidate, LeesEdwardsMinimumImageNeedsTwoHBelowHalfBox) {
   // n = 4, h = s: 2h = 2 s is not below L/2 = 2 s.
   const std::string msg = error_of([] { sph::validate(with_overrides({"particles.n_per_side=4"})); });
@@ -545,7 +557,7 @@ TEST(ConfigDocs, EveryKeyIsDocumented) {
   std::stringstream doc;
   doc << in.rdbuf();
   const std::vector<std::string> keys = sph::config_key_names();
-  EXPECT_EQ(keys.size(), 26u);
+  EXPECT_EQ(keys.size(), 28u);
   for (const std::string& key : keys) {
     const std::string section = key.substr(0, key.find('.')), name = key.substr(key.find('.') + 1);
     EXPECT_CONTAINS(doc.str(), "[" + section + "]");
