@@ -7,6 +7,9 @@ target_include_directories(sphshear_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${
 target_link_libraries(sphshear_tests PRIVATE ${HDF5_C_LIBRARIES})
 target_compile_definitions(sphshear_tests PRIVATE
   SPHSHEAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SPHSHEAR_BINARY_DIR="${PROJECT_BINARY_DIR}")
+if(SPHSHEAR_SANITIZE)
+  target_compile_definitions(sphshear_tests PRIVATE SPHSHEAR_TESTS_SANITIZED=1)
+endif()
 
 # The suite runs once with one thread (every backend: Serial, OpenMP, ...) and once more with two threads
 # (only the tests of threaded backends). Tests labelled "long" are the longer physics checks: they are
@@ -22,8 +25,10 @@ if(SPHSHEAR_SANITIZE)
   foreach(shard 0 1)
     set(_tmp ${CMAKE_CURRENT_BINARY_DIR}/tmp-shard${shard})
     file(MAKE_DIRECTORY ${_tmp})
+    # Sweep.PaperSmokeTier (9 runs of the paper's smoke tier, 2.5-3.5 min in the OpenMP build) takes over
+    # half an hour here; the smaller sweep tests cover the same code.
     add_test(NAME unit.threads1.shard${shard}
-      COMMAND sphshear_tests --kokkos-threads=1 --gtest_filter=-LongPhysics.*)
+      COMMAND sphshear_tests --kokkos-threads=1 --gtest_filter=-LongPhysics.*:Sweep.PaperSmokeTier)
     set_tests_properties(unit.threads1.shard${shard} PROPERTIES LABELS "unit" TIMEOUT 3600
       ENVIRONMENT "${_env};GTEST_TOTAL_SHARDS=2;GTEST_SHARD_INDEX=${shard};TMPDIR=${_tmp}")
   endforeach()

@@ -128,9 +128,16 @@ void expect_same(const fs::path& a, const fs::path& b) {
 }
 
 // 216 particles, 30 000 to 60 000 steps (a few seconds), a checkpoint every 150 steps, so that some of the
-// kills fall into a checkpoint write; packing from a random start (about 0.6 s).
+// kills fall into a checkpoint write; packing from a random start (about 0.6 s). Under the sanitizers, about
+// ten times slower, a fifth of the steps still leaves room for the 22 starts (each goes on for at least one
+// checkpoint and at most 150 ms more).
+#ifdef SPHSHEAR_TESTS_SANITIZED
+#define SPHSHEAR_KILL_STRAIN "60.0"
+#else
+#define SPHSHEAR_KILL_STRAIN "300.0"
+#endif
 const char* const kCase =
-    "[particles]\nn_per_side = 6\n[shear]\ntotal_strain = 300.0\nshear_rate = 1000.0\n"
+    "[particles]\nn_per_side = 6\n[shear]\ntotal_strain = " SPHSHEAR_KILL_STRAIN "\nshear_rate = 1000.0\n"
     "[output]\nsample_every = 2\nsnapshot_every = 3000\nstructure_every = 1000\ncheckpoint_every = 150\n";
 
 void write_case(const fs::path& path, const std::string& file, double shear_rate) {
@@ -279,7 +286,8 @@ TEST(Kill, SweepSurvivesSigkillAtTwentyMomentsAndEndsWithTheSameBits) {
   for (const fs::path& d : {ref, cut})
     std::ofstream(d / "s.toml") << "[sweep]\nname='kill'\noutput_dir='out'\nseeds=2\ndefault_tier='test'\n"
                                    "[grid]\nspacing=[1e-4]\nshear_rate=[1000.0]\neta0=[0.1]\nB=[400.0]\n"
-                                   "[tiers]\ntest=0\n[base.particles]\nn_per_side=6\n[base.shear]\ntotal_strain=300.0\n"
+                                   "[tiers]\ntest=0\n[base.particles]\nn_per_side=6\n[base.shear]\ntotal_strain="
+                                   SPHSHEAR_KILL_STRAIN "\n"
                                    "[base.output]\nsample_every=2\nsnapshot_every=3000\nstructure_every=1000\n"
                                    "checkpoint_every=150\n";
   const std::vector<std::string> args = {"sweep", "s.toml", "--progress", "none", "--threads-per-run", "2"};
