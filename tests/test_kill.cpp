@@ -90,8 +90,11 @@ void check_survivors(const fs::path& dir, std::map<std::string, double>& complet
   for (const fs::path& f : run_files(dir)) {
     const std::vector<std::string> problems = sph::validate_run_file(f.string(), false);
     ASSERT_TRUE(problems.empty()) << f << ": " << problems.front();
-    for (const std::string& cp : {sph::checkpoint_path(f.string()), f.string() + ".checkpoint.prev"})
-      if (fs::exists(cp)) EXPECT_NO_THROW(sph::read_checkpoint(cp, n_particles)) << cp;
+    for (const std::string& cp : {sph::checkpoint_path(f.string()), f.string() + ".checkpoint.prev"}) {
+      if (fs::exists(cp)) {
+        EXPECT_NO_THROW(sph::read_checkpoint(cp, n_particles)) << cp;
+      }
+    }
     const auto it = complete.find(f.string());
     if (it != complete.end()) {
       ASSERT_TRUE(sph::validate_run_file(f.string(), true).empty()) << f << " was complete";
