@@ -8,6 +8,7 @@
 #include <cstring>
 #include <stdexcept>
 
+#include <fcntl.h>
 #include <unistd.h>
 
 #include <fmt/format.h>
@@ -83,8 +84,14 @@ void write_checkpoint(const std::string& run_file, const CheckpointRecord& c) {
         }
       }
     }  // closed before it is flushed to disk and renamed
-    // The newest becomes the previous one (a kill right after leaves the new one complete under its own
-    // name: read_checkpoints finds it).
+    // On disk before anything is renamed: then the newest becomes the previous one (a kill or a power loss
+    // right after leaves the new one complete under its own name: read_checkpoints finds it).
+    {
+      const int fd = ::open(part.c_str(), O_RDONLY | O_CLOEXEC);
+      const bool synced = fd >= 0 && ::fsync(fd) == 0;
+      if (fd >= 0) ::close(fd);
+      if (!synced) throw OutputError(fmt::format("cannot flush '{}' to disk: {}", part, std::strerror(errno)));
+    }
     if (::access(path.c_str(), F_OK) == 0 && std::rename(path.c_str(), prev.c_str()) != 0)
       throw OutputError(fmt::format("cannot rename '{}' to '{}': {}", path, prev, std::strerror(errno)));
     rename_durably(part, path);
