@@ -267,6 +267,26 @@ std::int64_t Object::read_attribute_int64(const std::string& name) const {
   return read_scalar<std::int64_t>(*this, name, H5T_NATIVE_INT64, where("attribute '" + name + "'"));
 }
 
+namespace {
+
+// The number of values a read of `n` values from object `obj` may allocate. A damaged file can claim a
+// dataspace of terabytes (the fuzz target found one of 67 GB); the values must fit in the file, with room to
+// spare (sphshear's files do not compress their data).
+std::size_t readable_count(hid_t obj, hsize_t n, const std::string& what) {
+  hsize_t size = 0;
+  const hid_t file = H5Iget_file_id(obj);
+  if (file >= 0) {
+    if (H5Fget_filesize(file, &size) < 0) size = 0;
+    H5Fclose(file);
+  }
+  if (size > 0 && 8.0 * static_cast<double>(n) > 16.0 * static_cast<double>(size) + 1048576.0)
+    throw std::runtime_error("HDF5: " + what + " claims " + std::to_string(n) + " values, more than the " +
+                             std::to_string(size) + "-byte file can hold (a damaged file)");
+  return static_cast<std::size_t>(n);
+}
+
+}  // namespace
+
 std::vector<double> Object::read_attribute_doubles(const std::string& name) const {
   const std::string what = where("attribute '" + name + "'");
   Handle attr = open_attribute(*this, name, what);
@@ -275,7 +295,7 @@ std::vector<double> Object::read_attribute_doubles(const std::string& name) cons
   if (cls != H5T_FLOAT && cls != H5T_INTEGER) throw std::runtime_error("HDF5: " + what + " is not numeric");
   Handle space(check(H5Aget_space(attr.id()), "cannot get the dataspace of " + what), H5Sclose);
   const hssize_t n = check(H5Sget_simple_extent_npoints(space.id()), "cannot count the values of " + what);
-  std::vector<double> data(static_cast<std::size_t>(n));
+  std::vector<double> data(n > 0 ? readable_count(attr.id(), static_cast<hsize_t>(n), what) : 0);
   if (n > 0) check(H5Aread(attr.id(), H5T_NATIVE_DOUBLE, data.data()), "cannot read " + what);
   return data;
 }
@@ -326,14 +346,14 @@ TypeInfo Dataset::type() const {
 }
 
 std::vector<double> Dataset::read_doubles() const {
-  std::vector<double> data(element_count(shape()));
+  std::vector<double> data(readable_count(id(), element_count(shape()), where("dataset")));
   if (!data.empty()) check(H5Dread(id(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, data.data()),
                            where("cannot read the data"));
   return data;
 }
 
 std::vector<std::int64_t> Dataset::read_int64s() const {
-  std::vector<std::int64_t> data(element_count(shape()));
+  std::vector<std::int64_t> data(readable_count(id(), element_count(shape()), where("dataset")));
   if (!data.empty()) check(H5Dread(id(), H5T_NATIVE_INT64, H5S_ALL, H5S_ALL, H5P_DEFAULT, data.data()),
                            where("cannot read the data"));
   return data;
