@@ -12,6 +12,10 @@ set_property(CACHE SPHSHEAR_BACKEND PROPERTY STRINGS OpenMP Serial Cuda HIP)
 option(SPHSHEAR_ENABLE_TESTS "Build the GoogleTest suite" ON)
 option(SPHSHEAR_ENABLE_BENCHMARKS "Build the benchmarks in perf/" ON)
 option(SPHSHEAR_SANITIZE "Build with address and undefined-behaviour sanitizers" OFF)
+# MPI for sweeps over ranks (`mpirun -np R sphshear sweep FILE`, src/sweep_comm.hpp): AUTO uses an MPI that
+# CMake finds, ON requires one, OFF builds without.
+set(SPHSHEAR_ENABLE_MPI "AUTO" CACHE STRING "MPI for sweeps over ranks: AUTO, ON or OFF")
+set_property(CACHE SPHSHEAR_ENABLE_MPI PROPERTY STRINGS AUTO ON OFF)
 # Instruction set of the host code (gcc/clang -march). "native", the default on host backends, is the
 # machine that builds: set it to the compute nodes' (e.g. x86-64-v3, znver4, sapphirerapids) when they
 # differ, or to an empty string for the compiler's baseline. With AVX2 or wider the host pair loops are
@@ -134,13 +138,35 @@ target_link_libraries(sphshear_core
   PRIVATE sphshear_options tomlplusplus::tomlplusplus hdf5::hdf5 CLI11::CLI11)
 target_include_directories(sphshear_core PRIVATE ${HDF5_C_INCLUDE_DIRS})
 target_link_libraries(sphshear_core PRIVATE ${HDF5_C_LIBRARIES})
+string(TOUPPER "${SPHSHEAR_ENABLE_MPI}" _sphshear_mpi)
+if(NOT _sphshear_mpi MATCHES "^(AUTO|ON|OFF)$")
+  message(FATAL_ERROR "SPHSHEAR_ENABLE_MPI='${SPHSHEAR_ENABLE_MPI}' is not one of AUTO, ON, OFF")
+endif()
+set(SPHSHEAR_HAS_MPI OFF)
+if(NOT _sphshear_mpi STREQUAL "OFF")
+  if(_sphshear_mpi STREQUAL "ON")
+    find_package(MPI REQUIRED COMPONENTS C)
+  else()
+    find_package(MPI QUIET COMPONENTS C)
+  endif()
+  if(MPI_C_FOUND)
+    set(SPHSHEAR_HAS_MPI ON)
+    # Only src/sweep_comm.cpp calls MPI (its C interface: the C++ bindings that some mpi.h pull in are left out).
+    set_source_files_properties(src/sweep_comm.cpp PROPERTIES COMPILE_DEFINITIONS
+      "SPHSHEAR_HAS_MPI=1;OMPI_SKIP_MPICXX=1;MPICH_SKIP_MPICXX=1")
+    target_link_libraries(sphshear_core PRIVATE MPI::MPI_C)
+    message(STATUS "sphshear: MPI ${MPI_C_VERSION} (${MPIEXEC_EXECUTABLE}) for sweeps over ranks")
+  else()
+    message(STATUS "sphshear: no MPI found; sweeps run in one process (SPHSHEAR_ENABLE_MPI=ON to require it)")
+  endif()
+endif()
 # Through Kokkos' nvcc_wrapper every .cpp goes through nvcc, whose front end turns toml++'s table visitors
 # into code that g++ then rejects (and gives g++ member pointers in parentheses to warn about). The sources
 # below include no Kokkos header, directly or not, so they go to the host compiler alone (the wrapper's
 # --host-only). A Kokkos include added to one of them shows up in the CUDA compile check
 # (scripts/gpu-compile-check.sh).
 set(SPHSHEAR_HOST_ONLY_SOURCES src/analysis.cpp src/averaging.cpp src/config.cpp src/h5io.cpp src/predict.cpp
-    src/run_file.cpp src/sweep_spec.cpp src/checkpoint.cpp src/file_safety.cpp)
+    src/run_file.cpp src/sweep_spec.cpp src/checkpoint.cpp src/file_safety.cpp src/sweep_comm.cpp)
 if(CMAKE_CXX_COMPILER MATCHES "nvcc_wrapper$")
   set_source_files_properties(${SPHSHEAR_HOST_ONLY_SOURCES} PROPERTIES COMPILE_OPTIONS "--host-only")
 endif()

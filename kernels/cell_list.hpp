@@ -141,7 +141,7 @@ void build_cell_list(const ExecutionSpace& exec, const Batch<MemorySpace>& batch
         const int k = b.member(t), g = b.particle(t);
         const int c = detail::particle_cell(x, g, b.members(k).L, nc);
         cell_of(g) = c;
-        Kokkos::atomic_increment(&fill(k * ncells + c));
+        Kokkos::atomic_add(&fill(k * ncells + c), 1);
       });
   Kokkos::parallel_scan(
       "sph::bin_offsets", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, all_cells + 1),

@@ -37,6 +37,7 @@
 #include <benchmark/benchmark.h>
 #include <Kokkos_Core.hpp>
 
+#include "kokkos_args.hpp"
 #include "bench_common.hpp"
 #include "openmp_wait.hpp"
 #include "density.hpp"
@@ -344,10 +345,11 @@ void register_all() {
 
 int main(int argc, char** argv) {
   sph::restart_with_short_spin_waits(argv);  // as the sphshear program runs (openmp_wait.hpp)
-  Kokkos::ScopeGuard guard(argc, argv);
+  sph::KokkosArguments args(argc, argv);  // --kokkos-threads=N or --kokkos-num-threads=N, on any Kokkos
+  Kokkos::ScopeGuard guard(args.argc(), args.argv());
   sphbench::register_all();
-  benchmark::Initialize(&argc, argv);
-  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::Initialize(&args.argc(), args.argv());
+  if (benchmark::ReportUnrecognizedArguments(args.argc(), args.argv())) return 1;
   const sphbench::Machine m = sphbench::detect_machine();
   benchmark::AddCustomContext("sphshear_execution_space", sphbench::Exec::name());
   benchmark::AddCustomContext("sphshear_concurrency", std::to_string(sphbench::Exec().concurrency()));

@@ -18,6 +18,7 @@
 
 #include <Kokkos_Core.hpp>
 
+#include "kokkos_args.hpp"
 #include "bench_common.hpp"
 #include "openmp_wait.hpp"
 #include "ensemble.hpp"
@@ -73,10 +74,11 @@ double quantile(std::vector<double> v, double q) {
 
 int main(int argc, char** argv) {
   sph::restart_with_short_spin_waits(argv);  // as the sphshear program runs (openmp_wait.hpp)
-  Kokkos::initialize(argc, argv);
+  sph::KokkosArguments args(argc, argv);  // --kokkos-threads=N or --kokkos-num-threads=N, on any Kokkos
+  Kokkos::initialize(args.argc(), args.argv());
   int status = 0;
   try {
-    const Options o = parse(argc, argv);
+    const Options o = parse(args.argc(), args.argv());
     const sph::Config c = sphbench::bench_config(o.n_per_side);
     sph::Ensemble<sphbench::Exec> ens(std::vector<sph::Config>(o.members, c));
     for (int k = 0; k < o.members; ++k) {

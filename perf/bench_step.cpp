@@ -37,6 +37,7 @@
 
 #include <Kokkos_Core.hpp>
 
+#include "kokkos_args.hpp"
 #include "bench_common.hpp"
 #include "openmp_wait.hpp"
 #include "cell_list.hpp"
@@ -394,9 +395,10 @@ int main(int argc, char** argv) {
       return 0;
     }
   }
-  Kokkos::ScopeGuard guard(argc, argv);
+  sph::KokkosArguments args(argc, argv);  // --kokkos-threads=N or --kokkos-num-threads=N, on any Kokkos
+  Kokkos::ScopeGuard guard(args.argc(), args.argv());
   Options opt;
-  if (!parse_args(argc, argv, opt)) return 2;
+  if (!parse_args(args.argc(), args.argv(), opt)) return 2;
 
   const Machine m = detect_machine();
   const int threads = Exec().concurrency();

@@ -7,8 +7,11 @@
 # build/PRESET. openmp, serial and asan run scripts/setup.sh, which installs missing Debian packages (as
 # root) and builds Kokkos 3.4.1 + Kokkos Kernels (OpenMP + Serial) into its cached prefix if needed
 # ($SPHSHEAR_DEPS, else /opt/sphshear-deps as root, else ~/.cache/sphshear-deps); that prefix is passed as
-# Kokkos_ROOT. cuda and hip need Kokkos_ROOT in the environment (your Kokkos 4.x with CUDA or HIP) and only
-# install the Debian packages. Uses all cores (override with SPHSHEAR_JOBS=N).
+# Kokkos_ROOT; with Kokkos_ROOT in the environment they build against that Kokkos instead (e.g. a Kokkos 4.x
+# of `scripts/setup.sh --kokkos-source DIR`). cuda and hip need Kokkos_ROOT in the environment (your Kokkos
+# 4.x with CUDA or HIP) and only install the Debian packages. SPHSHEAR_BUILD_DIR=DIR builds into DIR instead
+# of build/PRESET (its tests: ctest --test-dir DIR -LE '^(long|benchmark)$'). Uses all cores (override with
+# SPHSHEAR_JOBS=N).
 set -euo pipefail
 
 say() { printf '[build] %s\n' "$*" >&2; }
@@ -20,7 +23,7 @@ cd "$root"
 preset="${1:-openmp}"
 if [ $# -gt 0 ]; then shift; fi
 case "$preset" in
-  -h|--help) sed -n '2,11p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+  -h|--help) sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
   openmp|serial|asan|cuda|hip) ;;
   *) die "unknown preset '$preset' (allowed: openmp, serial, asan, cuda, hip)" ;;
 esac
@@ -43,23 +46,31 @@ case "$preset" in
     say "Kokkos from Kokkos_ROOT=$Kokkos_ROOT"
     ;;
   *)
-    out=$(bash scripts/setup.sh --jobs "$jobs")
-    kroot="${out##*$'\n'}"
-    [ -f "$kroot/lib/cmake/Kokkos/KokkosConfig.cmake" ] || [ -f "$kroot/lib64/cmake/Kokkos/KokkosConfig.cmake" ] \
-      || die "scripts/setup.sh did not report a Kokkos install (last line: '$kroot')"
-    kokkos_args=("-DKokkos_ROOT=$kroot")
+    if [ -n "${Kokkos_ROOT:-}" ]; then
+      [ -f "$Kokkos_ROOT/lib/cmake/Kokkos/KokkosConfig.cmake" ] || [ -f "$Kokkos_ROOT/lib64/cmake/Kokkos/KokkosConfig.cmake" ] \
+        || die "Kokkos_ROOT=$Kokkos_ROOT holds no Kokkos install (no lib/cmake/Kokkos/KokkosConfig.cmake)"
+      bash scripts/setup.sh --no-kokkos --jobs "$jobs"
+      say "Kokkos from Kokkos_ROOT=$Kokkos_ROOT"
+      kokkos_args=("-DKokkos_ROOT=$Kokkos_ROOT")
+    else
+      out=$(bash scripts/setup.sh --jobs "$jobs")
+      kroot="${out##*$'\n'}"
+      [ -f "$kroot/lib/cmake/Kokkos/KokkosConfig.cmake" ] || [ -f "$kroot/lib64/cmake/Kokkos/KokkosConfig.cmake" ] \
+        || die "scripts/setup.sh did not report a Kokkos install (last line: '$kroot')"
+      kokkos_args=("-DKokkos_ROOT=$kroot")
+    fi
     ;;
 esac
 
-bdir="build/$preset"
+bdir="${SPHSHEAR_BUILD_DIR:-build/$preset}"
 mkdir -p "$bdir"
 say "configuring preset $preset in $bdir"
-if ! cmake --preset "$preset" "${kokkos_args[@]}" "$@" >"$bdir/configure.log" 2>&1; then
+if ! cmake --preset "$preset" -B "$bdir" "${kokkos_args[@]}" "$@" >"$bdir/configure.log" 2>&1; then
   cat "$bdir/configure.log" >&2
   die "cmake --preset $preset failed (log: $bdir/configure.log)"
 fi
 grep -E '^-- sphshear:' "$bdir/configure.log" | sed 's/^-- /[build] /' >&2 || true
 grep -iE 'CMake Warning' -A 6 "$bdir/configure.log" >&2 || true
 say "building with $jobs jobs"
-cmake --build --preset "$preset" -j "$jobs"
+cmake --build "$bdir" -j "$jobs"
 say "done: $bdir/sphshear"

@@ -4,6 +4,7 @@
 # It runs nothing.
 #
 #   bash scripts/gpu-compile-check.sh [--backend cuda|hip|all] [--jobs N] [--resources]
+#                                     [--kokkos-source DIR [--kokkos-kernels-source DIR]]
 #
 # Each backend compiles against a Kokkos 3.4.1 that `scripts/setup.sh --gpu-compile BACKEND` builds once
 # from Debian's trilinos source and caches: with CUDA for sm_75 (adapted to CUDA 12-13) and the machine's
@@ -11,6 +12,9 @@
 # to build/cuda-compile and build/hip-compile with the `cuda` and `hip` presets' settings. Kokkos 4.x
 # differs from 3.4.1 in places, so this does not replace a build against Kokkos 4.x (perf/gpu-check.sh),
 # but the compilers' rules for device code (extended lambdas, host-only calls in kernels) are the same.
+# With --kokkos-source DIR the check compiles against the Kokkos 4.x of that source tree instead
+# (`scripts/setup.sh --kokkos-source DIR --backend BACKEND`): CUDA for sm_90 (HOPPER90) with the machine's
+# nvcc, HIP for gfx90a (AMD_GFX90A) with hipcc, into build/cuda-compile-kokkos4 and build/hip-compile-kokkos4.
 #   --backend    which to check (default all: HIP, and CUDA where nvcc is installed)
 #   --resources  then compiles src/ensemble.cpp (the engine's kernels) once more per backend with the
 #                compiler's resource report and prints, per kernel, the most registers, stack (scratch)
@@ -26,15 +30,19 @@ cd "$root"
 jobs="${SPHSHEAR_JOBS:-$(nproc 2>/dev/null || echo 2)}"
 backend=all
 resources=0
+ksrc=""
+kksrc=""
 while [ $# -gt 0 ]; do
   case "$1" in
-    -h|--help) sed -n '2,19p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,23p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
     --backend) [ $# -ge 2 ] || { say "error: --backend needs a value (cuda, hip or all)"; exit 2; }; backend="$2"; shift ;;
     --backend=*) backend="${1#--backend=}" ;;
     --resources) resources=1 ;;
     --jobs) [ $# -ge 2 ] || { say "error: --jobs needs a value"; exit 2; }; jobs="$2"; shift ;;
     --jobs=*) jobs="${1#--jobs=}" ;;
-    *) say "error: unknown argument '$1' (allowed: --backend cuda|hip|all, --jobs N, --resources)"; exit 2 ;;
+    --kokkos-source) [ $# -ge 2 ] || { say "error: --kokkos-source needs a directory"; exit 2; }; ksrc="$2"; shift ;;
+    --kokkos-kernels-source) [ $# -ge 2 ] || { say "error: --kokkos-kernels-source needs a directory"; exit 2; }; kksrc="$2"; shift ;;
+    *) say "error: unknown argument '$1' (allowed: --backend cuda|hip|all, --jobs N, --resources, --kokkos-source DIR, --kokkos-kernels-source DIR)"; exit 2 ;;
   esac
   shift
 done
@@ -59,10 +67,19 @@ esac
 compile() {
   local b=$1 start out kroot bdir status errors warnings elapsed
   start=$(date +%s)
-  out=$(bash scripts/setup.sh --gpu-compile "$b" --jobs "$jobs") || { say "FAILED: scripts/setup.sh --gpu-compile $b"; return 1; }
+  if [ -n "$ksrc" ]; then
+    local arch=HOPPER90 extra=()
+    [ "$b" = hip ] && arch=AMD_GFX90A
+    [ -n "$kksrc" ] && extra=(--kokkos-kernels-source "$kksrc")
+    out=$(bash scripts/setup.sh --kokkos-source "$ksrc" "${extra[@]}" --backend "$b" --arch "$arch" --jobs "$jobs") \
+      || { say "FAILED: scripts/setup.sh --kokkos-source $ksrc --backend $b"; return 1; }
+    bdir="build/$b-compile-kokkos4"
+  else
+    out=$(bash scripts/setup.sh --gpu-compile "$b" --jobs "$jobs") || { say "FAILED: scripts/setup.sh --gpu-compile $b"; return 1; }
+    bdir="build/$b-compile"
+  fi
   kroot="${out##*$'\n'}"
   [ -f "$kroot/lib/cmake/Kokkos/KokkosConfig.cmake" ] || { say "error: scripts/setup.sh reported '$kroot', which holds no Kokkos"; return 1; }
-  bdir="build/$b-compile"
   mkdir -p "$bdir"
   say "$b: configuring the $b preset in $bdir against $kroot"
   if ! Kokkos_ROOT="$kroot" cmake --preset "$b" -B "$bdir" >"$bdir/configure.log" 2>&1; then
@@ -96,7 +113,7 @@ if [ -n "$failed" ]; then say "FAILED:$failed"; exit 1; fi
 # report (nvcc --resource-usage; clang's kernel-resource-usage remarks for HIP), the object to a scratch
 # file, and a table of the largest figures over each kernel's instantiations.
 resources() {
-  local b=$1 bdir="build/$1-compile" obj=CMakeFiles/sphshear_core.dir/src/ensemble.cpp.o cmd
+  local b=$1 bdir="build/$1-compile${ksrc:+-kokkos4}" obj=CMakeFiles/sphshear_core.dir/src/ensemble.cpp.o cmd
   cmd=$(cd "$bdir" && ninja -t commands "$obj" | tail -n 1)
   cmd=$(printf '%s' "$cmd" | sed -e 's# -MD -MT [^ ]* -MF [^ ]*##' -e "s# -o $obj# -o resources.o#")
   case "$b" in
@@ -108,9 +125,12 @@ resources() {
   say "$b: compiling src/ensemble.cpp with the resource report (log: $bdir/resources.log)"
   (cd "$bdir" && eval "$cmd") >"$bdir/resources.log" 2>&1 || { tail -n 20 "$bdir/resources.log" >&2; say "FAILED: $b: the resource build"; return 1; }
   rm -f "$bdir/resources.o"
-  python3 - "$b" "$bdir/resources.log" <<'PYEOF'
+  local target="CUDA sm_75"
+  [ "$b" = hip ] && target="HIP gfx908"
+  if [ -n "$ksrc" ]; then target="CUDA sm_90"; [ "$b" = hip ] && target="HIP gfx90a"; fi
+  python3 - "$b" "$bdir/resources.log" "$target" <<'PYEOF'
 import collections, re, subprocess, sys
-backend, log = sys.argv[1], sys.argv[2]
+backend, log, target = sys.argv[1], sys.argv[2], sys.argv[3]
 def num(pat, text):
     m = re.search(pat, text)
     return int(m.group(1)) if m else 0
@@ -145,9 +165,9 @@ for e, name in zip(entries, names):
     m = re.search(r"sph::(?:detail::)?(\w+)[<(]", name)
     kernels[m.group(1) if m else "(Kokkos internal)"].append(e[1:])
 if backend == "cuda":
-    print(f"{'kernel (CUDA sm_75, src/ensemble.cpp)':40s} {'instances':>9s} {'registers':>9s} {'stack B':>8s} {'spill B':>8s}")
+    print(f"{'kernel (' + target + ', src/ensemble.cpp)':40s} {'instances':>9s} {'registers':>9s} {'stack B':>8s} {'spill B':>8s}")
 else:
-    print(f"{'kernel (HIP gfx908, src/ensemble.cpp)':40s} {'instances':>9s} {'VGPRs':>9s} {'scratch B':>9s} {'VGPRs spilled':>13s} {'SGPRs spilled':>13s} {'waves/SIMD':>10s}")
+    print(f"{'kernel (' + target + ', src/ensemble.cpp)':40s} {'instances':>9s} {'VGPRs':>9s} {'scratch B':>9s} {'VGPRs spilled':>13s} {'SGPRs spilled':>13s} {'waves/SIMD':>10s}")
 for name, v in sorted(kernels.items(), key=lambda kv: -max(x[0] for x in kv[1])):
     if backend == "cuda":
         row = f"{name:40s} {len(v):9d} {max(x[0] for x in v):9d} {max(x[1] for x in v):8d} {max(x[2] for x in v):8d}"

@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # Install what sphshear needs on Debian 12 and build Kokkos + Kokkos Kernels 3.4.1 (OpenMP + Serial)
-# from Debian's own trilinos source package into a cached prefix.
+# from Debian's own trilinos source package into a cached prefix, or a Kokkos 4.x from source trees you give.
 #
 #   scripts/setup.sh [--prefix DIR] [--no-apt] [--no-kokkos] [--gpu-compile cuda|hip] [--jobs N]
+#   scripts/setup.sh --kokkos-source DIR [--kokkos-kernels-source DIR] [--backend openmp|serial|cuda|hip]
+#                    [--arch NAME] [--prefix DIR] [--no-apt] [--jobs N]
 #
 # The prefix (default: $SPHSHEAR_DEPS, else /opt/sphshear-deps as root, else ~/.cache/sphshear-deps)
 # receives kokkos-3.4.1-openmp/ with a stamp of the versions and options it was built with; a complete,
@@ -14,6 +16,15 @@
 # installs Debian's HIP compiler (hipcc, ROCm 5.2) and builds kokkos-3.4.1-hip-compile/: Kokkos 3.4.1 with
 # HIP (MI100, gfx908) and Serial, unchanged. Both serve to compile the project's device code on a machine
 # without a GPU (scripts/gpu-compile-check.sh); run GPU builds on Kokkos 4.x.
+# --kokkos-source DIR builds the Kokkos 4.x (or newer) of the source tree DIR (a release archive or a git
+# checkout) with Kokkos Kernels from --kokkos-kernels-source (default: a kokkos-kernels* directory beside
+# DIR) into kokkos-VERSION-BACKEND[-ARCH]/, for the backend --backend (openmp: OpenMP + Serial, the
+# default; serial; cuda: CUDA + Serial through Kokkos' nvcc_wrapper; hip: HIP + Serial with hipcc). --arch
+# is a Kokkos architecture name (HOPPER90, AMPERE80, AMD_GFX90A, ...); without it, cuda takes the compute
+# capability that nvidia-smi reports (HOPPER90 when there is no GPU), hip lets Kokkos detect the GPU. The
+# trees are copied before building; for CUDA 13 and newer the copy of a Kokkos that predates it is adapted
+# in the places listed below. The install is reused while the version, backend, architecture, compiler and
+# the source trees' file lists and sizes stay the same.
 set -euo pipefail
 
 KOKKOS_VERSION=3.4.1
@@ -24,7 +35,8 @@ KK_OPTIONS="-DKokkosKernels_ADD_DEFAULT_ETI=OFF -DKokkosKernels_INST_DOUBLE=OFF 
 
 HIP_PACKAGES="hipcc libamdhip64-dev rocm-device-libs"
 PACKAGES="g++ cmake ninja-build pkg-config xz-utils libhdf5-dev hdf5-tools libgtest-dev libgmock-dev libbenchmark-dev
-libtomlplusplus-dev libcli11-dev libfmt-dev python3 python3-numpy python3-scipy python3-matplotlib python3-h5py"
+libtomlplusplus-dev libcli11-dev libfmt-dev python3 python3-numpy python3-scipy python3-matplotlib python3-h5py
+libopenmpi-dev openmpi-bin"
 
 say() { printf '[setup] %s\n' "$*" >&2; }
 die() { printf '[setup] error: %s\n' "$*" >&2; exit 1; }
@@ -34,6 +46,10 @@ use_apt=1
 build_kokkos=1
 variant=openmp
 jobs=$(nproc 2>/dev/null || echo 2)
+ksrc=""
+kksrc=""
+backend=openmp
+arch=""
 while [ $# -gt 0 ]; do
   case "$1" in
     --prefix) prefix="$2"; shift 2 ;;
@@ -45,10 +61,21 @@ while [ $# -gt 0 ]; do
       case "$2" in cuda|hip) variant="$2-compile" ;; *) die "--gpu-compile $2: the backend must be cuda or hip" ;; esac
       shift 2 ;;
     --jobs) jobs="$2"; shift 2 ;;
-    -h|--help) sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
-    *) die "unknown option '$1' (allowed: --prefix DIR, --no-apt, --no-kokkos, --gpu-compile cuda|hip, --jobs N)" ;;
+    --kokkos-source) [ $# -ge 2 ] || die "--kokkos-source needs a directory"; ksrc="$2"; shift 2 ;;
+    --kokkos-kernels-source) [ $# -ge 2 ] || die "--kokkos-kernels-source needs a directory"; kksrc="$2"; shift 2 ;;
+    --backend)
+      [ $# -ge 2 ] || die "--backend needs a value (openmp, serial, cuda or hip)"
+      case "$2" in openmp|serial|cuda|hip) backend="$2" ;; *) die "--backend $2: allowed are openmp, serial, cuda, hip" ;; esac
+      shift 2 ;;
+    --arch) [ $# -ge 2 ] || die "--arch needs a Kokkos architecture name"; arch="$2"; shift 2 ;;
+    -h|--help) sed -n '2,27p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    *) die "unknown option '$1' (allowed: --prefix DIR, --no-apt, --no-kokkos, --gpu-compile cuda|hip, --jobs N, --kokkos-source DIR, --kokkos-kernels-source DIR, --backend B, --arch NAME)" ;;
   esac
 done
+if [ -z "$ksrc" ] && { [ -n "$kksrc" ] || [ "$backend" != openmp ] || [ -n "$arch" ]; }; then
+  die "--kokkos-kernels-source, --backend and --arch go with --kokkos-source DIR"
+fi
+if [ -n "$ksrc" ] && [ "$variant" != openmp ]; then die "--gpu-compile and --kokkos-source exclude each other"; fi
 if [ -z "$prefix" ]; then
   if [ "$(id -u)" = 0 ]; then prefix=/opt/sphshear-deps; else prefix="$HOME/.cache/sphshear-deps"; fi
 fi
@@ -75,6 +102,153 @@ else
 fi
 if [ "$build_kokkos" = 0 ]; then
   say "skipping the Kokkos build (--no-kokkos)"
+  exit 0
+fi
+
+# ---- 2a. Kokkos 4.x + Kokkos Kernels from source trees the user gives -------------------------
+if [ -n "$ksrc" ]; then
+  [ -f "$ksrc/CMakeLists.txt" ] && [ -d "$ksrc/core/src" ] || die "--kokkos-source $ksrc: not a Kokkos source tree (no CMakeLists.txt and core/src)"
+  ksrc=$(cd "$ksrc" && pwd)
+  if [ -z "$kksrc" ]; then
+    for d in "$(dirname "$ksrc")"/kokkos-kernels*; do
+      [ -f "$d/CMakeLists.txt" ] && [ -d "$d/blas" ] && { kksrc="$d"; break; }
+    done
+    [ -n "$kksrc" ] || die "no Kokkos Kernels source beside $ksrc: give it with --kokkos-kernels-source DIR"
+  fi
+  [ -f "$kksrc/CMakeLists.txt" ] && [ -d "$kksrc/blas" ] || die "--kokkos-kernels-source $kksrc: not a Kokkos Kernels source tree"
+  kksrc=$(cd "$kksrc" && pwd)
+  version_of() {  # the MAJOR.MINOR.PATCH that a Kokkos or Kokkos Kernels top-level CMakeLists.txt sets
+    local f="$1" pre="$2" M m p
+    M=$(sed -n "s/^ *set *( *${pre}_VERSION_MAJOR *\([0-9][0-9]*\).*/\1/Ip" "$f" | head -n 1)
+    m=$(sed -n "s/^ *set *( *${pre}_VERSION_MINOR *\([0-9][0-9]*\).*/\1/Ip" "$f" | head -n 1)
+    p=$(sed -n "s/^ *set *( *${pre}_VERSION_PATCH *\([0-9][0-9]*\).*/\1/Ip" "$f" | head -n 1)
+    [ -n "$M" ] && [ -n "$m" ] && [ -n "$p" ] && printf '%d.%d.%02d' "$M" "$m" "$p"
+  }
+  kver=$(version_of "$ksrc/CMakeLists.txt" Kokkos) || die "cannot read the Kokkos version from $ksrc/CMakeLists.txt"
+  kkver=$(version_of "$kksrc/CMakeLists.txt" KokkosKernels) || die "cannot read the Kokkos Kernels version from $kksrc/CMakeLists.txt"
+  case "$kver" in 3.*|2.*|1.*) die "$ksrc holds Kokkos $kver: --kokkos-source is for Kokkos 4.x (setup.sh without it builds 3.4.1)" ;; esac
+  [ "${kver%.*}" = "${kkver%.*}" ] || say "warning: Kokkos $kver with Kokkos Kernels $kkver (releases usually pair the same major.minor)"
+
+  cxx=g++
+  kopts="-DCMAKE_CXX_STANDARD=17 -DCMAKE_BUILD_TYPE=Release -DKokkos_ENABLE_SERIAL=ON"
+  release="cxx=$(g++ -dumpfullversion)"
+  nvcc_major=0
+  case "$backend" in
+    openmp) kopts="$kopts -DKokkos_ENABLE_OPENMP=ON -DCMAKE_POSITION_INDEPENDENT_CODE=ON" ;;
+    serial) kopts="$kopts -DCMAKE_POSITION_INDEPENDENT_CODE=ON" ;;
+    cuda)
+      if ! command -v nvcc >/dev/null && [ -x /usr/local/cuda/bin/nvcc ]; then export PATH="/usr/local/cuda/bin:$PATH"; fi
+      command -v nvcc >/dev/null || die "--backend cuda needs nvcc (not on PATH, nor in /usr/local/cuda/bin)"
+      nvcc_release=$(nvcc --version | sed -n 's/.*release \([0-9][0-9]*\.[0-9][0-9]*\).*/\1/p')
+      [ -n "$nvcc_release" ] || die "could not read the CUDA release from 'nvcc --version'"
+      nvcc_major=${nvcc_release%%.*}
+      release="$release cuda=$nvcc_release"
+      if [ -z "$arch" ]; then
+        cc=""
+        if command -v nvidia-smi >/dev/null; then
+          cc=$(nvidia-smi --query-gpu=compute_cap --format=csv,noheader 2>/dev/null | head -n 1 | tr -d ' .' || true)
+        fi
+        if [ -n "$cc" ]; then
+          arch=$(sed -n "s/^ *check_cuda_arch( *\([A-Z0-9_]*\) *sm_$cc *).*/\1/p" "$ksrc/cmake/kokkos_arch.cmake" | head -n 1)
+          [ -n "$arch" ] || die "the GPU reports compute capability $cc, which Kokkos $kver does not list: give --arch"
+          say "GPU of compute capability $cc: Kokkos architecture $arch"
+        else
+          arch=HOPPER90
+          say "no GPU found (nvidia-smi): building for $arch (give --arch for another)"
+        fi
+      fi
+      sm=$(sed -n "s/^ *check_cuda_arch( *$arch *\(sm_[0-9]*\) *).*/\1/p" "$ksrc/cmake/kokkos_arch.cmake" | head -n 1)
+      [ -n "$sm" ] || die "--arch $arch is not a CUDA architecture of Kokkos $kver (see check_cuda_arch in $ksrc/cmake/kokkos_arch.cmake)"
+      kopts="$kopts -DKokkos_ENABLE_CUDA=ON -DKokkos_ARCH_$arch=ON"
+      ;;
+    hip)
+      command -v hipcc >/dev/null || die "--backend hip needs hipcc on PATH (e.g. /opt/rocm/bin)"
+      release="$release hip=$(hipcc --version 2>/dev/null | sed -n 's/^HIP version: *//p' | head -n 1)"
+      cxx=hipcc
+      kopts="$kopts -DKokkos_ENABLE_HIP=ON${arch:+ -DKokkos_ARCH_$arch=ON}"
+      ;;
+  esac
+  # The trees' identity for the cache: their version, path, and the list of files with their sizes.
+  tree_sum() { (cd "$1" && find . -type f ! -path './.git/*' -printf '%P %s\n' | LC_ALL=C sort | sha256sum | cut -c1-16); }
+  kroot="$prefix/kokkos-$kver-$backend${arch:+-$(printf '%s' "$arch" | tr '[:upper:]' '[:lower:]')}"
+  stamp_text="kokkos=$kver source=$ksrc tree=$(tree_sum "$ksrc") kokkos-kernels=$kkver source=$kksrc tree=$(tree_sum "$kksrc") $release
+kokkos: $kopts
+kokkos-kernels: $KK_OPTIONS"
+  if [ -f "$kroot/.sphshear-stamp" ] && [ "$(cat "$kroot/.sphshear-stamp")" = "$stamp_text" ] \
+     && [ -f "$kroot/lib/cmake/Kokkos/KokkosConfig.cmake" -o -f "$kroot/lib64/cmake/Kokkos/KokkosConfig.cmake" ] \
+     && { [ -f "$kroot/lib/cmake/KokkosKernels/KokkosKernelsConfig.cmake" ] || [ -f "$kroot/lib64/cmake/KokkosKernels/KokkosKernelsConfig.cmake" ]; }; then
+    say "Kokkos $kver ($backend${arch:+, $arch}) and Kokkos Kernels $kkver already complete in $kroot"
+    echo "$kroot"
+    exit 0
+  fi
+  say "building Kokkos $kver ($backend${arch:+, $arch}) and Kokkos Kernels $kkver from $ksrc and $kksrc into $kroot"
+  work=$(mktemp -d "${TMPDIR:-/tmp}/sphshear-kokkos.XXXXXX")
+  trap 'rm -rf "$work"' EXIT
+  cp -a "$ksrc" "$work/kokkos"
+  if [ "$backend" = cuda ]; then
+    # Kokkos releases before CUDA 13 call three runtime functions whose signatures CUDA 13 changed
+    # (checked against Kokkos 4.6.01): cudaGraphAddDependencies (an edge-data argument), cudaMemAdvise and
+    # cudaMemPrefetchAsync (a cudaMemLocation instead of a device number). Each call found in its 4.x form is
+    # wrapped in '#if CUDART_VERSION >= 13000'; a Kokkos that already has the new forms is left as it is.
+    # nvcc_wrapper's default architecture (sm_70 in 4.x, which CUDA 13 dropped) becomes the chosen one:
+    # CMake's first test compile runs before Kokkos adds its own -arch flag.
+    say "checking the copy of Kokkos $kver against CUDA $nvcc_release"
+    python3 - "$work/kokkos" "$nvcc_major" "$sm" <<'PYEOF' || die "could not adapt the Kokkos source to CUDA $nvcc_release"
+import re, sys
+root, major, sm = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+def edit(path, old, new, what):
+    full = f"{root}/{path}"
+    with open(full) as f:
+        s = f.read()
+    if old not in s:
+        print(f"[setup] {path}: {what}: not in its 4.x form, left as it is", file=sys.stderr)
+        return
+    with open(full, "w") as f:
+        f.write(s.replace(old, new))
+    print(f"[setup] {path}: {what}: adapted", file=sys.stderr)
+w = open(f"{root}/bin/nvcc_wrapper").read()
+w2 = re.sub(r'^default_arch="sm_[0-9]+"', f'default_arch="{sm}"', w, count=1, flags=re.M)
+open(f"{root}/bin/nvcc_wrapper", "w").write(w2)
+if major >= 13:
+    inst = "core/src/Cuda/Kokkos_Cuda_Instance.hpp"
+    edit(inst, "    return cudaGraphAddDependencies(graph, from, to, numDependencies);\n",
+         "#if CUDART_VERSION >= 13000\n    return cudaGraphAddDependencies(graph, from, to, nullptr, numDependencies);\n"
+         "#else\n    return cudaGraphAddDependencies(graph, from, to, numDependencies);\n#endif\n",
+         "cudaGraphAddDependencies")
+    edit(inst, "    return cudaMemAdvise(devPtr, count, advice, device);\n",
+         "#if CUDART_VERSION >= 13000\n    cudaMemLocation location{};\n    location.type = cudaMemLocationTypeDevice;\n"
+         "    location.id = device;\n    return cudaMemAdvise(devPtr, count, advice, location);\n"
+         "#else\n    return cudaMemAdvise(devPtr, count, advice, device);\n#endif\n",
+         "cudaMemAdvise")
+    edit(inst, "    return cudaMemPrefetchAsync(devPtr, count, dstDevice,\n                                get_input_stream(stream));\n",
+         "#if CUDART_VERSION >= 13000\n    cudaMemLocation location{};\n    location.type = cudaMemLocationTypeDevice;\n"
+         "    location.id = dstDevice;\n    return cudaMemPrefetchAsync(devPtr, count, location, 0, get_input_stream(stream));\n"
+         "#else\n    return cudaMemPrefetchAsync(devPtr, count, dstDevice,\n                                get_input_stream(stream));\n#endif\n",
+         "cudaMemPrefetchAsync")
+PYEOF
+    cxx="$work/kokkos/bin/nvcc_wrapper"
+  fi
+  rm -rf "$kroot"
+  say "configuring and building Kokkos core ($kopts)"
+  # shellcheck disable=SC2086
+  cmake -S "$work/kokkos" -B "$work/build-kokkos" -G Ninja -DCMAKE_INSTALL_PREFIX="$kroot" \
+    -DCMAKE_CXX_COMPILER="$cxx" $kopts >"$work/kokkos-configure.log" 2>&1 \
+    || { tail -n 40 "$work/kokkos-configure.log" >&2; die "Kokkos configure failed"; }
+  cmake --build "$work/build-kokkos" -j "$jobs" >"$work/kokkos-build.log" 2>&1 \
+    || { tail -n 40 "$work/kokkos-build.log" >&2; die "Kokkos build failed"; }
+  cmake --install "$work/build-kokkos" >/dev/null
+  [ "$backend" = cuda ] && cxx="$kroot/bin/nvcc_wrapper"
+  say "configuring and building Kokkos Kernels $kkver (no explicit instantiation)"
+  # shellcheck disable=SC2086
+  cmake -S "$kksrc" -B "$work/build-kk" -G Ninja -DCMAKE_INSTALL_PREFIX="$kroot" \
+    -DCMAKE_CXX_COMPILER="$cxx" -DKokkos_ROOT="$kroot" $KK_OPTIONS >"$work/kk-configure.log" 2>&1 \
+    || { tail -n 40 "$work/kk-configure.log" >&2; die "Kokkos Kernels configure failed"; }
+  cmake --build "$work/build-kk" -j "$jobs" >"$work/kk-build.log" 2>&1 \
+    || { tail -n 40 "$work/kk-build.log" >&2; die "Kokkos Kernels build failed"; }
+  cmake --install "$work/build-kk" >/dev/null
+  printf '%s' "$stamp_text" > "$kroot/.sphshear-stamp"
+  say "done: $kroot"
+  echo "$kroot"
   exit 0
 fi
 

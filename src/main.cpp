@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <fstream>
 #include <map>
+#include <optional>
 
 #include <unistd.h>
 #include <iostream>
@@ -19,6 +20,7 @@
 #include "calibrate.hpp"
 #include "config.hpp"
 #include "file_safety.hpp"
+#include "kokkos_args.hpp"
 #include "openmp_wait.hpp"
 #include "predict.hpp"
 #include "run.hpp"
@@ -142,9 +144,17 @@ int cmd_ensemble(const std::vector<std::string>& files, const std::vector<std::s
 }
 
 int cmd_sweep(const std::string& file, const std::string& tier, int jobs, int threads, int seeds, bool dry_run,
-              const std::string& progress, const std::string& engine) {
+              const std::string& progress, const std::string& engine, bool list_jobs) {
+  if (sph::launcher_world_size() > 1 && !sph::sweep_mpi_available())
+    throw sph::ConfigError(fmt::format("an MPI launcher started {} processes, but this sphshear is built without MPI "
+                                       "(configure with -DSPHSHEAR_ENABLE_MPI=ON and an MPI installed); run one "
+                                       "process, or use --list-jobs for a job array",
+                                       sph::launcher_world_size()));
+  const sph::SweepComm comm = sph::SweepComm::world();
   const sph::SweepSpec spec = sph::load_sweep_spec(file);
   sph::SweepOptions options;
+  options.comm = &comm;
+  options.list_jobs = list_jobs;
   options.tier = tier;
   options.seeds = seeds;
   options.jobs = jobs;
@@ -157,7 +167,7 @@ int cmd_sweep(const std::string& file, const std::string& tier, int jobs, int th
     const ssize_t n = readlink("/proc/self/exe", buf, sizeof buf - 1);
     if (n > 0) options.executable.assign(buf, static_cast<std::size_t>(n));
   }
-  options.progress = progress == "none" ? sph::ProgressMode::None
+  options.progress = progress == "none" || !comm.root() ? sph::ProgressMode::None
                      : progress == "lines" ? sph::ProgressMode::Lines
                                            : sph::ProgressMode::Auto;
   const sph::SweepOutcome out = sph::run_sweep(spec, options);
@@ -336,14 +346,17 @@ void with_stdout_on_stderr(F&& f) {
 // Kokkos for the lifetime of a command, initialised and finalised with its output on stderr.
 class KokkosSession {
  public:
-  KokkosSession(int& argc, char* argv[]) {
-    with_stdout_on_stderr([&] { Kokkos::initialize(argc, argv); });
+  KokkosSession(int argc, char* argv[], int default_threads = 0) : args_(argc, argv, default_threads) {
+    with_stdout_on_stderr([&] { Kokkos::initialize(args_.argc(), args_.argv()); });
   }
   ~KokkosSession() {
     with_stdout_on_stderr([] { Kokkos::finalize(); });
   }
   KokkosSession(const KokkosSession&) = delete;
   KokkosSession& operator=(const KokkosSession&) = delete;
+
+ private:
+  sph::KokkosArguments args_;  // the thread option under the name this Kokkos knows (kokkos_args.hpp)
 };
 
 }  // namespace
@@ -412,6 +425,9 @@ int main(int argc, char* argv[]) {
                                             "file's [sweep] seeds, 3 if it has none)")
       ->check(CLI::Range(1, 100));
   sweep->add_flag("--dry-run", dry_run, "print the plan and the estimated time, run nothing");
+  bool list_jobs = false;
+  sweep->add_flag("--list-jobs", list_jobs, "write the pending runs' inputs and print one command per run (for a job "
+                                           "array), run nothing; a later sweep of the same file collects them");
   sweep->add_option("--progress", sweep_progress, "progress display: auto, lines, none")
       ->check(CLI::IsMember({"auto", "lines", "none"}));
 
@@ -491,7 +507,11 @@ int main(int argc, char* argv[]) {
     std::cerr << "sphshear: " << e.what() << "\n";
     return 2;
   }
-  KokkosSession kokkos(argc, argv);
+  // Under an MPI launcher, a sweep's ranks initialise MPI before Kokkos (sweep_comm.hpp).
+  // Each rank's own Kokkos only times the base case: one thread, unless the command line gives the threads.
+  std::optional<sph::MpiEnvironment> mpi;
+  if (*sweep) mpi.emplace();
+  KokkosSession kokkos(argc, argv, sph::MpiEnvironment::active() ? 1 : 0);
   try {
     if (*info) return cmd_info();
     if (*run) return cmd_run(run_file, overrides, allow_long, progress, print_config, run_overwrite, run_resume);
@@ -501,7 +521,8 @@ int main(int argc, char* argv[]) {
     if (*analyze) return cmd_analyze(analyze_file, analyze_prefix, analyze_branch);
     if (*calibrate) return cmd_calibrate(cal, cal_out, cal_progress);
     if (*ens) return cmd_ensemble(ens_files, ens_overrides, ens_allow_long, ens_progress, ens_overwrite, ens_resume);
-    if (*sweep) return cmd_sweep(sweep_file, tier, jobs, threads, sweep_seeds, dry_run, sweep_progress, engine);
+    if (*sweep)
+      return cmd_sweep(sweep_file, tier, jobs, threads, sweep_seeds, dry_run, sweep_progress, engine, list_jobs);
   } catch (const sph::ConfigError& e) {
     std::cerr << "sphshear: input error: " << e.what() << "\n";
     return 2;

@@ -236,13 +236,15 @@ std::vector<std::string> child_environment() {
 
 namespace {
 
-void start_child(Child& child, std::vector<Job>& jobs, const std::string& exe, int threads) {
+void start_child(Child& child, std::vector<Job>& jobs, const std::string& exe, int threads,
+                 const std::vector<std::string>& extra) {
   std::vector<std::string> args = {exe, child.jobs.size() == 1 ? "run" : "ensemble"};
   for (std::size_t j : child.jobs) args.push_back(jobs[j].toml_path);
   // --resume: a run interrupted in an earlier start continues from its checkpoint (or starts, without one);
   // --overwrite: one that cannot (another input, a damaged file) replaces the file (the sweep's own).
   for (const char* a : {"--allow-long", "--resume", "--overwrite", "--progress", "lines"}) args.emplace_back(a);
   args.push_back(fmt::format("--kokkos-threads={}", threads));
+  args.insert(args.end(), extra.begin(), extra.end());
   // Everything the child needs is built before fork(): after it, the child only calls what is safe in a copy
   // of a threaded process (dup2, open, close, execve, write).
   std::vector<std::string> env = child_environment();
@@ -516,6 +518,17 @@ void write_sweep_file(const std::string& path, const SweepSpec& spec, const Swee
   fs::rename(tmp, path);
 }
 
+// A word for a POSIX shell: as it is when it holds only characters no shell treats specially, else in single
+// quotes (a quote inside as '\'').
+std::string shell_quote(const std::string& word) {
+  if (!word.empty() && word.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789"
+                                              "_-+./:=@%,") == std::string::npos)
+    return word;
+  std::string out = "'";
+  for (char c : word) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return out + "'";
+}
+
 // Seconds per step of one run of the base case on one thread, timed here (for the plan's estimate).
 double calibrate_seconds_per_step(const Config& base) {
   Simulation<Kokkos::Serial> sim(base);
@@ -536,25 +549,46 @@ SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
   std::ostream& log = options.log ? *options.log : std::cerr;
   const auto t_start = std::chrono::steady_clock::now();
   const SweepPlan plan = plan_sweep(spec, options.tier, options.seeds);
-  const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  // Ranks of an MPI start (sweep_comm.hpp): rank 0 owns the sweep file; every rank runs its share.
+  const SweepComm alone;
+  const SweepComm& comm = options.comm ? *options.comm : alone;
+  const bool root = comm.root();
+  // The cores of this rank: the node's, shared among the node's ranks.
+  const int cores =
+      std::max(1, static_cast<int>(std::max(1u, std::thread::hardware_concurrency())) / comm.local_size());
   const bool ensemble = options.engine != "processes";
   // Threads of each child: --threads-per-run when given; otherwise all cores for the ensemble's one child, one
   // for each process of the process engine.
   const int threads = options.threads_per_run > 0 ? options.threads_per_run : (ensemble ? cores : 1);
   const int jobs_at_once = options.jobs > 0 ? options.jobs : std::max(1, cores / threads);
-  const double sps = calibrate_seconds_per_step(spec.base);
-  // The estimate counts the ensemble's threads as that many runs at once at the speed of one run on one thread.
-  log << format_plan(plan, sps, ensemble ? threads : jobs_at_once);
+  if (root) {
+    const double sps = calibrate_seconds_per_step(spec.base);
+    // The estimate counts the ensemble's threads as that many runs at once at the speed of one run on one
+    // thread, and the ranks as that many such engines.
+    log << format_plan(plan, sps, (ensemble ? threads : jobs_at_once) * comm.size());
+    if (comm.size() > 1)
+      log << fmt::format("[sweep] {} ranks ({} on this node), {} cores and {} thread{} per run on each\n", comm.size(),
+                         comm.local_size(), cores, threads, threads == 1 ? "" : "s");
+  }
   SweepOutcome outcome;
   outcome.sweep_file = (fs::path(spec.output_dir) / "sweep.h5").string();
   if (options.dry_run) return outcome;
-  fs::create_directories(fs::path(spec.output_dir) / "runs");
   // One sweep per output directory: a second one fails here, before it touches a file (file_safety.hpp).
   std::unique_ptr<OutputLock> lock;
-  try {
-    lock = std::make_unique<OutputLock>(outcome.sweep_file, "the sweep file");
-  } catch (const OutputError& e) {
-    throw RunError(fmt::format("{} (output_dir = '{}')", e.what(), spec.output_dir), 5);
+  std::int64_t lock_failed = 0;
+  std::string lock_error;
+  if (root) {
+    try {
+      fs::create_directories(fs::path(spec.output_dir) / "runs");
+      lock = std::make_unique<OutputLock>(outcome.sweep_file, "the sweep file");
+    } catch (const std::exception& e) {
+      lock_failed = 1;
+      lock_error = e.what();
+    }
+  }
+  if (comm.max(lock_failed) != 0) {
+    if (root) throw RunError(fmt::format("{} (output_dir = '{}')", lock_error, spec.output_dir), 5);
+    throw RunError("sweep: rank 0 could not take the output directory (its message says why)", 5);
   }
   if (options.executable.empty() || !fs::exists(options.executable))
     throw std::runtime_error(fmt::format("sweep: the sphshear executable '{}' does not exist", options.executable));
@@ -588,7 +622,7 @@ SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
     for (int k = 0; k < plan.seeds; ++k) {
       add_job(c.representative, false, k);
       Job& j = jobs.back();
-      if (complete_and_matching(j)) {
+      if (root && complete_and_matching(j)) {
         j.results = read_results(j.run_path);
         j.status = 4;
       } else {
@@ -597,24 +631,87 @@ SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
     }
   }
 
-  // Resume: a complete run file made from the same input is kept.
+  // Resume: a complete run file made from the same input is kept (rank 0 decides, and tells the others).
   std::int64_t steps_total = 0, steps_reused = 0;
+  std::vector<bool> in_tier(jobs.size());
+  for (std::size_t j = 0; j < jobs.size(); ++j) in_tier[j] = jobs[j].status == 0;
   for (Job& j : jobs) {
     if (j.status == 4 || j.status == 5) continue;  // outside the tier
     const std::int64_t n = plan.members[j.member].n_steps;
     steps_total += n;
-    if (complete_and_matching(j)) {
+    if (root && complete_and_matching(j)) {
       j.results = read_results(j.run_path);
       j.status = 4;
-      steps_reused += n;
-      ++outcome.runs_reused;
-    } else {
+    } else if (root) {
       std::ofstream(j.toml_path) << to_toml(j.config);
     }
   }
-  if (outcome.runs_reused > 0)
+  {
+    std::vector<std::int64_t> status(jobs.size());
+    for (std::size_t j = 0; j < jobs.size(); ++j) status[j] = jobs[j].status;
+    comm.broadcast(status);
+    for (std::size_t j = 0; j < jobs.size(); ++j) {
+      if (!root) jobs[j].status = static_cast<int>(status[j]);
+      if (in_tier[j] && jobs[j].status == 4) {
+        steps_reused += plan.members[jobs[j].member].n_steps;
+        ++outcome.runs_reused;
+      }
+    }
+  }
+  if (root && outcome.runs_reused > 0)
     log << fmt::format("[sweep] resuming: {} of {} runs are complete and kept\n", outcome.runs_reused, outcome.runs_total);
-  write_sweep_file(outcome.sweep_file, spec, plan, jobs);
+  if (root) write_sweep_file(outcome.sweep_file, spec, plan, jobs);
+
+  // Job arrays: one self-contained command per pending run, for a scheduler to run; a later `sphshear sweep`
+  // keeps the runs they completed.
+  if (options.list_jobs) {
+    if (!root) return outcome;
+    int listed = 0;
+    for (const Job& j : jobs) {
+      if (j.status != 0) continue;
+      std::string cmd = shell_quote(options.executable) + " run " + shell_quote(fs::absolute(j.toml_path).string()) +
+                        " --allow-long --resume --overwrite --progress lines";
+      if (options.threads_per_run > 0) cmd += fmt::format(" --kokkos-threads={}", options.threads_per_run);
+      std::cout << cmd << '\n';
+      ++listed;
+    }
+    std::cout << std::flush;
+    log << fmt::format("[sweep] {} command{} for the pending runs written to stdout ({} of {} runs complete); once "
+                       "they have run, `sphshear sweep` with the same file and tier collects their results\n",
+                       listed, listed == 1 ? "" : "s", outcome.runs_reused, outcome.runs_total);
+    return outcome;
+  }
+
+  // The pending runs shared out over the ranks. Rank 0 keeps the others' runs as running (status 1) until
+  // their rank says they ended; another rank marks those not its own with status 6.
+  std::vector<std::size_t> pending;
+  for (std::size_t j = 0; j < jobs.size(); ++j)
+    if (jobs[j].status == 0) pending.push_back(j);
+  if (comm.size() > 1) {
+    std::vector<std::int64_t> cost;
+    for (std::size_t j : pending) cost.push_back(plan.members[jobs[j].member].n_steps);
+    const std::vector<int> owner = share_out(cost, comm.size());
+    int mine = 0;
+    for (std::size_t p = 0; p < pending.size(); ++p) {
+      if (owner[p] == comm.rank()) {
+        ++mine;
+        continue;
+      }
+      jobs[pending[p]].status = root ? 1 : 6;
+    }
+    if (root)
+      log << fmt::format("[sweep] {} pending runs over {} ranks ({} on rank 0)\n", pending.size(), comm.size(), mine);
+  }
+  // On a GPU build, each rank's children use the device of its local rank (modulo the node's devices).
+  std::vector<std::string> child_args;
+  if (comm.size() > 1 && !Kokkos::SpaceAccessibility<Kokkos::DefaultExecutionSpace, Kokkos::HostSpace>::accessible) {
+#if KOKKOS_VERSION >= 40300
+    const int devices = std::max(1, Kokkos::num_devices());
+    child_args.push_back(fmt::format("--kokkos-device-id={}", comm.local_rank() % devices));
+#else
+    child_args.push_back(fmt::format("--kokkos-device-id={}", comm.local_rank()));
+#endif
+  }
 
   // Children: the ensemble engine runs the pending members of each compatible group (same n_per_side,
   // h_over_s, neighbour skin and pair list) as one `sphshear ensemble` process (all cores, or --threads-per-run); the process engine runs
@@ -657,6 +754,8 @@ SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
   int running = 0;
   std::int64_t steps_finished = 0;
   bool stopping = false;
+  // A run that ended here (or, on rank 0, on another rank): its results are read from its file; rank 0 writes
+  // the sweep file, another rank tells rank 0.
   auto finish_job = [&](Job& j, bool exited_ok, const std::string& why) {
     if (j.status != 1) return;
     if (exited_ok && validate_run_file(j.run_path, true).empty()) {
@@ -668,12 +767,26 @@ SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
       j.status = 3;
       if (j.message.empty()) j.message = why;
       ++outcome.runs_failed;
-      log << fmt::format("\n[sweep] run of member {} (class {}, seed {}) failed: {}\n", plan.members[j.member].index,
+      log << fmt::format("\n[sweep{}] run of member {} (class {}, seed {}) failed: {}\n",
+                         root ? std::string() : fmt::format(" rank {}", comm.rank()), plan.members[j.member].index,
                          plan.members[j.member].class_id, j.config.packing.seed, j.message);
     }
     j.steps_done = 0;
-    write_sweep_file(outcome.sweep_file, spec, plan, jobs);
+    if (root) {
+      write_sweep_file(outcome.sweep_file, spec, plan, jobs);
+    } else {
+      SweepMessage m;
+      m.kind = SweepMessage::Ended;
+      m.job = static_cast<std::int64_t>(&j - jobs.data());
+      m.status = j.status;
+      m.text = j.message;
+      comm.send(m);
+    }
   };
+  int ranks_finished = 0;  // on rank 0: the other ranks whose share has ended
+  bool sent_finished = false;
+  std::vector<std::int64_t> remote_in_flight(static_cast<std::size_t>(comm.size()), 0);
+  auto last_progress_sent = t0;
   for (;;) {
     if (g_sweep_signal != 0 && !stopping) {
       stopping = true;
@@ -681,14 +794,38 @@ SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
         if (c.running) kill(c.pid, SIGTERM);
     }
     while (!stopping && running < children_at_once && next < children.size()) {
-      start_child(children[next++], jobs, options.executable, threads);
+      start_child(children[next++], jobs, options.executable, threads, child_args);
       ++running;
     }
-    if (running == 0) break;
+    SweepMessage m;
+    while (comm.receive(m)) {
+      if (m.kind == SweepMessage::Finished) {
+        ++ranks_finished;
+        remote_in_flight[static_cast<std::size_t>(m.from)] = 0;
+      } else if (m.kind == SweepMessage::Progress) {
+        remote_in_flight[static_cast<std::size_t>(m.from)] = m.steps;
+      } else if (m.job >= 0 && m.job < static_cast<std::int64_t>(jobs.size())) {
+        Job& j = jobs[static_cast<std::size_t>(m.job)];
+        j.message = m.text;
+        finish_job(j, m.status == 2, m.text);
+      }
+    }
+    if (running == 0) {
+      if (!root) {
+        if (!sent_finished) {
+          SweepMessage done;
+          done.kind = SweepMessage::Finished;
+          comm.send(done);
+          sent_finished = true;
+        }
+        break;
+      }
+      if (ranks_finished >= comm.size() - 1) break;
+    }
     std::vector<pollfd> fds;
     for (const Child& c : children)
       if (c.running) fds.push_back(pollfd{c.err_fd, POLLIN, 0});
-    poll(fds.data(), fds.size(), 500);
+    poll(fds.data(), fds.size(), comm.size() > 1 ? 200 : 500);
     for (Child& c : children) {
       if (!c.running) continue;
       for (int k : drain(c, jobs)) finish_job(jobs[c.jobs[k]], true, "");
@@ -704,10 +841,22 @@ SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
         finish_job(jobs[j], code == 0 || c.jobs.size() > 1, fmt::format("exit status {}: {}", code, c.last_lines));
     }
     const auto now = std::chrono::steady_clock::now();
+    if (!root) {
+      if (now - last_progress_sent > std::chrono::seconds(10)) {
+        last_progress_sent = now;
+        SweepMessage p;
+        p.kind = SweepMessage::Progress;
+        for (const Job& j : jobs)
+          if (j.status == 1) p.steps += j.steps_done;
+        comm.send(p);
+      }
+      continue;
+    }
     if (options.progress != ProgressMode::None &&
         (now - last_report > std::chrono::seconds(live ? 1 : 60) || running == 0)) {
       last_report = now;
       std::int64_t in_flight = 0;
+      for (std::int64_t r : remote_in_flight) in_flight += r;
       int members_running = 0;
       for (const Job& j : jobs)
         if (j.status == 1) {
@@ -729,6 +878,21 @@ SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
   if (live) log << '\n';
   std::signal(SIGINT, old_int);
   std::signal(SIGTERM, old_term);
+  // Every rank ends with rank 0's counts (so that every rank exits with the same status), and with the signal
+  // any rank had.
+  {
+    std::vector<std::int64_t> counts = {outcome.runs_done, outcome.runs_failed};
+    comm.broadcast(counts);
+    outcome.runs_done = static_cast<int>(counts[0]);
+    outcome.runs_failed = static_cast<int>(counts[1]);
+    const std::int64_t sig = comm.max(g_sweep_signal);
+    if (sig != 0) g_sweep_signal = static_cast<int>(sig);
+  }
+  if (!root) {
+    outcome.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+    if (g_sweep_signal != 0) throw RunError("sweep interrupted (rank " + std::to_string(comm.rank()) + ")", 130);
+    return outcome;
+  }
   write_sweep_file(outcome.sweep_file, spec, plan, jobs);
 
   // Similarity checks against their class representative.

@@ -12,6 +12,7 @@
 
 #include "config.hpp"
 #include "run.hpp"
+#include "sweep_comm.hpp"
 
 namespace sph {
 
@@ -72,6 +73,8 @@ struct SweepOptions {
                                    // "processes": one process per member, `jobs` at once
   int seeds = 0;                   // runs per class (0: the spec's [sweep] seeds)
   bool dry_run = false;            // print the plan only
+  bool list_jobs = false;          // write the pending runs' inputs and print one command per run, run nothing
+  const SweepComm* comm = nullptr; // the ranks of an MPI start (sweep_comm.hpp); nullptr: this process alone
   std::string executable;          // the sphshear binary that runs the members
   ProgressMode progress = ProgressMode::Auto;
   std::ostream* log = nullptr;     // default std::cerr

@@ -10,6 +10,9 @@ target_compile_definitions(sphshear_tests PRIVATE
 if(SPHSHEAR_SANITIZE)
   target_compile_definitions(sphshear_tests PRIVATE SPHSHEAR_TESTS_SANITIZED=1)
 endif()
+if(SPHSHEAR_HAS_MPI AND MPIEXEC_EXECUTABLE)
+  target_compile_definitions(sphshear_tests PRIVATE SPHSHEAR_TEST_MPIEXEC="${MPIEXEC_EXECUTABLE}")
+endif()
 
 # The suite runs once with one thread (every backend: Serial, OpenMP, ...) and once more with two threads
 # (only the tests of threaded backends). Tests labelled "long" are the longer physics checks: they are

@@ -2,8 +2,11 @@
 #include <Kokkos_Core.hpp>
 #include <gtest/gtest.h>
 
+#include "kokkos_args.hpp"
+
 int main(int argc, char* argv[]) {
-  Kokkos::ScopeGuard guard(argc, argv);
-  ::testing::InitGoogleTest(&argc, argv);
+  sph::KokkosArguments args(argc, argv);  // --kokkos-threads=N or --kokkos-num-threads=N, on any Kokkos
+  Kokkos::ScopeGuard guard(args.argc(), args.argv());
+  ::testing::InitGoogleTest(&args.argc(), args.argv());
   return RUN_ALL_TESTS();
 }
