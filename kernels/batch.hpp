@@ -7,15 +7,24 @@
 // particles of all members in the launch, so a launch fills the machine whatever K is.
 #pragma once
 
+#include <cstdint>
+
 #include <Kokkos_Core.hpp>
 
+#include "math.hpp"
 #include "pair_geometry.hpp"
 #include "sph_params.hpp"
 #include "types.hpp"
 
 namespace sph {
 
-// Per-member constants of one step (plain data; the host rewrites the table before each step).
+// The phases of a member in the device-resident step (MemberData::phase, Ensemble::advance).
+constexpr int kPhaseIdle = 0;      // not stepping now (at its target step, or waiting): the launches skip it
+constexpr int kPhaseInStep = 1;    // the step's launches work on it (always so in host-driven steps)
+constexpr int kPhaseOverflow = 2;  // its new stored list overflowed: the launches skip it, the host completes the step
+
+// Per-member constants of one step (plain data; the host rewrites the table before each step, or, in the
+// device-resident step, before a stretch of steps that the kick launch then advances itself).
 struct MemberData {
   SPHParams params{};
   double L = 0.0;                   // box edge
@@ -28,7 +37,24 @@ struct MemberData {
   double pair_range = 0.0;          // range of the pair list filtered from it: 2h + pair skin (0: 2h)
   double strain_since_filter = 0.0; // shear_rate (t - t_filter) of the pair list
   int blocks = 1;                   // row blocks of the member's half lists (block_start; 1: none)
+  // The device-resident step (Ensemble::advance): the member's step counters, which the kick launch advances
+  // on the device (advance_member), the step it stops at, and what the step's launches do for it.
+  std::int64_t step = 0, build_step = 0, filter_step = 0, target = 0;
+  std::int64_t builds = 0, filters = 0;
+  int phase = kPhaseInStep;
+  int rebuild = 0;   // the stored list is built in this step (the resident build launches)
+  int refilter = 0;  // the pair list is filtered in this step (the resident filter launch)
 };
+
+// The record of a member one step on: its step, Lees–Edwards offset and strains since the lists' build and
+// filter, from the same expressions as the host's (Ensemble::offset, write_member_table), so the same bits.
+KOKKOS_INLINE_FUNCTION void advance_member(MemberData& m) {
+  m.step += 1;
+  const double gamma = m.shear_rate * m.dt * static_cast<double>(m.step);
+  m.offset = m.L * (gamma - math::floor(gamma));
+  m.strain_since_build = m.shear_rate * m.dt * static_cast<double>(m.step - m.build_step);
+  m.strain_since_filter = m.shear_rate * m.dt * static_cast<double>(m.step - m.filter_step);
+}
 
 // Row blocks of a member of n particles (MemberData::blocks = S): block s holds its particles
 // ceil(s n / S) .. ceil((s + 1) n / S) - 1 (block_start(n, S, s) .. block_start(n, S, s + 1) - 1), and

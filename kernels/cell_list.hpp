@@ -395,6 +395,54 @@ int append_block_mirrors(const ExecutionSpace& exec, const Batch<MemorySpace>& b
 }
 }  // namespace detail
 
+namespace detail {
+// Row g (particle g of member k) of the stored list: every j within md.list_cutoff through the cell list, in
+// the stencil's order, into neighbors(g, .) (at most cap entries: the count beyond says how many more it
+// needs), its count, the padding, and g's position at the build in x_ref. Returns the count.
+template <class Box, class MemorySpace, class CountsView, class NeighborsView>
+KOKKOS_INLINE_FUNCTION int neighbor_row(const CellList<MemorySpace>& cl, const MemberData& md, const int k, const int g,
+                                        const int n, const bool half, const int capacity,
+                                        const VectorView<MemorySpace>& x, const VectorView<MemorySpace>& x_ref,
+                                        const CountsView& counts, const NeighborsView& neighbors) {
+  const double cut2 = md.list_cutoff * md.list_cutoff;
+  const double xi = x(g, 0), yi = x(g, 1), zi = x(g, 2);
+  for (int a = 0; a < 3; ++a) x_ref(g, a) = x(g, a);
+  // Local copies of the integers: the list's int stores below could alias them for all the compiler knows,
+  // which would reload them at every candidate.
+  const int cap = capacity, nm = n;
+  const bool half_list = half;
+  int count = 0;
+  // Branch-free accept: j is written to the next free slot either way and the slot is kept only when j is
+  // within range (the test is unpredictable: about 1 candidate in 5 passes) and `own`.
+  auto accept = [&](const int j, const double r2, const bool own) {
+    if (count < cap) neighbors(g, count) = j;
+    count += static_cast<int>(r2 < cut2) & static_cast<int>(own);  // & not &&: no branch
+  };
+  if (cl.reach > 0) {
+    auto test = [&](const int j, double sx, double sy, double sz) {
+      const double dx = xi - x(j, 0) - sx, dy = yi - x(j, 1) - sy, dz = zi - x(j, 2) - sz;
+      accept(j, dx * dx + dy * dy + dz * dz, true);
+    };
+    // A half list takes the stencil's forward half (each pair once, about half of them per row).
+    if (half_list)
+      for_each_candidate<true>(cl, k, g, md.L, md.offset, test);
+    else
+      for_each_candidate<false>(cl, k, g, md.L, md.offset, test);
+  } else {  // box too small for the stencil: every particle of the member is a candidate
+    const Box box = BoxOf<Box>::make(md);
+    for (int j = k * nm; j < (k + 1) * nm; ++j) {
+      if (j == g) continue;
+      double d[3] = {xi - x(j, 0), yi - x(j, 1), zi - x(j, 2)};
+      box.minimum_image(d);
+      accept(j, d[0] * d[0] + d[1] * d[1] + d[2] * d[2], !half_list || half_list_owns(g, j, nm));
+    }
+  }
+  counts(g) = count;
+  if (count <= cap) pad_row(neighbors, g, count, cap);
+  return count;
+}
+}  // namespace detail
+
 // The stored list of the batch's members: all j within members(k).list_cutoff of g when built, through the
 // cell list. Also records the positions it was built from (x_ref) for the rebuild test. A half list of a
 // member with row blocks (MemberData::blocks > 1, host backends) then gets the mirror of each pair of two
@@ -421,42 +469,8 @@ void build_neighbor_list(const ExecutionSpace& exec, const Batch<MemorySpace>& b
         "sph::neighbor_list", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()),
         KOKKOS_LAMBDA(const int t, int& m) {
           const int k = b.member(t), g = b.particle(t);
-          const MemberData md = b.members(k);
-          const double cut2 = md.list_cutoff * md.list_cutoff;
-          const double xi = x(g, 0), yi = x(g, 1), zi = x(g, 2);
-          for (int a = 0; a < 3; ++a) x_ref(g, a) = x(g, a);
-          // Local copies of the captured integers: the list's int stores below could alias them for all
-          // the compiler knows, which would reload them from the closure at every candidate.
-          const int cap = capacity, nm = n;
-          const bool half_list = half;
-          int count = 0;
-          // Branch-free accept: j is written to the next free slot either way and the slot is kept only
-          // when j is within range (the test is unpredictable: about 1 candidate in 5 passes) and `own`.
-          auto accept = [&](const int j, const double r2, const bool own) {
-            if (count < cap) neighbors(g, count) = j;
-            count += static_cast<int>(r2 < cut2) & static_cast<int>(own);  // & not &&: no branch
-          };
-          if (cl.reach > 0) {
-            auto test = [&](const int j, double sx, double sy, double sz) {
-              const double dx = xi - x(j, 0) - sx, dy = yi - x(j, 1) - sy, dz = zi - x(j, 2) - sz;
-              accept(j, dx * dx + dy * dy + dz * dz, true);
-            };
-            // A half list takes the stencil's forward half (each pair once, about half of them per row).
-            if (half_list)
-              for_each_candidate<true>(cl, k, g, md.L, md.offset, test);
-            else
-              for_each_candidate<false>(cl, k, g, md.L, md.offset, test);
-          } else {  // box too small for the stencil: every particle of the member is a candidate
-            const Box box = BoxOf<Box>::make(md);
-            for (int j = k * nm; j < (k + 1) * nm; ++j) {
-              if (j == g) continue;
-              double d[3] = {xi - x(j, 0), yi - x(j, 1), zi - x(j, 2)};
-              box.minimum_image(d);
-              accept(j, d[0] * d[0] + d[1] * d[1] + d[2] * d[2], !half_list || half_list_owns(g, j, nm));
-            }
-          }
-          counts(g) = count;
-          if (count <= cap) pad_row(neighbors, g, count, cap);
+          const int count = detail::neighbor_row<Box>(cl, b.members(k), k, g, n, half, capacity, x, x_ref, counts,
+                                                      neighbors);
           if (count > m) m = count;
         },
         Kokkos::Max<int>(max_count));
@@ -468,6 +482,80 @@ void build_neighbor_list(const ExecutionSpace& exec, const Batch<MemorySpace>& b
     if (max_count <= list.capacity) return;
     detail::reserve_rows(exec, list, total, max_count + max_count / 4 + 8);  // rare: grow with room, fill again
   }
+}
+
+// The stored lists of the device-resident step (Ensemble::advance): the build of the members whose record says
+// rebuild (MemberData::rebuild, set by kick_drift_resident, which also cleared their cell counts), launched
+// every step whether or not a member needs it, so that the host need not know: bin_count, bin_offsets (over
+// all members' cells: the others add their counts, which only moves their ranges), bin_fill (counting each
+// cell back down to 0), bin_sort and neighbor_list, each a no-op for the other members. The same cells, rows
+// and x_ref as build_cell_list and build_neighbor_list for those members, without a look at the largest row:
+// a row longer than the list's capacity marks its member kPhaseOverflow in `table` (the launches after skip
+// it; the host grows the list and completes the step). Needs the cell list and the stored list allocated (a
+// host build first).
+template <class Box, class ExecutionSpace, class MemorySpace>
+void rebuild_resident(const ExecutionSpace& exec, const Batch<MemorySpace>& batch,
+                      const Kokkos::View<MemberData*, MemorySpace>& table, const VectorView<MemorySpace>& x,
+                      const CellList<MemorySpace>& cells, const NeighborList<MemorySpace>& list,
+                      const VectorView<MemorySpace>& x_ref, const int overflow_limit = 0) {
+  const Batch<MemorySpace> b = batch;
+  const Kokkos::View<MemberData*, MemorySpace> members = table;
+  const CellList<MemorySpace> cl = cells;
+  const int nc = cells.nc, ncells = cells.ncells, all_cells = static_cast<int>(cells.cell_start.extent(0)) - 1;
+  const auto cell_of = cells.cell_of;
+  const auto start = cells.cell_start;
+  const auto fill = cells.fill;
+  const auto particles = cells.particles;
+  Kokkos::parallel_for(
+      "sph::bin_count", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
+        const int k = b.member(t), g = b.particle(t);
+        const MemberData md = members(k);
+        if (!md.rebuild) return;
+        const int c = detail::particle_cell(x, g, md.L, nc);
+        cell_of(g) = c;
+        Kokkos::atomic_add(&fill(k * ncells + c), 1);
+      });
+  Kokkos::parallel_scan(
+      "sph::bin_offsets", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, all_cells + 1),
+      KOKKOS_LAMBDA(const int c, int& running, const bool final) {
+        const int count = c < all_cells ? fill(c) : 0;
+        if (final) start(c) = running;
+        running += count;
+      });
+  Kokkos::parallel_for(
+      "sph::bin_fill", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
+        const int k = b.member(t), g = b.particle(t);
+        if (!members(k).rebuild) return;
+        const int c = k * ncells + cell_of(g);
+        particles(start(c) + Kokkos::atomic_fetch_add(&fill(c), -1) - 1) = g;
+      });
+  Kokkos::parallel_for(
+      "sph::bin_sort", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, all_cells), KOKKOS_LAMBDA(const int c) {
+        if (!members(c / ncells).rebuild) return;
+        const int first = start(c), last = start(c + 1);
+        for (int p = first + 1; p < last; ++p) {
+          const int v = particles(p);
+          int m = p - 1;
+          while (m >= first && particles(m) > v) {
+            particles(m + 1) = particles(m);
+            --m;
+          }
+          particles(m + 1) = v;
+        }
+      });
+  const auto counts = list.counts;
+  const auto neighbors = list.neighbors;
+  const int capacity = list.capacity, n = b.n;
+  const int limit = overflow_limit > 0 && overflow_limit < capacity ? overflow_limit : capacity;  // (tests)
+  const bool half = list.half;
+  Kokkos::parallel_for(
+      "sph::neighbor_list", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
+        const int k = b.member(t), g = b.particle(t);
+        const MemberData md = members(k);
+        if (!md.rebuild) return;
+        const int count = detail::neighbor_row<Box>(cl, md, k, g, n, half, capacity, x, x_ref, counts, neighbors);
+        if (count > limit) Kokkos::atomic_max(&members(k).phase, kPhaseOverflow);  // kPhaseInStep < kPhaseOverflow
+      });
 }
 
 // The squared displacement of particle g since a reference state, relative to the affine shear of its

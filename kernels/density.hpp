@@ -197,6 +197,7 @@ void density_pass(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const
       KOKKOS_LAMBDA(const int t) {
         const int k = b.member(t), g = b.particle(t);
         const MemberData md = b.members(k);
+        if (md.phase != kPhaseInStep) return;  // the device-resident step: not stepping now
         const Box box = BoxOf<Box>::make(md);
         const double ih = 1.0 / md.params.h;
         int id = 0;
@@ -301,6 +302,26 @@ void filter_pairs(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, c
   }
 }
 
+// The pair lists of the device-resident step (Ensemble::advance): filter_pass for the members in step whose record
+// says refilter (MemberData::refilter, set by kick_drift_resident), a no-op for the others, without a look at
+// the largest row: the pair list's capacity is at least the stored list's, which holds every entry it keeps.
+template <class Box, class ExecutionSpace, class MemorySpace>
+void filter_resident(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const VectorView<MemorySpace>& x,
+                     const VectorView<MemorySpace>& x_filter, const NeighborList<MemorySpace>& in,
+                     const NeighborList<MemorySpace>& out_list) {
+  const auto counts = out_list.counts;
+  const auto neighbors = out_list.neighbors;
+  const int capacity = out_list.capacity;
+  Kokkos::parallel_for(
+      "sph::neighbor_filter", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
+        const int k = b.member(t), g = b.particle(t);
+        const MemberData md = b.members(k);
+        if (md.phase != kPhaseInStep || !md.refilter) return;
+        const Box box = BoxOf<Box>::make(md);
+        detail::filter_row(box, detail::filter_range2(md), x, x_filter, in, counts, neighbors, capacity, g);
+      });
+}
+
 // Density, pressure, P/rho^2, 1/rho and, with predict, the predictor of the batch's members from their pair
 // list (which must hold every pair within 2h; pairs beyond 2h add nothing), with the pair geometry stored
 // when pairs.keep_geometry. Launches: one (full list), or a pair launch that adds W_ij to both particles
@@ -334,6 +355,7 @@ void compute_density(const ExecutionSpace& exec, const Batch<MemorySpace>& batch
       "sph::density", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
         const int k = b.member(t), g = b.particle(t);
         const MemberData md = b.members(k);
+        if (md.phase != kPhaseInStep) return;
         finish_density(md, fields, g, CubicSpline::W(0.0, md.params.h) + sc.take(g), predict);
       });
 }

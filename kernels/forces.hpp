@@ -230,6 +230,7 @@ void force_pairs(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const 
       KOKKOS_LAMBDA(const int t) {
         const int k = b.member(t), g = b.particle(t);
         const MemberData md = b.members(k);
+        if (md.phase != kPhaseInStep) return;  // the device-resident step: not stepping now
         const Box box = BoxOf<Box>::make(md);
         int id = 0;
         ScatterRow<Atomic> out{nullptr};
@@ -370,8 +371,10 @@ void compute_accelerations(const ExecutionSpace& exec, const Batch<MemorySpace>&
   Kokkos::parallel_for(
       "sph::forces", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
         const int k = b.member(t), g = b.particle(t);
+        const MemberData md = b.members(k);
+        if (md.phase != kPhaseInStep) return;
         const double sum[3] = {sc.take(3 * g), sc.take(3 * g + 1), sc.take(3 * g + 2)};
-        finish_acceleration(b.members(k), fields, g, sum, kick);
+        finish_acceleration(md, fields, g, sum, kick);
       });
 }
 

@@ -185,4 +185,64 @@ void kick_drift_and_displacement(const ExecutionSpace& exec, const Batch<MemoryS
       });
 }
 
+// The kick launch of the device-resident step (Ensemble::advance): a team per member whose record says it steps
+// (phase not overflowed, step below its target) advances the record one step (advance_member), moves the
+// particles (member_kick_drift, the same arithmetic as kick_drift_and_displacement), decides from D and D_f
+// as the host does (Ensemble::lists_due) whether the stored list is rebuilt and the pair list filtered in this
+// step, and writes the record back with the step's counters and flags. For a rebuild it also clears the
+// member's cell counts (cells_fill, ncells per member) for the build launches that follow. A member that does
+// not step gets phase kPhaseIdle, so the step's other launches skip it. Each team reads and writes only its
+// own member's record, after its team reduction: no other team reads it in this launch.
+template <class Box, class ExecutionSpace, class MemorySpace, class FillView>
+void kick_drift_resident(const ExecutionSpace& exec, const Batch<MemorySpace>& batch,
+                         const Kokkos::View<MemberData*, MemorySpace>& table, const Fields<MemorySpace>& f,
+                         const FillView& cells_fill, const int ncells, const ScalarView<MemorySpace>& out,
+                         const ScalarView<MemorySpace>& out_filter) {
+  const Batch<MemorySpace> b = batch;
+  const Kokkos::View<MemberData*, MemorySpace> members = table;
+  const Fields<MemorySpace> fields = f;
+  const FillView fill = cells_fill;
+  const int n = b.n, nc = ncells;
+  using Member = typename Kokkos::TeamPolicy<ExecutionSpace>::member_type;
+  Kokkos::parallel_for(
+      "sph::kick_drift_resident", member_team_policy(exec, b.n_tasks), KOKKOS_LAMBDA(const Member& team) {
+        const int k = b.tasks(team.league_rank());
+        MemberData md = members(k);
+        team.team_barrier();  // every thread holds the record before it may change
+        if (md.phase == kPhaseOverflow || md.step >= md.target) {
+          Kokkos::single(Kokkos::PerTeam(team), [&]() {
+            if (md.phase == kPhaseInStep) members(k).phase = kPhaseIdle;
+            members(k).rebuild = 0;
+            members(k).refilter = 0;
+          });
+          return;
+        }
+        advance_member(md);
+        const Box box = BoxOf<Box>::make(md);
+        const DisplacementMax largest = member_kick_drift(team, md, box, fields, k, n);
+        // The reduction's result is every thread's: each takes the same decision.
+        const double D = math::sqrt(largest.build), D_filter = math::sqrt(largest.filter);
+        const bool rebuild = needs_rebuild(md.pair_range, md.list_cutoff, md.strain_since_build, D);
+        const bool refilter = rebuild || needs_rebuild(md.params.cutoff(), md.pair_range, md.strain_since_filter, D_filter);
+        if (rebuild) Kokkos::parallel_for(Kokkos::TeamThreadRange(team, nc), [&](const int c) { fill(k * nc + c) = 0; });
+        Kokkos::single(Kokkos::PerTeam(team), [&]() {
+          MemberData m = md;
+          if (rebuild) {
+            m.build_step = m.step;
+            m.builds += 1;
+          }
+          if (refilter) {
+            m.filter_step = m.step;
+            m.filters += 1;
+          }
+          m.rebuild = rebuild ? 1 : 0;
+          m.refilter = refilter ? 1 : 0;
+          m.phase = kPhaseInStep;
+          members(k) = m;
+          out(k) = D;
+          out_filter(k) = D_filter;
+        });
+      });
+}
+
 }  // namespace sph

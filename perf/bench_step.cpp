@@ -13,6 +13,9 @@
 // loop's step() runs in one launch (CPUs, kernels/step_launch.hpp), the phase loop's `fenced` time includes
 // the fork and join that the single launch saves.
 //
+// Where the steps are device-resident (GPUs: Ensemble::resident_steps_apply), both modes time them as a run
+// takes them, Ensemble::advance over stretches of 10 steps (a run's samples), each step a tenth of a stretch.
+//
 // The ensemble mode times Ensemble<DefaultExecutionSpace>::step() with K members (--ensemble, default
 // 1,2,4,8) of the 1000-particle case, each perturbed with its own seed: the throughput of K cells advanced
 // by the same launches.
@@ -46,6 +49,9 @@
 #include "simulation.hpp"
 
 namespace sphbench {
+
+// The steps between a run's samples (output.sample_every's default): the stretch of a device-resident advance.
+constexpr int kRunStretch = 10;
 
 // Seconds spent in each phase of Simulation::step() (src/ensemble.hpp, StepTimer), per step. The phases are
 // those StepTimer has: kick_drift, displacement (the rebuild test), rebuild (cell list + stored list),
@@ -276,16 +282,27 @@ CaseResult run_case(int n_per_side, double skin, const std::string& pair_list, c
   r.n = sim.n_particles();
   const Budget bud = budget_for(r.n, r.effective_skin, opt);
 
-  // 1. step() as a run calls it: no timer, one fence at its end.
-  for (int k = 0; k < bud.warmup; ++k) sim.step();
+  // 1. The steps as a run takes them, no timer: on the host step() after step() (each ends with a fence); where
+  // the steps are device-resident, Ensemble::advance over kRunStretch steps (a run's default sample_every),
+  // whose time is shared out over its steps.
+  sph::Ensemble<Exec>& engine = sim.ensemble();
+  const int stretch = engine.resident_steps_apply() ? kRunStretch : 1;
+  auto steps = [&] {
+    if (stretch == 1) {
+      sim.step();
+    } else {
+      engine.advance({engine.step_count(0) + stretch});
+    }
+  };
+  for (int k = 0; k < bud.warmup; k += stretch) steps();
   std::vector<double> per_step;
   const OtherLoad others;
   const std::int64_t builds0 = sim.list_builds();
   const auto t_start = Clock::now();
   while (static_cast<std::int64_t>(per_step.size()) < bud.min_steps || seconds_since(t_start) < bud.min_time) {
     const auto t0 = Clock::now();
-    sim.step();  // ends with a fence of the execution space
-    per_step.push_back(seconds_since(t0));
+    steps();
+    per_step.insert(per_step.end(), stretch, seconds_since(t0) / stretch);
   }
   const double total = seconds_since(t_start);
   r.builds = sim.list_builds() - builds0;
@@ -337,7 +354,18 @@ EnsembleResult run_ensemble(int members, double skin, const Options& opt) {
   r.n = ens.particles_per_member();
   r.geometry = ens.keeps_pair_geometry();
   const Budget bud = budget_for(r.n, sph::effective_neighbor_skin(config), opt);
-  for (int k = 0; k < bud.warmup; ++k) ens.step();
+  // As in run_case: device-resident stretches of kRunStretch steps where they apply.
+  const int stretch = ens.resident_steps_apply() ? kRunStretch : 1;
+  auto steps = [&] {
+    if (stretch == 1) {
+      ens.step();
+      return;
+    }
+    std::vector<std::int64_t> target;
+    for (int k = 0; k < members; ++k) target.push_back(ens.step_count(k) + stretch);
+    ens.advance(target);
+  };
+  for (int k = 0; k < bud.warmup; k += stretch) steps();
   auto builds = [&] {
     std::int64_t b = 0;
     for (int k = 0; k < members; ++k) b += ens.list_builds(k);
@@ -349,8 +377,8 @@ EnsembleResult run_ensemble(int members, double skin, const Options& opt) {
   const auto t_start = Clock::now();
   while (static_cast<std::int64_t>(per_step.size()) < bud.min_steps || seconds_since(t_start) < bud.min_time) {
     const auto t0 = Clock::now();
-    ens.step();  // ends with a fence
-    per_step.push_back(seconds_since(t0));
+    steps();  // ends with a fence
+    per_step.insert(per_step.end(), stretch, seconds_since(t0) / stretch);
   }
   const double total = seconds_since(t_start);
   r.others_cpu = others.fraction();

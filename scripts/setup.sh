@@ -84,6 +84,12 @@ fi
 missing=""
 wanted="$PACKAGES"
 if [ "$variant" = hip-compile ]; then wanted="$PACKAGES $HIP_PACKAGES"; fi
+if ! command -v dpkg-query >/dev/null; then
+  # Another distribution (a cluster's RHEL, say): its packages are not checked here; CMake names what it
+  # cannot find (HDF5, GoogleTest, fmt, ...).
+  say "not a Debian system (no dpkg-query): the dependencies are not checked here"
+  wanted=""
+fi
 for p in $wanted; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed' || missing="$missing $p"
 done
@@ -91,9 +97,9 @@ if [ -n "$missing" ]; then
   if [ "$use_apt" = 1 ] && [ "$(id -u)" = 0 ]; then
     say "installing Debian packages:$missing"
     export DEBIAN_FRONTEND=noninteractive DEBCONF_NOWARNINGS=yes
-    apt-get update -qq
+    apt-get update -qq || die "apt-get update failed (no network?): install$missing by other means, or run with --no-apt"
     # shellcheck disable=SC2086
-    apt-get install -y -qq --no-install-recommends $missing >/dev/null
+    apt-get install -y -qq --no-install-recommends $missing >/dev/null || die "apt-get install$missing failed"
   else
     die "missing Debian packages:$missing (install them as root, or run this script as root)"
   fi
@@ -165,7 +171,9 @@ if [ -n "$ksrc" ]; then
       command -v hipcc >/dev/null || die "--backend hip needs hipcc on PATH (e.g. /opt/rocm/bin)"
       release="$release hip=$(hipcc --version 2>/dev/null | sed -n 's/^HIP version: *//p' | head -n 1)"
       cxx=hipcc
-      kopts="$kopts -DKokkos_ENABLE_HIP=ON${arch:+ -DKokkos_ARCH_$arch=ON}"
+      # rocThrust (which Kokkos 4 uses for its sorts on HIP when it finds it) is not needed, and Debian's ROCm
+      # has none.
+      kopts="$kopts -DKokkos_ENABLE_HIP=ON -DKokkos_ENABLE_ROCTHRUST=OFF${arch:+ -DKokkos_ARCH_$arch=ON}"
       ;;
   esac
   # The trees' identity for the cache: their version, path, and the list of files with their sizes.

@@ -56,6 +56,23 @@ void write_checkpoint(const std::string& run_file, const CheckpointRecord& c) {
   const std::string path = checkpoint_path(run_file), part = new_path(run_file), prev = previous_path(run_file);
   const std::size_t n = c.state.x.size() / 3;
   try {
+    // A `.new` left by a process killed after writing it whole but before renaming it is the newest
+    // checkpoint there is (read_checkpoints reads it, and a resumed run may have continued from it): it goes
+    // into place first, as that process would have put it, so that the write below cannot take it away
+    // before its own file is complete. An incomplete one is only removed.
+    if (::access(part.c_str(), F_OK) == 0) {
+      bool whole = false;
+      try {
+        whole = read_checkpoint(part, static_cast<std::int64_t>(n)).input_toml == c.input_toml;
+      } catch (const std::exception&) {
+        whole = false;
+      }
+      if (whole) {
+        if (::access(path.c_str(), F_OK) == 0 && std::rename(path.c_str(), prev.c_str()) != 0)
+          throw OutputError(fmt::format("cannot rename '{}' to '{}': {}", path, prev, std::strerror(errno)));
+        rename_durably(part, path);
+      }
+    }
     // A new file under the name, not the old one truncated: a reader that has a left-over `.new` open (with
     // HDF5's lock on it) keeps its copy and does not stop this write.
     ::unlink(part.c_str());
@@ -72,6 +89,7 @@ void write_checkpoint(const std::string& run_file, const CheckpointRecord& c) {
       f.write_attribute("n_particles", static_cast<std::int64_t>(n));
       f.write_attribute("dt", c.state.dt);
       for (const auto& [name, member] : kCounters) f.write_attribute(name, c.state.*member);
+      if (c.state.reorders != 0) f.write_attribute("reorders", c.state.reorders);
       for (int k = 0; k < 5; ++k) {
         const std::vector<double>& v = c.state.*vector_of(k);
         if (v.size() != 3 * n)
@@ -82,6 +100,14 @@ void write_checkpoint(const std::string& run_file, const CheckpointRecord& c) {
           f.flush();
           std::raise(SIGKILL);
         }
+      }
+      // The particles' order in memory (run.reorder), only when it is not the order of the start.
+      if (!c.state.order.empty()) {
+        if (c.state.order.size() != n)
+          throw std::invalid_argument(fmt::format("checkpoint order holds {} entries, expected {}",
+                                                  c.state.order.size(), n));
+        const std::vector<std::int64_t> order(c.state.order.begin(), c.state.order.end());
+        f.write_dataset("order", order, h5::Shape{n});
       }
     }  // closed before it is flushed to disk and renamed
     // On disk before anything is renamed: then the newest becomes the previous one (a kill or a power loss
@@ -121,6 +147,7 @@ CheckpointRecord read_checkpoint(const std::string& path, std::int64_t n_particl
                                          f.read_attribute_int64("n_particles"), n_particles));
   c.state.dt = f.read_attribute_double("dt");
   for (const auto& [name, member] : kCounters) c.state.*member = f.read_attribute_int64(name);
+  c.state.reorders = f.has_attribute("reorders") ? f.read_attribute_int64("reorders") : 0;
   const h5::Shape shape{static_cast<hsize_t>(n_particles), 3};
   for (int k = 0; k < 5; ++k) {
     const h5::Dataset d = f.open_dataset(kVectors[k]);
@@ -128,6 +155,19 @@ CheckpointRecord read_checkpoint(const std::string& path, std::int64_t n_particl
       throw std::runtime_error(fmt::format("'{}': {} has shape {}, expected {}", path, kVectors[k],
                                            h5::describe(d.shape()), h5::describe(shape)));
     c.state.*vector_of(k) = d.read_doubles();
+  }
+  if (f.has_link("order")) {
+    const h5::Dataset d = f.open_dataset("order");
+    if (d.shape() != h5::Shape{static_cast<hsize_t>(n_particles)})
+      throw std::runtime_error(fmt::format("'{}': order has shape {}, expected ({})", path, h5::describe(d.shape()),
+                                           n_particles));
+    std::vector<char> seen(static_cast<std::size_t>(n_particles), 0);
+    for (const std::int64_t p : d.read_int64s()) {
+      if (p < 0 || p >= n_particles || seen[static_cast<std::size_t>(p)])
+        throw std::runtime_error(fmt::format("'{}': order is not a permutation of the particles", path));
+      seen[static_cast<std::size_t>(p)] = 1;
+      c.state.order.push_back(static_cast<int>(p));
+    }
   }
   return c;
 }

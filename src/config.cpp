@@ -63,6 +63,7 @@ const KeySpec kKeys[] = {
     SPH_CONFIG_KEY(run, allow_long),
     SPH_CONFIG_KEY(run, neighbor_skin),
     SPH_CONFIG_KEY(run, pair_list),
+    SPH_CONFIG_KEY(run, reorder),
     SPH_CONFIG_KEY(run, min_window_samples),
 };
 #undef SPH_CONFIG_KEY
@@ -393,6 +394,9 @@ void validate(const Config& c) {
   require(c.run.step_limit >= 1, "run.step_limit", c.run.step_limit, ">= 1");
   require(c.run.neighbor_skin >= 0 && c.run.neighbor_skin <= 1, "run.neighbor_skin", c.run.neighbor_skin,
           "[0, 1] (in units of h; 0: rebuild the neighbour list every step)");
+  if (c.run.reorder != "auto" && c.run.reorder != "cells" && c.run.reorder != "never")
+    throw ConfigError(fmt::format("run.reorder = {} is not allowed: use \"auto\", \"cells\" or \"never\"",
+                                  toml_string(c.run.reorder)));
   if (c.run.pair_list != "auto" && c.run.pair_list != "half" && c.run.pair_list != "full")
     throw ConfigError(fmt::format("run.pair_list = {} is not allowed: use \"auto\", \"half\" or \"full\"",
                                   toml_string(c.run.pair_list)));
@@ -444,6 +448,12 @@ double effective_neighbor_skin(const Config& c) {
   // One image per pair within the list range needs (2 + skin) h < L/2: skin < (L/2)/h - 2, kept 1 % clear.
   const double room = 0.5 * static_cast<double>(c.particles.n_per_side) / c.particles.h_over_s - 2.0;
   return std::max(0.0, std::min(c.run.neighbor_skin, 0.99 * room));
+}
+
+bool uses_reorder(const Config& c, bool host_backend) {
+  if (c.run.reorder == "cells") return true;
+  if (c.run.reorder == "never") return false;
+  return !host_backend;
 }
 
 bool uses_half_list(const Config& c, bool host_backend) {

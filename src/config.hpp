@@ -53,6 +53,7 @@ struct RunConfig {
   bool allow_long = false;
   double neighbor_skin = 0.3;  // in units of h; 0: neighbour list rebuilt every step
   std::string pair_list = "auto";  // "auto", "half" or "full" (see uses_half_list)
+  std::string reorder = "auto";    // "auto", "cells" or "never" (see uses_reorder)
   std::int64_t min_window_samples = 16;  // fewest stress samples the averaging window may hold
 };
 
@@ -93,6 +94,13 @@ double effective_neighbor_skin(const Config& config);
 // contribution scattered to both particles without atomics) and full on GPUs (each pair gathered twice, no
 // atomics). Like the skin, a performance setting: it changes results only at round-off level.
 bool uses_half_list(const Config& config, bool host_backend);
+// run.reorder as used: "cells" puts a member's particles in the order of the cells of its stored list at every
+// kReorderBuilds-th build, so that the particles of a cell, and so the neighbours that a warp gathers, stay
+// close in memory as the shear mixes the lattice order; "never" keeps the order of the start. "auto" is
+// cells on GPUs and never on host backends (slower there: docs/performance.md). A performance setting: the
+// particles' order changes the order of the sums, so results change only at round-off level.
+bool uses_reorder(const Config& config, bool host_backend);
+inline constexpr std::int64_t kReorderBuilds = 10;
 // The resolved configuration as TOML text; parse_config(to_toml(c)) reproduces c exactly.
 std::string to_toml(const Config& config);
 // Every input key as "section.key", in the order of docs/input.md and to_toml().

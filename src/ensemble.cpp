@@ -14,6 +14,7 @@
 #include "forces.hpp"
 #include "integrate.hpp"
 #include "pair_geometry.hpp"
+#include "reorder.hpp"
 
 namespace sph {
 
@@ -124,6 +125,7 @@ Ensemble<E, M>::Ensemble(const std::vector<Config>& configs, Boundary boundary, 
     const CellGrid grid = cell_grid(m.derived.L, m.list_cutoff);
     const int nc = grid.nc;
     const bool half = uses_half_list(m.config, is_host_backend<M>());
+    m.reorder = uses_reorder(m.config, is_host_backend<M>());
     if (k == 0) {
       n_ = n;
       grid_ = grid;
@@ -141,6 +143,15 @@ Ensemble<E, M>::Ensemble(const std::vector<Config>& configs, Boundary boundary, 
   }
   const int K = size();
   f_ = make_fields<memory_space>(K * n_);
+  order_host_.resize(static_cast<std::size_t>(K) * n_);
+  for (int k = 0; k < K; ++k)
+    for (int i = 0; i < n_; ++i) order_host_[static_cast<std::size_t>(k) * n_ + i] = i;
+  order_ = IndexView<memory_space>("sph::particle_order", K * n_);
+  {
+    auto h = Kokkos::create_mirror_view(order_);
+    for (std::size_t s = 0; s < order_host_.size(); ++s) h(s) = order_host_[s];
+    Kokkos::deep_copy(order_, h);
+  }
   table_ = Kokkos::View<MemberData*, memory_space>("sph::members", K);
   table_host_ = Kokkos::create_mirror_view(table_);
   task_storage_ = IndexView<memory_space>("sph::tasks", K);
@@ -152,6 +163,14 @@ Ensemble<E, M>::Ensemble(const std::vector<Config>& configs, Boundary boundary, 
   sums_ = Kokkos::View<StateSums*, memory_space>("sph::state_sums", K);
   stored_.half = half_;
   geometry_mode_ = pair_geometry_from_environment();
+  if (const char* every = std::getenv("SPHSHEAR_CHECK_EVERY"); every && *every) {
+    char* end = nullptr;
+    const long steps = std::strtol(every, &end, 10);
+    if (*end != '\0' || steps < 1 || steps > 1000000)
+      throw std::invalid_argument(fmt::format("SPHSHEAR_CHECK_EVERY = '{}' is not allowed: use a whole number of "
+                                              "steps from 1 to 1000000 (or leave it unset)", every));
+    check_every_ = static_cast<int>(steps);
+  }
   one_launch_ = one_launch_from_environment();
   step_scratch_.items = Kokkos::View<double* [3], Kokkos::HostSpace>("sph::step_items", exec_.concurrency());
   step_scratch_.status = Kokkos::View<int*, Kokkos::HostSpace>("sph::step_status", 1);
@@ -261,6 +280,13 @@ void Ensemble<E, M>::write_member_table() {
     d.pair_range = m.pair_range;
     d.strain_since_filter = m.rate * m.dt * static_cast<double>(m.step - m.filter_step);
     d.blocks = m.blocks;
+    d.step = m.step;
+    d.build_step = m.build_step;
+    d.filter_step = m.filter_step;
+    d.builds = m.builds;
+    d.filters = m.filters;
+    d.target = m.step;
+    d.phase = kPhaseInStep;
     table_host_(k) = d;
   }
   Kokkos::deep_copy(exec_, table_, table_host_);
@@ -337,7 +363,17 @@ std::vector<int> Ensemble<E, M>::update_lists(const std::vector<int>& members, b
   } else {
     lists_due(members, rebuild, refilter);
   }
-  timed(exec_, timer_ ? &timer_->rebuild : nullptr, [&] { rebuild_lists(rebuild); });
+  timed(exec_, timer_ ? &timer_->rebuild : nullptr, [&] {
+    // run.reorder: at the kReorderBuilds-th build of a step after the last reordering (not at prepare(), a restore or a test's forced
+    // rebuild), the member's particles first go into the order of the cells of their new positions.
+    if (!force) {
+      std::vector<int> reorder;
+      for (int k : rebuild)
+        if (reorder_due(k)) reorder.push_back(k);
+      if (!reorder.empty()) reorder_by_cells(reorder);
+    }
+    rebuild_lists(rebuild);
+  });
   return refilter;
 }
 
@@ -420,7 +456,11 @@ void Ensemble<E, M>::prepare() {
 
 template <class E, class M>
 void Ensemble<E, M>::step() {
-  const std::vector<int> members = active_members();
+  step_members(active_members());
+}
+
+template <class E, class M>
+void Ensemble<E, M>::step_members(const std::vector<int>& members) {
   if (members.empty()) return;
   for (int k : members) ++members_[k].step;
   write_member_table();  // offsets at the new time, for the remap and the pair geometry
@@ -479,6 +519,152 @@ void Ensemble<E, M>::step() {
 }
 
 template <class E, class M>
+void Ensemble<E, M>::set_check_every(int steps) {
+  if (steps < 1 || steps > 1000000)
+    throw std::invalid_argument(fmt::format("set_check_every: {} steps is not allowed (1 to 1000000)", steps));
+  check_every_ = steps;
+}
+
+template <class E, class M>
+bool Ensemble<E, M>::resident_steps_apply() const {
+  // The host's own memory keeps the host-driven step (its one-launch step, row blocks, kept pair geometry).
+  return !is_host_backend<M>() && skin_ != 0.0 && !timer_ && !exact_.keep_geometry;
+}
+
+template <class E, class M>
+void Ensemble<E, M>::advance(const std::vector<std::int64_t>& target) {
+  if (target.size() != members_.size())
+    throw std::invalid_argument(fmt::format("advance: {} targets for {} members", target.size(), members_.size()));
+  auto below = [&] {
+    std::vector<int> out;
+    for (int k = 0; k < size(); ++k)
+      if (members_[k].active && members_[k].step < target[k]) out.push_back(k);
+    return out;
+  };
+  if (!resident_steps_apply()) {
+    for (std::vector<int> members = below(); !members.empty(); members = below()) step_members(members);
+    return;
+  }
+  std::vector<int> members = below();
+  if (members.empty()) return;
+  // Particles due for a reordering get it now, at the host's look, with lists built new for them (the step
+  // itself cannot move particles: the kick launch decides on the lists per member, on the device).
+  {
+    std::vector<int> reorder;
+    for (int k : members)
+      if (reorder_due(k)) reorder.push_back(k);
+    if (!reorder.empty()) {
+      write_member_table();
+      reorder_by_cells(reorder);
+      rebuild_lists(reorder);
+      with_box([&](auto box) {
+        const Batch<memory_space> fb = batch_of(reorder, filter_storage_);
+        filter_pairs<decltype(box)>(exec_, fb, f_.x, f_.x_filter, stored_, exact_);
+      });
+      for (int k : reorder) {
+        members_[k].filter_step = members_[k].step;
+        ++members_[k].filters;
+      }
+    }
+  }
+  // The pair list must hold whatever the stored list holds (the resident filter does not look at its rows).
+  if (exact_.capacity < stored_.capacity) detail::reserve_rows(exec_, exact_, size() * n_, stored_.capacity);
+  write_resident_table(target);
+  const Batch<memory_space> b = batch_of(members, task_storage_);
+  for (;;) {
+    std::int64_t left = 0;
+    for (int k : members) left = std::max(left, target[k] - members_[k].step);
+    if (left <= 0) break;
+    const std::int64_t steps = std::min<std::int64_t>(left, check_every_);
+    for (std::int64_t s = 0; s < steps; ++s) resident_step(b);
+    read_resident_table(target);
+  }
+  write_member_table();  // the host-driven form again, for what follows (samples, snapshots, step())
+}
+
+// Every member's record for the resident steps: its counters and geometry at its current step (as the host
+// writes them for a step), its target (its current step for a member that does not step now), kPhaseInStep.
+template <class E, class M>
+void Ensemble<E, M>::write_resident_table(const std::vector<std::int64_t>& target) {
+  for (int k = 0; k < size(); ++k) {
+    const Member& m = members_[k];
+    MemberData d;
+    d.params = m.params;
+    d.L = m.derived.L;
+    d.offset = offset(k);
+    d.jump = m.rate * m.derived.L;
+    d.shear_rate = m.rate;
+    d.dt = m.dt;
+    d.list_cutoff = m.list_cutoff;
+    d.strain_since_build = m.rate * m.dt * static_cast<double>(m.step - m.build_step);
+    d.pair_range = m.pair_range;
+    d.strain_since_filter = m.rate * m.dt * static_cast<double>(m.step - m.filter_step);
+    d.blocks = m.blocks;
+    d.step = m.step;
+    d.build_step = m.build_step;
+    d.filter_step = m.filter_step;
+    d.builds = m.builds;
+    d.filters = m.filters;
+    d.target = m.active ? std::max(m.step, target[k]) : m.step;
+    d.phase = kPhaseInStep;
+    table_host_(k) = d;
+  }
+  Kokkos::deep_copy(exec_, table_, table_host_);
+}
+
+// One step of the batch's members on the device: kick with the lists' decision, the build of the stored lists
+// that are due, the filter of the pair lists that are due, density with the predictor, forces with the final
+// kick. Nothing comes back to the host.
+template <class E, class M>
+void Ensemble<E, M>::resident_step(const Batch<memory_space>& b) {
+  with_box([&](auto box) {
+    using Box = decltype(box);
+    kick_drift_resident<Box>(exec_, b, table_, f_, cells_.fill, cells_.ncells, displacement_, displacement_filter_);
+    rebuild_resident<Box>(exec_, b, table_, f_.x, cells_, stored_, f_.x_ref, resident_overflow_limit_);
+    filter_resident<Box>(exec_, b, f_.x, f_.x_filter, stored_, exact_);
+    compute_density<Box>(exec_, b, f_, exact_, true, density_scatter_);
+    compute_accelerations<Box>(exec_, b, f_, f_.v_pred, exact_, true, force_scatter_);
+  });
+  ++resident_steps_;
+}
+
+// The host's look: the members' counters from their records (one copy), and the step of each member whose
+// stored list overflowed completed as the host-driven step would (a build that grows the list, the filter,
+// density, forces); the records then go back for the steps that follow.
+template <class E, class M>
+void Ensemble<E, M>::read_resident_table(const std::vector<std::int64_t>& target) {
+  Kokkos::deep_copy(exec_, table_host_, table_);
+  exec_.fence();
+  ++resident_checks_;
+  std::vector<int> overflow;
+  for (int k = 0; k < size(); ++k) {
+    const MemberData& d = table_host_(k);
+    Member& m = members_[k];
+    m.step = d.step;
+    m.build_step = d.build_step;
+    m.builds = d.builds;
+    m.filter_step = d.filter_step;
+    m.filters = d.filters;
+    if (d.phase == kPhaseOverflow) overflow.push_back(k);
+  }
+  if (overflow.empty()) return;
+  // The kick launch counted this step's build and filter; the host's build and filter count them again.
+  for (int k : overflow) {
+    members_[k].builds -= 1;
+    members_[k].filters -= 1;
+  }
+  write_member_table();
+  rebuild_lists(overflow);
+  Batch<memory_space> ob = batch_of(overflow, sample_storage_);
+  exact_lists_and_density(ob, overflow, true);
+  with_box([&](auto box) {
+    compute_accelerations<decltype(box)>(exec_, ob, f_, f_.v_pred, exact_, true, force_scatter_);
+  });
+  if (exact_.capacity < stored_.capacity) detail::reserve_rows(exec_, exact_, size() * n_, stored_.capacity);
+  write_resident_table(target);
+}
+
+template <class E, class M>
 std::vector<StateSums> Ensemble<E, M>::sums(const std::vector<int>& members) {
   write_member_table();
   const Batch<memory_space> b = batch_of(members, sample_storage_);
@@ -507,24 +693,65 @@ Sample Ensemble<E, M>::sample_from(int k, const StateSums& s) const {
   return out;
 }
 
-namespace {
 
-// Rows [k n, (k+1) n) of a View as a host vector (n x 3 row-major or n), whatever the View's layout.
-template <class View>
-std::vector<double> copy_rows3(const View& view, int first, int count) {
+// A cell list of the members' positions now (the same grid as the stored lists), and each member's slots
+// refilled in its cell order: slot p of member k takes the particle that is p-th in k's cells (cells in
+// order, each sorted by slot), with its x, v, a, rho and P; the order moves along. The lists, x_ref and x_filter
+// of these members are made again next (rebuild_lists, the filter), and the scatter sums hold nothing between
+// launches, so nothing else follows a particle.
+template <class E, class M>
+void Ensemble<E, M>::reorder_by_cells(const std::vector<int>& members) {
+  const int total = size() * n_;
+  if (reorder_scratch_.x.extent(0) != static_cast<std::size_t>(total)) {
+    reorder_scratch_.x = VectorView<memory_space>("sph::reorder_x", total);
+    reorder_scratch_.v = VectorView<memory_space>("sph::reorder_v", total);
+    reorder_scratch_.a = VectorView<memory_space>("sph::reorder_a", total);
+    reorder_scratch_.rho = ScalarView<memory_space>("sph::reorder_rho", total);
+    reorder_scratch_.p = ScalarView<memory_space>("sph::reorder_p", total);
+    order_scratch_ = IndexView<memory_space>("sph::reorder_order", total);
+  }
+  const Batch<memory_space> b = batch_of(members, rebuild_storage_);
+  build_cell_list(exec_, b, size(), grid_, f_.x, cells_);
+  sph::reorder_by_cells(exec_, b, cells_, f_, reorder_scratch_, order_, order_scratch_);
+  auto host = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), order_);
+  for (int k : members) {
+    for (int i = 0; i < n_; ++i) order_host_[static_cast<std::size_t>(k) * n_ + i] = host(k * n_ + i);
+    ++members_[k].reorders;
+  }
+}
+
+template <class E, class M>
+bool Ensemble<E, M>::reorder_due(int k) const {
+  const Member& m = members_[k];
+  return m.reorder && m.builds >= (m.reorders + 1) * kReorderBuilds;
+}
+
+template <class E, class M>
+std::vector<int> Ensemble<E, M>::particle_order(int k) const {
+  const auto first = order_host_.begin() + static_cast<std::ptrdiff_t>(k) * n_;
+  return std::vector<int>(first, first + n_);
+}
+
+template <class E, class M>
+std::vector<double> Ensemble<E, M>::rows3(const VectorView<memory_space>& view, int k) const {
+  exec_.fence();
   auto host = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), view);
-  std::vector<double> out(3 * static_cast<std::size_t>(count));
-  for (int i = 0; i < count; ++i)
-    for (int a = 0; a < 3; ++a) out[3 * i + a] = host(first + i, a);
+  std::vector<double> out(3 * static_cast<std::size_t>(n_));
+  const int* order = order_host_.data() + static_cast<std::size_t>(k) * n_;
+  for (int s = 0; s < n_; ++s)
+    for (int a = 0; a < 3; ++a) out[3 * static_cast<std::size_t>(order[s]) + a] = host(k * n_ + s, a);
   return out;
 }
-template <class View>
-std::vector<double> copy_rows1(const View& view, int first, int count) {
-  auto host = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), view);
-  return std::vector<double>(host.data() + first, host.data() + first + count);
-}
 
-}  // namespace
+template <class E, class M>
+std::vector<double> Ensemble<E, M>::rows1(const ScalarView<memory_space>& view, int k) const {
+  exec_.fence();
+  auto host = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), view);
+  std::vector<double> out(static_cast<std::size_t>(n_));
+  const int* order = order_host_.data() + static_cast<std::size_t>(k) * n_;
+  for (int s = 0; s < n_; ++s) out[order[s]] = host(k * n_ + s);
+  return out;
+}
 
 template <class E, class M>
 void Ensemble<E, M>::set_state(int k, const std::vector<double>& x, const std::vector<double>& v) {
@@ -534,12 +761,14 @@ void Ensemble<E, M>::set_state(int k, const std::vector<double>& x, const std::v
   exec_.fence();
   auto xh = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), f_.x);
   auto vh = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), f_.v);
-  for (int i = 0; i < n_; ++i)
+  const int* order = order_host_.data() + static_cast<std::size_t>(k) * n_;
+  for (int s = 0; s < n_; ++s)
     for (int a = 0; a < 3; ++a) {
+      const std::size_t i = static_cast<std::size_t>(order[s]);
       double xa = x[3 * i + a];
       xa -= L * std::floor((xa + 0.5 * L) / L);
-      xh(k * n_ + i, a) = xa;
-      vh(k * n_ + i, a) = v[3 * i + a];
+      xh(k * n_ + s, a) = xa;
+      vh(k * n_ + s, a) = v[3 * i + a];
     }
   Kokkos::deep_copy(f_.x, xh);
   Kokkos::deep_copy(f_.v, vh);
@@ -549,8 +778,9 @@ template <class E, class M>
 void Ensemble<E, M>::write_rows(const VectorView<memory_space>& view, int k, const std::vector<double>& values) {
   exec_.fence();
   auto host = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), view);
-  for (int i = 0; i < n_; ++i)
-    for (int a = 0; a < 3; ++a) host(k * n_ + i, a) = values[3 * i + a];
+  const int* order = order_host_.data() + static_cast<std::size_t>(k) * n_;
+  for (int s = 0; s < n_; ++s)
+    for (int a = 0; a < 3; ++a) host(k * n_ + s, a) = values[3 * static_cast<std::size_t>(order[s]) + a];
   Kokkos::deep_copy(view, host);
 }
 
@@ -564,13 +794,17 @@ MemberState Ensemble<E, M>::member_state(int k) const {
   s.filter_step = m.filter_step;
   s.filters = m.filters;
   s.row_blocks = m.blocks;
+  s.reorders = m.reorders;
   s.dt = m.dt;
-  exec_.fence();
-  s.x = copy_rows3(f_.x, k * n_, n_);
-  s.v = copy_rows3(f_.v, k * n_, n_);
-  s.a = copy_rows3(f_.a, k * n_, n_);
-  s.x_ref = copy_rows3(f_.x_ref, k * n_, n_);
-  s.x_filter = copy_rows3(f_.x_filter, k * n_, n_);
+  s.x = rows3(f_.x, k);
+  s.v = rows3(f_.v, k);
+  s.a = rows3(f_.a, k);
+  s.x_ref = rows3(f_.x_ref, k);
+  s.x_filter = rows3(f_.x_filter, k);
+  s.order = particle_order(k);
+  bool identity = true;
+  for (int i = 0; i < n_ && identity; ++i) identity = s.order[i] == i;
+  if (identity) s.order.clear();
   return s;
 }
 
@@ -598,6 +832,30 @@ void Ensemble<E, M>::restore_member_state(int k, const MemberState& s) {
   // change of the blocks, new lists at its next step: the same physics, not the same bits).
   const int blocks = half_ ? std::min(static_cast<int>(s.row_blocks), max_row_blocks_) : 1;
   const std::vector<int> one{k};
+  // The particles' order of the state (a permutation of 0 .. n-1), then every field by particle through it.
+  {
+    std::vector<int> order(static_cast<std::size_t>(n_));
+    if (s.order.empty()) {
+      for (int i = 0; i < n_; ++i) order[i] = i;
+    } else {
+      std::vector<char> seen(static_cast<std::size_t>(n_), 0);
+      if (s.order.size() != static_cast<std::size_t>(n_))
+        throw std::invalid_argument(fmt::format("restore_member_state: a particle order of {} entries for {} "
+                                                "particles", s.order.size(), n_));
+      for (int i = 0; i < n_; ++i) {
+        const int p = s.order[i];
+        if (p < 0 || p >= n_ || seen[p])
+          throw std::invalid_argument("restore_member_state: the particle order is not a permutation");
+        seen[p] = 1;
+        order[i] = p;
+      }
+    }
+    std::copy(order.begin(), order.end(), order_host_.begin() + static_cast<std::ptrdiff_t>(k) * n_);
+    exec_.fence();
+    auto h = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), order_);
+    for (int i = 0; i < n_; ++i) h(k * n_ + i) = order[i];
+    Kokkos::deep_copy(order_, h);
+  }
   // The stored list.
   write_rows(f_.x, k, s.x_ref);
   m.step = s.build_step;
@@ -620,6 +878,7 @@ void Ensemble<E, M>::restore_member_state(int k, const MemberState& s) {
   m.builds = s.builds;
   m.filter_step = s.filter_step;
   m.filters = s.filters;
+  m.reorders = s.reorders;
   write_member_table();
   Batch<memory_space> b = batch_of(one, task_storage_);
   with_box([&](auto box) { compute_density<decltype(box)>(exec_, b, f_, exact_, false, density_scatter_); });
@@ -627,15 +886,15 @@ void Ensemble<E, M>::restore_member_state(int k, const MemberState& s) {
 }
 
 template <class E, class M>
-std::vector<double> Ensemble<E, M>::positions(int k) const { exec_.fence(); return copy_rows3(f_.x, k * n_, n_); }
+std::vector<double> Ensemble<E, M>::positions(int k) const { return rows3(f_.x, k); }
 template <class E, class M>
-std::vector<double> Ensemble<E, M>::velocities(int k) const { exec_.fence(); return copy_rows3(f_.v, k * n_, n_); }
+std::vector<double> Ensemble<E, M>::velocities(int k) const { return rows3(f_.v, k); }
 template <class E, class M>
-std::vector<double> Ensemble<E, M>::accelerations(int k) const { exec_.fence(); return copy_rows3(f_.a, k * n_, n_); }
+std::vector<double> Ensemble<E, M>::accelerations(int k) const { return rows3(f_.a, k); }
 template <class E, class M>
-std::vector<double> Ensemble<E, M>::densities(int k) const { exec_.fence(); return copy_rows1(f_.rho, k * n_, n_); }
+std::vector<double> Ensemble<E, M>::densities(int k) const { return rows1(f_.rho, k); }
 template <class E, class M>
-std::vector<double> Ensemble<E, M>::pressures(int k) const { exec_.fence(); return copy_rows1(f_.p, k * n_, n_); }
+std::vector<double> Ensemble<E, M>::pressures(int k) const { return rows1(f_.p, k); }
 
 template <class E, class M>
 Snapshot Ensemble<E, M>::snapshot(int k) {
@@ -655,12 +914,7 @@ Snapshot Ensemble<E, M>::snapshot(int k) {
   out.acceleration = accelerations(k);
   out.density = densities(k);
   out.pressure = pressures(k);
-  {
-    auto ah = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), f_.a);
-    for (int i = 0; i < n_; ++i)
-      for (int a = 0; a < 3; ++a) ah(k * n_ + i, a) = a_keep[3 * i + a];
-    Kokkos::deep_copy(f_.a, ah);
-  }
+  write_rows(f_.a, k, a_keep);
   const Sample s = sample(k);
   out.stress_kinetic = s.stress_kinetic;
   out.stress_potential = s.stress_potential;
@@ -689,10 +943,11 @@ std::vector<std::vector<int>> Ensemble<E, M>::current_neighbor_sets(int k) const
   const LeesEdwardsBox le{L, offset(k), m.rate * L};
   const PeriodicBox periodic{L};
   std::vector<std::vector<int>> out(n_);
-  for (int i = 0; i < n_; ++i) {
-    const int g = k * n_ + i;
+  const int* order = order_host_.data() + static_cast<std::size_t>(k) * n_;  // slot -> particle
+  for (int slot = 0; slot < n_; ++slot) {
+    const int g = k * n_ + slot, i = order[slot];
     for (int q = 0; q < counts(g); ++q) {
-      const int jg = nb(g, q), j = jg - k * n_;
+      const int jg = nb(g, q), j = order[jg - k * n_];
       // The pair list also holds pairs of its skin, beyond 2h: the pairs within 2h, as the kernels test it.
       double d[3] = {x(g, 0) - x(jg, 0), x(g, 1) - x(jg, 1), x(g, 2) - x(jg, 2)};
       if (boundary_ == Boundary::Periodic)

@@ -12,6 +12,9 @@
 // independent of K. The pair-list filter (neighbor_filter) adds one when a member's pair list is due
 // (not in the single launch, which filters in place), and the list rebuild when a member needs it
 // (bin_count, bin_offsets, bin_fill, bin_sort, neighbor_list and two fills). A sample adds one (stress).
+// On devices advance() runs the steps device-resident instead: 9 launches a step with full lists, 11 with
+// half lists, the list decisions and builds on the device, no copy and no synchronisation between the
+// host's looks (docs/physics.md §5).
 #pragma once
 
 #include <cstdint>
@@ -124,6 +127,11 @@ class Ensemble {
   // Builds of the stored neighbour list so far (the first one included).
   std::int64_t list_builds(int k) const { return members_[k].builds; }
   std::int64_t pair_list_filters(int k) const { return members_[k].filters; }
+  // The particles' order in memory (run.reorder, uses_reorder): entry s is the particle held in slot s of
+  // member k (the identity until a reordering). Every host-side view of a member (positions(), snapshots,
+  // member_state(), ...) is by particle, whatever the order.
+  std::vector<int> particle_order(int k) const;
+  bool reorders(int k) const { return members_[k].reorder; }
 
   // The state member k continues from (MemberState), for a checkpoint; on the synchronised state after a step
   // (or prepare()).
@@ -145,6 +153,28 @@ class Ensemble {
   void prepare();
   // One velocity Verlet step of every active member.
   void step();
+  // Steps every active member until its step count reaches target[k] (size() entries; a member at or past its
+  // target does not step). Where the device-resident step applies (resident_steps_apply: a device's memory
+  // space, the emulated one included, with a skin and no step timer) the steps make no copy and no
+  // synchronisation: the kick launch advances each member's record and decides on its lists, the build and
+  // filter launches run every step for the members that need them (docs/physics.md §5), and the host reads
+  // the members back every check_every() steps and at the end, and completes the step of a member whose
+  // stored list outgrew its room. Launches per step: 9 with full lists (kick, bin_count, bin_offsets,
+  // bin_fill, bin_sort, neighbor_list, neighbor_filter, density, forces), 11 with half lists (a pair launch
+  // and a reading launch each for density and forces). Elsewhere step() for the members below their
+  // targets, one step at a time. Each member gets the same bits as from step() in a loop (run.reorder aside:
+  // resident steps reorder at the host's look, which moves the round-off).
+  void advance(const std::vector<std::int64_t>& target);
+  bool resident_steps_apply() const;
+  // The most steps between two looks of the host in advance() (default 16, or SPHSHEAR_CHECK_EVERY).
+  void set_check_every(int steps);
+  int check_every() const { return check_every_; }
+  // Device-resident steps (each advancing every member of the batch that steps) and the host's looks so far.
+  std::int64_t resident_steps() const { return resident_steps_; }
+  std::int64_t resident_checks() const { return resident_checks_; }
+  // Tests: the resident build treats a row of more than `entries` entries as an overflow of the stored list
+  // (0: the list's capacity), so that the host's completion of the step can be exercised.
+  void set_resident_overflow_limit(int entries) { resident_overflow_limit_ = entries; }
   // A step timer times each phase, fenced; the step then runs as a launch per phase (never in one launch).
   void set_step_timer(StepTimer* timer) { timer_ = timer; }
   // Whether a step may run as one launch where that applies (kernels/step_launch.hpp: host backends with half
@@ -196,6 +226,8 @@ class Ensemble {
     std::int64_t filters = 0;
     int blocks = 1;  // row blocks of its current lists (MemberData::blocks)
     bool active = true;
+    bool reorder = false;  // run.reorder (uses_reorder)
+    std::int64_t reorders = 0;  // reorderings so far: the next comes at the build (reorders + 1) kReorderBuilds
   };
   // The row blocks for the next rebuild (set_row_blocks).
   int next_row_blocks() const;
@@ -211,10 +243,23 @@ class Ensemble {
   bool step_in_one_launch_applies(const Batch<memory_space>& b, const std::vector<int>& members) const;
   void rebuild_lists(const std::vector<int>& members);
   void rebuild_lists(const std::vector<int>& members, int blocks);
-  // Rows [k n, (k+1) n) of an n x 3 View from host values, as they are (no wrapping).
+  // Rows [k n, (k+1) n) of an n x 3 View from host values by particle, as they are (no wrapping).
   void write_rows(const VectorView<memory_space>& view, int k, const std::vector<double>& values);
+  // Member k's rows of a View as host values by particle (n x 3 row-major, or n).
+  std::vector<double> rows3(const VectorView<memory_space>& view, int k) const;
+  std::vector<double> rows1(const ScalarView<memory_space>& view, int k) const;
+  // The members' particles in the order of the cells of a cell list built now (run.reorder).
+  void reorder_by_cells(const std::vector<int>& members);
   void exact_lists_and_density(const Batch<memory_space>& batch, const std::vector<int>& refilter, bool predict);
   std::vector<int> active_members() const;
+  void step_members(const std::vector<int>& members);
+  // The device-resident records of all members (their counters, target, phase kPhaseInStep) and one step of
+  // the batch's members; the host's look at them (their counters back, overflows completed).
+  void write_resident_table(const std::vector<std::int64_t>& target);
+  void resident_step(const Batch<memory_space>& b);
+  void read_resident_table(const std::vector<std::int64_t>& target);
+  // The members due for a reordering at their next build (run.reorder).
+  bool reorder_due(int k) const;
   std::vector<int> all_members() const;
 
   std::vector<Member> members_;
@@ -230,9 +275,16 @@ class Ensemble {
   StepTimer* timer_ = nullptr;
   bool one_launch_ = true;
   std::int64_t one_launch_steps_ = 0;
+  int check_every_ = 16;
+  std::int64_t resident_steps_ = 0, resident_checks_ = 0;
+  int resident_overflow_limit_ = 0;
   StepLaunchScratch<Kokkos::HostSpace> step_scratch_;  // of the step in one launch (host backends)
 
   Fields<memory_space> f_;
+  IndexView<memory_space> order_;  // slot -> particle (within its member), particle_order
+  std::vector<int> order_host_;    // its copy on the host
+  Fields<memory_space> reorder_scratch_;  // x, v, a, rho, p of a reordering (allocated at the first)
+  IndexView<memory_space> order_scratch_;
   Kokkos::View<MemberData*, memory_space> table_;
   typename Kokkos::View<MemberData*, memory_space>::HostMirror table_host_;
   IndexView<memory_space> task_storage_, rebuild_storage_, sample_storage_, filter_storage_;

@@ -1,9 +1,11 @@
 #include "run.hpp"
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
 #include <csignal>
+#include <cstdint>
 #include <ctime>
 #include <filesystem>
 #include <iostream>
@@ -745,12 +747,38 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
   std::int64_t done_steps = 0;
   int finished = 0;
   std::vector<int> due;
+  // The members step on together (as many steps each) to the next step at which the host has something to do
+  // for one of them: a sample, a snapshot, a structure sample, a checkpoint by steps, a last step (or a test's
+  // hook). Ensemble::advance gets there without a look from the host where the steps are device-resident;
+  // elsewhere it is step() after step().
+  auto next_stop = [&](int m) {
+    const MemberRun& r = runs[index[m]];
+    const OutputConfig& o = r.summary.config.output;
+    const std::int64_t k = ens.step_count(m), n = r.summary.derived.n_steps;
+    auto next_multiple = [k](std::int64_t every) {
+      return every > 0 ? (k / every + 1) * every : std::numeric_limits<std::int64_t>::max();
+    };
+    std::int64_t stop = std::min({n, next_multiple(o.sample_every), next_multiple(o.snapshot_every),
+                                  next_multiple(r.structure_interval), next_multiple(o.checkpoint_every)});
+    if (index[m] == 0) {
+      for (const std::int64_t hook : {options.inject_nan_at_step, options.raise_sigint_at_step})
+        if (hook > k) stop = std::min(stop, hook);
+    }
+    return std::max(stop, k + 1);
+  };
+  std::vector<std::int64_t> target(static_cast<std::size_t>(K)), before(static_cast<std::size_t>(K));
   while (ens.n_active() > 0) {
-    ens.step();
+    std::int64_t steps = std::numeric_limits<std::int64_t>::max();
+    for (int m = 0; m < K; ++m) {
+      before[m] = ens.step_count(m);
+      if (ens.active(m)) steps = std::min(steps, next_stop(m) - before[m]);
+    }
+    for (int m = 0; m < K; ++m) target[m] = ens.active(m) ? before[m] + steps : before[m];
+    ens.advance(target);
     due.clear();
     for (int m = 0; m < K; ++m) {
       if (!ens.active(m)) continue;
-      ++done_steps;
+      done_steps += ens.step_count(m) - before[m];
       MemberRun& r = runs[index[m]];
       const std::int64_t k = ens.step_count(m), n = r.summary.derived.n_steps;
       if (index[m] == 0 && k == options.inject_nan_at_step) {

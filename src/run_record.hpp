@@ -58,9 +58,13 @@ struct MemberState {
   std::int64_t build_step = 0, builds = 0;    // the stored list's last build, and builds so far
   std::int64_t filter_step = 0, filters = 0;  // the pair list's last filter, and filters so far
   std::int64_t row_blocks = 1;                // row blocks of the lists (MemberData::blocks)
+  std::int64_t reorders = 0;                  // reorderings of the particles so far (run.reorder)
   double dt = 0.0;
   std::vector<double> x, v, a;                // positions, velocities, accelerations of the step
   std::vector<double> x_ref, x_filter;        // positions at the build and at the filter
+  // The particles' order in the engine's memory (run.reorder): order[s] is the particle held in slot s;
+  // empty for the order of the start (slot s holds particle s). The fields above are by particle.
+  std::vector<int> order;
 };
 
 // A stored state; every field is evaluated on exactly these positions and velocities.

@@ -4,6 +4,8 @@
 // run or an ensemble stopped by a signal and continued with --resume ends with the same run file contents
 // (time series, structure, snapshots, results) as the run that was not stopped.
 #include <cmath>
+#include <csignal>
+#include <cstdlib>
 #include <cstdint>
 #include <filesystem>
 #include <memory>
@@ -12,6 +14,8 @@
 #include <vector>
 
 #include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include "backends.hpp"
 #include "checkpoint.hpp"
@@ -28,7 +32,7 @@ class Checkpoint : public ::testing::Test {};
 TYPED_TEST_SUITE(Checkpoint, sph::test::Backends, sph::test::BackendName);
 
 // Two members under strong shear (lists rebuilt and filtered every few steps), from perturbed lattices.
-std::vector<sph::Config> members(const std::string& pair_list) {
+std::vector<sph::Config> members(const std::string& pair_list, const std::string& reorder = "never") {
   std::vector<sph::Config> out;
   const double rate[2] = {5000.0, 2000.0}, eta0[2] = {1.0, 0.1};
   for (int k = 0; k < 2; ++k) {
@@ -37,9 +41,18 @@ std::vector<sph::Config> members(const std::string& pair_list) {
     c.fluid.eta0 = eta0[k];
     c.shear.shear_rate = rate[k];
     c.run.pair_list = pair_list;
+    c.run.reorder = reorder;
     out.push_back(c);
   }
   return out;
+}
+
+template <class Engine>
+bool order_moved(const Engine& e, int k) {
+  const std::vector<int> order = e.particle_order(k);
+  for (int i = 0; i < static_cast<int>(order.size()); ++i)
+    if (order[i] != i) return true;
+  return false;
 }
 
 template <class Engine>
@@ -57,14 +70,20 @@ void start(Engine& ens) {
 // Runs `steps` steps without a stop, and again with a stop after each step in `stops`: a new engine put back
 // into the state taken there. Every field of every member must come out equal, bit for bit.
 template <class Engine>
-void expect_resume_bitwise(const std::string& pair_list, int steps, const std::vector<int>& stops) {
-  const std::vector<sph::Config> configs = members(pair_list);
+void expect_resume_bitwise(const std::string& pair_list, int steps, const std::vector<int>& stops,
+                           const std::string& reorder = "never") {
+  const std::vector<sph::Config> configs = members(pair_list, reorder);
   Engine whole(configs);
   start(whole);
   for (int s = 0; s < steps; ++s) whole.step();
   for (int k = 0; k < 2; ++k) {
     ASSERT_GT(whole.list_builds(k), 3) << "the case must rebuild its lists";
     ASSERT_GT(whole.pair_list_filters(k), whole.list_builds(k)) << "and filter them between the builds";
+    // With run.reorder = "cells" the particles must have moved in memory (at the 10th build and after).
+    if (whole.reorders(k)) {
+      ASSERT_GT(whole.list_builds(k), 2 * sph::kReorderBuilds) << "the case must reorder twice";
+      EXPECT_TRUE(order_moved(whole, k));
+    }
   }
 
   auto engine = std::make_unique<Engine>(configs);
@@ -112,11 +131,23 @@ TYPED_TEST(Checkpoint, ResumedMembersContinueBitwiseHalfList) {
 TYPED_TEST(Checkpoint, ResumedMembersContinueBitwiseFullList) {
   expect_resume_bitwise<sph::Ensemble<TypeParam>>("full", 300, stop_steps());
 }
+// Particles reordered by cells (run.reorder): the state carries their order in memory.
+// 1000 steps: about 23 builds, so two reorderings (at the 10th and 20th build), with stops between them.
+std::vector<int> long_stop_steps() {
+  std::vector<int> out = stop_steps();
+  for (int s : {333, 420, 505, 611, 707, 802, 919}) out.push_back(s);
+  return out;
+}
+TYPED_TEST(Checkpoint, ResumedMembersContinueBitwiseReordered) {
+  expect_resume_bitwise<sph::Ensemble<TypeParam>>("half", 1000, long_stop_steps(), "cells");
+}
 
 #ifdef SPHSHEAR_HAS_DEVICE_EMULATION
 // The device paths (full lists, the devices' layout: src/device_emulation.hpp), on the host.
 TEST(CheckpointDevicePaths, ResumedMembersContinueBitwise) {
-  expect_resume_bitwise<sph::Ensemble<Kokkos::Serial, sph::EmulatedDeviceSpace>>("auto", 300, stop_steps());
+  // run.reorder = "auto" reorders on a device: the order in memory carries over too.
+  expect_resume_bitwise<sph::Ensemble<Kokkos::Serial, sph::EmulatedDeviceSpace>>("auto", 1000, long_stop_steps(),
+                                                                                  "auto");
 }
 #endif
 
@@ -336,3 +367,69 @@ TEST(RunResume, ResumeRefusesAnotherInputAndStartsWithoutAFile) {
 }
 
 }  // namespace
+
+namespace {
+
+sph::CheckpointRecord record_of_step(std::int64_t step) {
+  sph::CheckpointRecord c;
+  c.input_toml = "# a run";
+  c.run_created_utc = "2026-01-01T00:00:00Z";
+  c.code_version = "test";
+  c.execution_space = "Serial";
+  c.written_utc = "now";
+  c.state.step = c.state.build_step = c.state.filter_step = step;
+  c.state.dt = 1e-6;
+  for (std::vector<double>* v : {&c.state.x, &c.state.v, &c.state.a, &c.state.x_ref, &c.state.x_filter})
+    v->assign(3 * 8, 0.5 * static_cast<double>(step));
+  return c;
+}
+
+std::vector<std::int64_t> steps_on_disk(const std::string& run) {
+  std::vector<std::int64_t> out;
+  for (const sph::CheckpointRecord& c : sph::read_checkpoints(run, 8)) out.push_back(c.state.step);
+  return out;
+}
+
+}  // namespace
+
+// A process killed after writing its `.new` whole but before the renames leaves the newest checkpoint there;
+// the next write puts it in place before it writes its own, so a kill during that write cannot lose it (the
+// two generations then hold it and the one before).
+TEST(CheckpointFiles, AWholeNewFileLeftByAKillIsKeptByTheNextWrite) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / "sphshear-tests" / "checkpoint-new";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string run = (dir / "r.h5").string(), other = (dir / "o.h5").string();
+  sph::write_checkpoint(run, record_of_step(10));
+  sph::write_checkpoint(run, record_of_step(20));
+  // Step 30 written whole as .new, never renamed (a kill between the fsync and the renames).
+  sph::write_checkpoint(other, record_of_step(30));
+  fs::copy_file(other + ".checkpoint", run + ".checkpoint.new");
+  ASSERT_EQ(steps_on_disk(run), (std::vector<std::int64_t>{30, 20, 10}));
+  // The next write is killed halfway, in a process of its own (the helper below, whose first write it is):
+  // step 30 must survive it.
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    setenv("SPHSHEAR_TEST_KILL_IN_CHECKPOINT", "1", 1);
+    setenv("SPHSHEAR_TEST_CHECKPOINT_RUN", run.c_str(), 1);
+    execl("/proc/self/exe", "sphshear_tests", "--gtest_filter=CheckpointFiles.WriteStep40Helper", nullptr);
+    _exit(127);
+  }
+  int status = 0;
+  ASSERT_EQ(waitpid(pid, &status, 0), pid);
+  ASSERT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL) << "the write was to be killed halfway";
+  EXPECT_EQ(steps_on_disk(run), (std::vector<std::int64_t>{30, 20}));
+  // A write that completes keeps 40 and 30.
+  sph::write_checkpoint(run, record_of_step(40));
+  EXPECT_EQ(steps_on_disk(run), (std::vector<std::int64_t>{40, 30}));
+}
+
+// The helper of the test above: with SPHSHEAR_TEST_CHECKPOINT_RUN set, writes the checkpoint of step 40 of that
+// run (and, with SPHSHEAR_TEST_KILL_IN_CHECKPOINT = 1, dies in it); otherwise it does nothing.
+TEST(CheckpointFiles, WriteStep40Helper) {
+  const char* run = std::getenv("SPHSHEAR_TEST_CHECKPOINT_RUN");
+  if (!run) return;
+  sph::write_checkpoint(run, record_of_step(40));
+}

@@ -49,6 +49,7 @@ std::vector<sph::Config> members(int count, const std::string& pair_list) {
     c.fluid.eta0 = eta0[k];
     c.shear.shear_rate = rate[k];
     c.run.pair_list = pair_list;
+    c.run.reorder = "never";  // the same particle order on both sides (reordering: tests/test_reorder.cpp)
     out.push_back(c);
   }
   return out;

@@ -126,7 +126,7 @@ TEST(SweepRanks, TwoMpiRanksGiveTheResultsOfOneProcessBitForBit) {
   ASSERT_EQ(a.status, 0) << a.out;
   // As root, Open MPI wants to be told; --bind-to none leaves each rank's child free to use the cores.
   const std::string mpirun = std::string(SPHSHEAR_TEST_MPIEXEC) + (geteuid() == 0 ? " --allow-run-as-root" : "") +
-                             " --oversubscribe --bind-to none --mca btl self,vader -np 2 ";
+                             " --oversubscribe --bind-to none --mca btl self,vader --mca btl_vader_single_copy_mechanism none -np 2 ";
   const Output b = shell(mpirun + "'" + kExe + "' sweep '" + two + "' --threads-per-run 1 --progress none 2>&1");
   ASSERT_EQ(b.status, 0) << b.out;
   EXPECT_NE(b.out.find("7 pending runs over 2 ranks"), std::string::npos) << b.out;
