@@ -554,7 +554,7 @@ void rebuild_resident(const ExecutionSpace& exec, const Batch<MemorySpace>& batc
         const MemberData md = members(k);
         if (!md.rebuild) return;
         const int count = detail::neighbor_row<Box>(cl, md, k, g, n, half, capacity, x, x_ref, counts, neighbors);
-        if (count > limit) Kokkos::atomic_max(&members(k).phase, kPhaseOverflow);  // kPhaseInStep < kPhaseOverflow
+        if (count > limit) Kokkos::atomic_fetch_max(&members(k).phase, kPhaseOverflow);  // kPhaseInStep < kPhaseOverflow
       });
 }
 

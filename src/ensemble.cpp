@@ -265,30 +265,33 @@ std::vector<int> Ensemble<E, M>::all_members() const {
 // The per-member constants at each member's current step. Host backends write the table in place (the mirror
 // is the View itself); GPU backends copy K small records.
 template <class E, class M>
+MemberData Ensemble<E, M>::record_of(int k) const {
+  const Member& m = members_[k];
+  MemberData d;
+  d.params = m.params;
+  d.L = m.derived.L;
+  d.offset = offset(k);
+  d.jump = m.rate * m.derived.L;
+  d.shear_rate = m.rate;
+  d.dt = m.dt;
+  d.list_cutoff = m.list_cutoff;
+  d.strain_since_build = m.rate * m.dt * static_cast<double>(m.step - m.build_step);
+  d.pair_range = m.pair_range;
+  d.strain_since_filter = m.rate * m.dt * static_cast<double>(m.step - m.filter_step);
+  d.blocks = m.blocks;
+  d.step = m.step;
+  d.build_step = m.build_step;
+  d.filter_step = m.filter_step;
+  d.builds = m.builds;
+  d.filters = m.filters;
+  d.target = m.step;
+  d.phase = kPhaseInStep;
+  return d;
+}
+
+template <class E, class M>
 void Ensemble<E, M>::write_member_table() {
-  for (int k = 0; k < size(); ++k) {
-    const Member& m = members_[k];
-    MemberData d;
-    d.params = m.params;
-    d.L = m.derived.L;
-    d.offset = offset(k);
-    d.jump = m.rate * m.derived.L;
-    d.shear_rate = m.rate;
-    d.dt = m.dt;
-    d.list_cutoff = m.list_cutoff;
-    d.strain_since_build = m.rate * m.dt * static_cast<double>(m.step - m.build_step);
-    d.pair_range = m.pair_range;
-    d.strain_since_filter = m.rate * m.dt * static_cast<double>(m.step - m.filter_step);
-    d.blocks = m.blocks;
-    d.step = m.step;
-    d.build_step = m.build_step;
-    d.filter_step = m.filter_step;
-    d.builds = m.builds;
-    d.filters = m.filters;
-    d.target = m.step;
-    d.phase = kPhaseInStep;
-    table_host_(k) = d;
-  }
+  for (int k = 0; k < size(); ++k) table_host_(k) = record_of(k);
   Kokkos::deep_copy(exec_, table_, table_host_);
 }
 
@@ -587,26 +590,8 @@ void Ensemble<E, M>::advance(const std::vector<std::int64_t>& target) {
 template <class E, class M>
 void Ensemble<E, M>::write_resident_table(const std::vector<std::int64_t>& target) {
   for (int k = 0; k < size(); ++k) {
-    const Member& m = members_[k];
-    MemberData d;
-    d.params = m.params;
-    d.L = m.derived.L;
-    d.offset = offset(k);
-    d.jump = m.rate * m.derived.L;
-    d.shear_rate = m.rate;
-    d.dt = m.dt;
-    d.list_cutoff = m.list_cutoff;
-    d.strain_since_build = m.rate * m.dt * static_cast<double>(m.step - m.build_step);
-    d.pair_range = m.pair_range;
-    d.strain_since_filter = m.rate * m.dt * static_cast<double>(m.step - m.filter_step);
-    d.blocks = m.blocks;
-    d.step = m.step;
-    d.build_step = m.build_step;
-    d.filter_step = m.filter_step;
-    d.builds = m.builds;
-    d.filters = m.filters;
-    d.target = m.active ? std::max(m.step, target[k]) : m.step;
-    d.phase = kPhaseInStep;
+    MemberData d = record_of(k);
+    if (members_[k].active) d.target = std::max(members_[k].step, target[k]);
     table_host_(k) = d;
   }
   Kokkos::deep_copy(exec_, table_, table_host_);

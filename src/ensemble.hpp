@@ -234,6 +234,8 @@ class Ensemble {
   template <class F>
   void with_box(F&& f) const;
   void write_member_table();
+  // Member k's record at its current step (the host-driven form: target = step, kPhaseInStep).
+  MemberData record_of(int k) const;
   Batch<memory_space> batch_of(const std::vector<int>& members, IndexView<memory_space>& storage);
   void count_blocks(Batch<memory_space>& b, const std::vector<int>& members) const;
   // The members whose pair lists are due, after rebuilding the stored lists that are (from the

@@ -2,7 +2,8 @@
 // as the host-driven step() in a loop, for full and half lists and members that differ in every parameter;
 // the host's completion of a step whose stored list overflowed; and, through Kokkos' tool callbacks
 // (src/kernel_events.hpp), the launches, copies and fences of a step: 9 launches with full lists and 11 with
-// half lists, no copy and no fence between the host's looks, which cost one copy each.
+// half lists, no copy and no fence between the host's looks, which cost one copy and one fence each (fences
+// counted on Kokkos 4; Kokkos 3.4 reports none of an instance).
 #include <algorithm>
 #include <cstdint>
 #include <cstdio>
@@ -132,8 +133,14 @@ TEST(ResidentSteps, StepsMakeNineOrElevenLaunchesAndNoCopyOrFence) {
     // (the records back), the records out again in the host's form at the end (one copy). Nothing per step.
     EXPECT_EQ(short_run.copies, 3 + 1);
     EXPECT_EQ(long_run.copies, 3 + 4);
+#if KOKKOS_VERSION >= 40000
     EXPECT_EQ(short_run.fences, 1 + 1);
     EXPECT_EQ(long_run.fences, 1 + 4);
+#else
+    // Kokkos 3.4 reports no event for a fence of an execution space instance (exec.fence()), the only fences
+    // these steps make; the Kokkos 4 builds count them.
+    EXPECT_EQ(long_run.fences, 0);
+#endif
     std::printf("[resident] %s lists: %lld launches, %lld copies, %lld fences for 50 steps (1 look); %lld, %lld, "
                 "%lld for 200 (4 looks)\n",
                 pair_list.c_str(), static_cast<long long>(short_run.launches),
