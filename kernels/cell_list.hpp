@@ -79,6 +79,22 @@ KOKKOS_INLINE_FUNCTION int particle_cell(const View& x, const int g, const doubl
 // batches keep the parallel launches.
 inline constexpr int kHostSerialBinning = 4096;
 
+namespace detail {
+// Entries [first, last) of a cell list's particles sorted by particle index (insertion sort: a cell holds a few).
+template <class ParticlesView>
+KOKKOS_INLINE_FUNCTION void sort_cell(const ParticlesView& particles, const int first, const int last) {
+  for (int p = first + 1; p < last; ++p) {
+    const int v = particles(p);
+    int m = p - 1;
+    while (m >= first && particles(m) > v) {
+      particles(m + 1) = particles(m);
+      --m;
+    }
+    particles(m + 1) = v;
+  }
+}
+}  // namespace detail
+
 // Bins the particles of the batch's members (grid.nc cells per side); members outside the batch get empty
 // cells.
 template <class ExecutionSpace, class MemorySpace>
@@ -160,16 +176,7 @@ void build_cell_list(const ExecutionSpace& exec, const Batch<MemorySpace>& batch
   // The atomic fill leaves each cell in scheduling order: sort each (short) cell by particle index.
   Kokkos::parallel_for(
       "sph::bin_sort", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, all_cells), KOKKOS_LAMBDA(const int c) {
-        const int first = start(c), last = start(c + 1);
-        for (int p = first + 1; p < last; ++p) {
-          const int v = particles(p);
-          int m = p - 1;
-          while (m >= first && particles(m) > v) {
-            particles(m + 1) = particles(m);
-            --m;
-          }
-          particles(m + 1) = v;
-        }
+        detail::sort_cell(particles, start(c), start(c + 1));
       });
 }
 
@@ -532,16 +539,7 @@ void rebuild_resident(const ExecutionSpace& exec, const Batch<MemorySpace>& batc
   Kokkos::parallel_for(
       "sph::bin_sort", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, all_cells), KOKKOS_LAMBDA(const int c) {
         if (!members(c / ncells).rebuild) return;
-        const int first = start(c), last = start(c + 1);
-        for (int p = first + 1; p < last; ++p) {
-          const int v = particles(p);
-          int m = p - 1;
-          while (m >= first && particles(m) > v) {
-            particles(m + 1) = particles(m);
-            --m;
-          }
-          particles(m + 1) = v;
-        }
+        detail::sort_cell(particles, start(c), start(c + 1));
       });
   const auto counts = list.counts;
   const auto neighbors = list.neighbors;

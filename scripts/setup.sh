@@ -40,6 +40,17 @@ libopenmpi-dev openmpi-bin"
 
 say() { printf '[setup] %s\n' "$*" >&2; }
 die() { printf '[setup] error: %s\n' "$*" >&2; exit 1; }
+# install_project NAME SOURCE BUILD CXX [CMAKE ARGS...]: configures, builds and installs one CMake project
+# into $kroot with Ninja and $jobs jobs; on failure the last lines of its log and an error.
+install_project() {
+  local name=$1 src=$2 build=$3 cxx=$4
+  shift 4
+  cmake -S "$src" -B "$build" -G Ninja -DCMAKE_INSTALL_PREFIX="$kroot" -DCMAKE_CXX_COMPILER="$cxx" "$@" \
+    >"$build.configure.log" 2>&1 || { tail -n 40 "$build.configure.log" >&2; die "$name configure failed"; }
+  cmake --build "$build" -j "$jobs" >"$build.build.log" 2>&1 \
+    || { tail -n 40 "$build.build.log" >&2; die "$name build failed"; }
+  cmake --install "$build" >/dev/null
+}
 
 prefix="${SPHSHEAR_DEPS:-}"
 use_apt=1
@@ -239,21 +250,11 @@ PYEOF
   rm -rf "$kroot"
   say "configuring and building Kokkos core ($kopts)"
   # shellcheck disable=SC2086
-  cmake -S "$work/kokkos" -B "$work/build-kokkos" -G Ninja -DCMAKE_INSTALL_PREFIX="$kroot" \
-    -DCMAKE_CXX_COMPILER="$cxx" $kopts >"$work/kokkos-configure.log" 2>&1 \
-    || { tail -n 40 "$work/kokkos-configure.log" >&2; die "Kokkos configure failed"; }
-  cmake --build "$work/build-kokkos" -j "$jobs" >"$work/kokkos-build.log" 2>&1 \
-    || { tail -n 40 "$work/kokkos-build.log" >&2; die "Kokkos build failed"; }
-  cmake --install "$work/build-kokkos" >/dev/null
+  install_project Kokkos "$work/kokkos" "$work/build-kokkos" "$cxx" $kopts
   [ "$backend" = cuda ] && cxx="$kroot/bin/nvcc_wrapper"
   say "configuring and building Kokkos Kernels $kkver (no explicit instantiation)"
   # shellcheck disable=SC2086
-  cmake -S "$kksrc" -B "$work/build-kk" -G Ninja -DCMAKE_INSTALL_PREFIX="$kroot" \
-    -DCMAKE_CXX_COMPILER="$cxx" -DKokkos_ROOT="$kroot" $KK_OPTIONS >"$work/kk-configure.log" 2>&1 \
-    || { tail -n 40 "$work/kk-configure.log" >&2; die "Kokkos Kernels configure failed"; }
-  cmake --build "$work/build-kk" -j "$jobs" >"$work/kk-build.log" 2>&1 \
-    || { tail -n 40 "$work/kk-build.log" >&2; die "Kokkos Kernels build failed"; }
-  cmake --install "$work/build-kk" >/dev/null
+  install_project "Kokkos Kernels" "$kksrc" "$work/build-kk" "$cxx" -DKokkos_ROOT="$kroot" $KK_OPTIONS
   printf '%s' "$stamp_text" > "$kroot/.sphshear-stamp"
   say "done: $kroot"
   echo "$kroot"
@@ -387,21 +388,11 @@ fi
 rm -rf "$kroot"
 say "configuring and building Kokkos core"
 # shellcheck disable=SC2086
-cmake -S "$top/packages/kokkos" -B "$work/build-kokkos" -G Ninja -DCMAKE_INSTALL_PREFIX="$kroot" \
-  -DCMAKE_CXX_COMPILER="$kokkos_cxx" $KOKKOS_OPTIONS >"$work/kokkos-configure.log" 2>&1 \
-  || { tail -n 40 "$work/kokkos-configure.log" >&2; die "Kokkos configure failed"; }
-cmake --build "$work/build-kokkos" -j "$jobs" >"$work/kokkos-build.log" 2>&1 \
-  || { tail -n 40 "$work/kokkos-build.log" >&2; die "Kokkos build failed"; }
-cmake --install "$work/build-kokkos" >/dev/null
+install_project Kokkos "$top/packages/kokkos" "$work/build-kokkos" "$kokkos_cxx" $KOKKOS_OPTIONS
 if [ "$variant" = cuda-compile ]; then kk_cxx="$kroot/bin/nvcc_wrapper"; fi
 say "configuring and building Kokkos Kernels (no explicit instantiation)"
 # shellcheck disable=SC2086
-cmake -S "$top/packages/kokkos-kernels" -B "$work/build-kk" -G Ninja -DCMAKE_INSTALL_PREFIX="$kroot" \
-  -DCMAKE_CXX_COMPILER="$kk_cxx" -DKokkos_ROOT="$kroot" $KK_OPTIONS >"$work/kk-configure.log" 2>&1 \
-  || { tail -n 40 "$work/kk-configure.log" >&2; die "Kokkos Kernels configure failed"; }
-cmake --build "$work/build-kk" -j "$jobs" >"$work/kk-build.log" 2>&1 \
-  || { tail -n 40 "$work/kk-build.log" >&2; die "Kokkos Kernels build failed"; }
-cmake --install "$work/build-kk" >/dev/null
+install_project "Kokkos Kernels" "$top/packages/kokkos-kernels" "$work/build-kk" "$kk_cxx" -DKokkos_ROOT="$kroot" $KK_OPTIONS
 printf '%s' "$stamp_text" > "$kroot/.sphshear-stamp"
 say "done: $kroot"
 echo "$kroot"
