@@ -80,6 +80,17 @@ KOKKOS_INLINE_FUNCTION int particle_cell(const View& x, const int g, const doubl
 inline constexpr int kHostSerialBinning = 4096;
 
 namespace detail {
+// start(c) = the counts fill(0 .. c-1) summed, for c = 0 .. all_cells (one scan launch).
+template <class ExecutionSpace, class FillView, class StartView>
+void cell_offsets(const ExecutionSpace& exec, const FillView& fill, const StartView& start, const int all_cells) {
+  Kokkos::parallel_scan(
+      "sph::bin_offsets", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, all_cells + 1),
+      KOKKOS_LAMBDA(const int c, int& running, const bool final) {
+        const int count = c < all_cells ? fill(c) : 0;
+        if (final) start(c) = running;
+        running += count;
+      });
+}
 // Entries [first, last) of a cell list's particles sorted by particle index (insertion sort: a cell holds a few).
 template <class ParticlesView>
 KOKKOS_INLINE_FUNCTION void sort_cell(const ParticlesView& particles, const int first, const int last) {
@@ -159,13 +170,7 @@ void build_cell_list(const ExecutionSpace& exec, const Batch<MemorySpace>& batch
         cell_of(g) = c;
         Kokkos::atomic_add(&fill(k * ncells + c), 1);
       });
-  Kokkos::parallel_scan(
-      "sph::bin_offsets", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, all_cells + 1),
-      KOKKOS_LAMBDA(const int c, int& running, const bool final) {
-        const int count = c < all_cells ? fill(c) : 0;
-        if (final) start(c) = running;
-        running += count;
-      });
+  detail::cell_offsets(exec, fill, start, all_cells);
   Kokkos::deep_copy(exec, fill, 0);
   Kokkos::parallel_for(
       "sph::bin_fill", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
@@ -522,13 +527,7 @@ void rebuild_resident(const ExecutionSpace& exec, const Batch<MemorySpace>& batc
         cell_of(g) = c;
         Kokkos::atomic_add(&fill(k * ncells + c), 1);
       });
-  Kokkos::parallel_scan(
-      "sph::bin_offsets", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, all_cells + 1),
-      KOKKOS_LAMBDA(const int c, int& running, const bool final) {
-        const int count = c < all_cells ? fill(c) : 0;
-        if (final) start(c) = running;
-        running += count;
-      });
+  detail::cell_offsets(exec, fill, start, all_cells);
   Kokkos::parallel_for(
       "sph::bin_fill", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
         const int k = b.member(t), g = b.particle(t);
