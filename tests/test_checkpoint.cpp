@@ -414,12 +414,18 @@ TEST(CheckpointFiles, AWholeNewFileLeftByAKillIsKeptByTheNextWrite) {
   if (pid == 0) {
     setenv("SPHSHEAR_TEST_KILL_IN_CHECKPOINT", "1", 1);
     setenv("SPHSHEAR_TEST_CHECKPOINT_RUN", run.c_str(), 1);
+    // The helper runs alone, whatever shard of the suite this process is.
+    unsetenv("GTEST_TOTAL_SHARDS");
+    unsetenv("GTEST_SHARD_INDEX");
+    unsetenv("GTEST_SHARD_STATUS_FILE");
     execl("/proc/self/exe", "sphshear_tests", "--gtest_filter=CheckpointFiles.WriteStep40Helper", nullptr);
     _exit(127);
   }
   int status = 0;
   ASSERT_EQ(waitpid(pid, &status, 0), pid);
-  ASSERT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL) << "the write was to be killed halfway";
+  ASSERT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL)
+      << "the write was to be killed halfway; the helper "
+      << (WIFEXITED(status) ? "exited with " + std::to_string(WEXITSTATUS(status)) : std::string("died otherwise"));
   EXPECT_EQ(steps_on_disk(run), (std::vector<std::int64_t>{30, 20}));
   // A write that completes keeps 40 and 30.
   sph::write_checkpoint(run, record_of_step(40));
