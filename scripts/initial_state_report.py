@@ -12,10 +12,10 @@ import math
 import os
 import subprocess
 
-import h5py
 import numpy as np
 
 import initial_state_study as study
+import sphshear_io
 
 DRIFT_LIMIT = 4.0      # kDriftLimit (src/run_record.hpp)
 LAYERED_ORDER = 0.5    # kLayeredOrder (src/run_record.hpp)
@@ -100,34 +100,28 @@ QUANTITIES = ["S_diss", "S_pot", "S_kin", "P_tot"]
 class Run:
     def __init__(self, path, exe):
         self.path = path
-        with h5py.File(path, "r") as f:
-            need_structure = "structure" not in f
+        with sphshear_io.RunFile(path) as f:
+            need_structure = f.structure() is None
         if need_structure:
             subprocess.run([exe, "structure", path, "--write", "--kokkos-threads=1"], check=True,
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                            env=dict(os.environ, OMP_PROC_BIND="false"))
-        with h5py.File(path, "r") as f:
-            d = f["dimensionless"].attrs
-            sigma_shear, sigma_stiff = float(d["Sigma_shear"]), float(d["Sigma_stiff"])
+        with sphshear_io.RunFile(path) as f:
+            d = f.dimensionless
             self.Re, self.Ma = float(d["Re"]), float(d["Ma"])
-            ts = f["timeseries"]
-            self.strain = ts["strain"][:]
-            kin, pot, diss = ts["stress_kinetic"][:], ts["stress_potential"][:], ts["stress_dissipative"][:]
-            self.series = {
-                "S_kin": -kin[:, 0, 2] / sigma_shear,
-                "S_pot": -pot[:, 0, 2] / sigma_shear,
-                "S_diss": -diss[:, 0, 2] / sigma_shear,
-                "P_tot": np.trace(kin + pot + diss, axis1=1, axis2=2) / 3.0 / sigma_stiff,
-            }
-            st = f["structure"]
-            self.s_strain = st["strain"][:]
-            self.layer = st["layer_order"][:]
-            self.Q6 = st["Q6_global"][:]
-            self.g_r = st["g_r"][:]
-            self.r_max = float(st.attrs["r_max"])
-            self.s = float(f["parameters"].attrs["s"])
-            self.total = float(f["parameters"].attrs["total_strain"])
-            self.packing = {k: f["packing"].attrs[k] for k in f["packing"].attrs}
+            # S_kind / Sigma_shear (S = -sigma_xz) and P_tot / Sigma_stiff per sample
+            series = f.stress_series(normalised=True)
+            self.strain = series["strain"]
+            self.series = {q: series[q] for q in QUANTITIES}
+            st = f.structure()
+            self.s_strain = st["strain"]
+            self.layer = st["layer_order"]
+            self.Q6 = st["Q6_global"]
+            self.g_r = st["g_r"]
+            self.r_max = float(st["r_max"])
+            self.s = float(f.parameters["s"])
+            self.total = float(f.parameters["total_strain"])
+            self.packing = f.packing
             self.reached = float(self.strain[-1]) if len(self.strain) else 0.0
 
     def window(self, lo, hi):
@@ -202,9 +196,8 @@ def load(args):
             if not os.path.exists(path):
                 continue
             try:
-                with h5py.File(path, "r") as f:
-                    status = f.attrs["status"]
-                    status = status.decode() if isinstance(status, bytes) else str(status)
+                with sphshear_io.RunFile(path) as f:
+                    status = f.status
             except OSError:  # locked: a run still writing it
                 continue
             # Complete runs, and runs stopped by a signal: those hold every sample up to where they were

@@ -102,12 +102,10 @@ def complete(exe, path, toml_text):
     if r.returncode != 0:
         return False
     try:
-        import h5py
-        with h5py.File(path, "r") as f:
-            status = f.attrs["status"]
-            status = status.decode() if isinstance(status, bytes) else str(status)
-            stored = f.attrs["input_toml"]
-            stored = stored.decode() if isinstance(stored, bytes) else str(stored)
+        import sphshear_io
+        with sphshear_io.RunFile(path) as f:
+            status = f.status
+            stored = str(f.attrs["input_toml"])
         if status != "complete":
             return False
         r = subprocess.run([exe, "run", "--print-config", os.path.splitext(path)[0] + ".toml"],

@@ -30,9 +30,11 @@ import sys
 import matplotlib
 
 matplotlib.use("Agg")
-import h5py  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import sphshear_io  # noqa: E402  (scripts/sphshear_io.py)
 
 POINT_DATASETS = ["Re", "Ma", "rho_dev", "P_norm", "diss_dev", "kin", "Re_over_I", "pot_ratio", "J", "x19"]
 WITH_STDERR = ["rho_dev", "P_norm", "diss_dev", "kin", "Re_over_I", "pot_ratio", "J"]
@@ -74,17 +76,21 @@ class Summary:
 
 
 def read_analysis(path):
-    """Returns (points: dict name -> float array, fits: dict group -> dict attrs, n)."""
-    with h5py.File(path, "r") as f:
-        if "points" not in f:
+    """Returns (points: dict name -> float array, fits: dict group -> dict attrs, attrs, n)."""
+    try:
+        f = sphshear_io.AnalysisFile(path)
+    except sphshear_io.SchemaError as e:
+        raise SystemExit(str(e))
+    with f:
+        if "points" not in f.h5:
             raise SystemExit(f"{path}: no /points group (is this an analysis file of `sphshear analyze`?)")
-        g = f["points"]
-        lengths = {k: g[k].shape[0] for k in g if isinstance(g[k], h5py.Dataset)}
+        raw = f.points()
+        lengths = {k: v.shape[0] for k, v in raw.items()}
         n = max(lengths.values()) if lengths else 0
         points, missing = {}, []
         for name in POINT_DATASETS + [w + "_stderr" for w in WITH_STDERR] + ["class_id"]:
-            if name in g:
-                v = np.asarray(g[name][()], dtype=np.float64).reshape(-1)
+            if name in raw:
+                v = np.asarray(raw[name], dtype=np.float64).reshape(-1)
                 if v.shape[0] != n:
                     raise SystemExit(f"{path}: /points/{name} has {v.shape[0]} rows, others {n}")
                 points[name] = v
@@ -92,29 +98,16 @@ def read_analysis(path):
                 missing.append(name)
                 points[name] = np.full(n, np.nan)
         seeds = None
-        if "seed_points" in f and "class_id" in f["seed_points"]:
-            sg = f["seed_points"]
-            seeds = {name: np.asarray(sg[name][()], dtype=np.float64).reshape(-1)
-                     for name in POINT_DATASETS if name in sg}
+        sp = f.seed_points()
+        if sp is not None and "class_id" in sp:
+            seeds = {name: np.asarray(sp[name], dtype=np.float64).reshape(-1)
+                     for name in POINT_DATASETS if name in sp}
         points["__seeds"] = seeds
-        fits = {}
-        if "fits" in f:
-            for k, grp in f["fits"].items():
-                fits[k] = {a: _scalar(v) for a, v in grp.attrs.items()}
-        attrs = {a: _scalar(v) for a, v in f.attrs.items()}
+        fits = f.fits()
+        attrs = f.attrs
     if missing:
         print(f"warning: {path}: /points lacks {', '.join(missing)} (treated as NaN)", file=sys.stderr)
     return points, fits, attrs, n
-
-
-def _scalar(v):
-    if isinstance(v, bytes):
-        return v.decode()
-    if isinstance(v, np.ndarray) and v.size == 1:
-        v = v.reshape(())[()]
-    if isinstance(v, np.generic):
-        return v.item()
-    return v
 
 
 def fnum(v, digits=3):

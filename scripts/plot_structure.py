@@ -12,8 +12,10 @@ import argparse
 import os
 import sys
 
-import h5py
 import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import sphshear_io  # noqa: E402  (scripts/sphshear_io.py)
 
 
 def main():
@@ -24,20 +26,22 @@ def main():
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    with h5py.File(args.run, "r") as f:
-        if "structure" not in f:
+    try:
+        f = sphshear_io.RunFile(args.run)
+    except (sphshear_io.SchemaError, OSError) as e:
+        sys.exit(f"plot_structure: {e}")
+    with f:
+        st = f.structure()
+        if st is None:
             sys.exit(f"plot_structure: {args.run} has no /structure; add one with "
                      f"`sphshear structure {args.run} --write`")
-        st = f["structure"]
-        strain, layer, q6 = st["strain"][:], st["layer_order"][:], st["Q6_global"][:]
-        g_r, r_max = st["g_r"][:], float(st.attrs["r_max"])
-        s = float(f["parameters"].attrs["s"])
-        pre = float(f["parameters"].attrs.get("pre_strain", 0.0))
-        total = float(f["parameters"].attrs["total_strain"])
+        strain, layer, q6 = st["strain"], st["layer_order"], st["Q6_global"]
+        g_r, r_max = st["g_r"], float(st["r_max"])
+        s = float(f.parameters["s"])
+        pre, total = f.pre_strain, f.total_strain
         arrangement = ""
-        if "results" in f and "arrangement" in f["results"].attrs:
-            a = f["results"].attrs["arrangement"]
-            arrangement = a.decode() if isinstance(a, bytes) else str(a)
+        if f.results is not None and "arrangement" in f.results:
+            arrangement = str(f.results["arrangement"])
     start = pre + 0.5 * total
     fig, (a, b) = plt.subplots(1, 2, figsize=(9.5, 3.6))
     a.axvspan(start, pre + total, color="grey", alpha=0.15, lw=0, label="averaging window")

@@ -15,19 +15,15 @@ import math
 import os
 import sys
 
-import h5py
 import numpy as np
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import sphshear_io  # noqa: E402  (scripts/sphshear_io.py)
 
-def attr(obj, name, default=float("nan")):
-    if name not in obj.attrs:
-        return default
-    v = obj.attrs[name]
-    if isinstance(v, bytes):
-        return v.decode()
-    if hasattr(v, "item"):
-        return v.item()
-    return v
+
+def attr(d, name, default=float("nan")):
+    """An attribute from a dict of attributes (sphshear_io), or the default."""
+    return d.get(name, default)
 
 
 def text(obj, name, default=""):
@@ -58,13 +54,13 @@ def resting_pressures(sweep_path):
     values = []
     for path in sorted(glob.glob(os.path.join(os.path.dirname(os.path.abspath(sweep_path)), "runs", "*.h5"))):
         try:
-            with h5py.File(path, "r") as f:
-                if text(f, "status") != "complete":
+            with sphshear_io.RunFile(path) as f:
+                if f.status != "complete":
                     continue
-                p = f["parameters"]
-                values.append(float(f["packing"].attrs["resting_pressure"]) /
-                              (float(p.attrs["eos_exponent"]) * float(p.attrs["B"])))
-        except (OSError, KeyError):
+                p = f.parameters
+                values.append(float(f.packing["resting_pressure"]) /
+                              (float(p["eos_exponent"]) * float(p["B"])))
+        except (OSError, KeyError, ValueError):  # not readable, or not a run file (SchemaError)
             continue
     return values
 
@@ -93,16 +89,20 @@ def main():
     for path in (args.analysis, args.sweep):
         if not os.path.exists(path):
             sys.exit(f"reproduction_report: {path} does not exist")
-    a = h5py.File(args.analysis, "r")
-    s = h5py.File(args.sweep, "r")
-    if text(a, "schema") != "sphshear-analysis/1":
+    try:
+        a = sphshear_io.AnalysisFile(args.analysis)
+    except sphshear_io.SchemaError:
         sys.exit(f"reproduction_report: {args.analysis} is not an analysis file of `sphshear analyze`")
+    try:
+        s = sphshear_io.SweepFile(args.sweep)
+    except sphshear_io.SchemaError as e:
+        sys.exit(f"reproduction_report: {e}")
 
-    pts = {k: np.asarray(a["points"][k]) for k in a["points"].keys()}
-    fits = a["fits"]
+    pts = a.points()
+    fits = a.fits()
     n = len(pts["Re"])
-    tier = text(s, "tier", "?")
-    classes_total = len(s["classes"]["Re"]) if "classes" in s and "Re" in s["classes"] else float("nan")
+    tier = text(s.attrs, "tier", "?")
+    classes_total = s.n_classes
 
     out = []
     w = out.append
@@ -116,7 +116,7 @@ def main():
       + (f" ({args.machine})" if args.machine else "") + f", from the `{tier}` tier of `inputs/paper-table1.toml`: "
       f"{n} of {classes_total} classes of equal (Re, Ma) (docs/sweep.md). Wall time of the sweep in this command: "
       f"{duration(args.wall)} (runs kept from an earlier start are not counted).")
-    w(f"Sweep: {text(a, 'source')}.")
+    w(f"Sweep: {text(a.attrs, 'source')}.")
     w("")
     if args.note:
         w(args.note)
@@ -151,7 +151,7 @@ def main():
 
     # ---- Fits ----
     def group(name):
-        return fits[name] if name in fits else None
+        return fits.get(name)
 
     def param(g, name):
         return (attr(g, name), attr(g, name + "_stderr")) if g is not None else (float("nan"), float("nan"))
@@ -163,7 +163,7 @@ def main():
                 f"p = {fmt(attr(g, 'p_value'), 2)}" + ("" if int(attr(g, "converged", 1)) else ", NOT converged"))
 
     def note(law):
-        return text(fits, "note_" + law, "")
+        return text(a.fits_attrs, "note_" + law, "")
 
     w("## Fitted values")
     w("")
