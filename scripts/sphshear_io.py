@@ -335,6 +335,26 @@ def open_file(path):
     raise SchemaError(f"{path} is not a sphshear run, sweep or analysis file (schema '{found}')")
 
 
+def write_figure(fig, stem, formats=("pdf", "png"), dpi=200, **savefig_kw):
+    """Writes a matplotlib figure as STEM.FORMAT for each format (e.g. pdf, svg, png) and returns the paths.
+    PDF and SVG are written without a creation date and SVG with fixed element ids, so that the same input
+    gives the same bytes. `dpi` applies to raster formats (PNG)."""
+    import matplotlib
+
+    paths = []
+    for fmt in formats:
+        path = f"{stem}.{fmt}"
+        kw = dict(savefig_kw)
+        if fmt == "pdf":
+            kw["metadata"] = {"CreationDate": None}
+        elif fmt == "svg":
+            kw["metadata"] = {"Date": None}
+        with matplotlib.rc_context({"svg.hashsalt": "sphshear"}):
+            fig.savefig(path, format=fmt, dpi=dpi, **kw)
+        paths.append(path)
+    return paths
+
+
 def finite(v):
     """True for an int or float that is finite."""
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
