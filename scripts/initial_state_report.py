@@ -243,21 +243,23 @@ def figures(runs, figdir):
                 lo, hi = min(late[row] + [0.0]), max(late[row] + [0.0])
                 pad = 0.1 * (hi - lo) if hi > lo else 0.01
                 axes[row][c].set_ylim(lo - pad, hi + pad)
-        axes[0][c].set_title(f"class {name}: Re = {runs_any(runs, name).Re:.3g}, Ma = {runs_any(runs, name).Ma:.3g}",
-                             fontsize=9)
+        # The column's class, as a panel label (the figure's caption is in docs/initial-state.md).
+        axes[0][c].set_title(f"class {name}: Re = {runs_any(runs, name).Re:.3g}, "
+                             f"Ma = {runs_any(runs, name).Ma:.3g}", fontsize=9, loc="left")
         axes[0][c].axhline(0.0, color="grey", lw=0.5)
-        axes[0][c].axhspan(-XI_TARGET, XI_TARGET, color="grey", alpha=0.15, lw=0)
-        axes[2][c].axhline(LAYERED_ORDER, color="grey", lw=0.5, ls="--")
-        axes[2][c].set_xlabel("strain γ̇t")
-    axes[0][0].set_ylabel("S_diss/Σ_shear − 1 (windows of 5)")
-    axes[1][0].set_ylabel("S_pot/Σ_shear (windows of 5)")
-    axes[2][0].set_ylabel("layer order ψ")
-    axes[0][0].legend(fontsize=7, loc="best")
+        axes[0][c].axhspan(-XI_TARGET, XI_TARGET, color="grey", alpha=0.15, lw=0,
+                           label=r"within 0.5 % of $\Sigma_\mathrm{shear}$" if c == 0 else None)
+        axes[2][c].axhline(LAYERED_ORDER, color="grey", lw=0.5, ls="--",
+                           label=r"layered above $\psi = 0.5$" if c == 0 else None)
+        axes[2][c].set_xlabel(r"strain $\dot\gamma t$")
+    axes[0][0].set_ylabel(r"$S_\mathrm{diss}/\Sigma_\mathrm{shear} - 1$")
+    axes[1][0].set_ylabel(r"$S_\mathrm{pot}/\Sigma_\mathrm{shear}$")
+    axes[2][0].set_ylabel(r"layer order $\psi$")
+    axes[0][0].legend(fontsize=7, loc="best", title="start (means over 5 strain units)", title_fontsize=7)
+    axes[2][0].legend(fontsize=7, loc="best")
     fig.tight_layout()
-    path = os.path.join(figdir, "initial-state-evolution.png")
-    fig.savefig(path, dpi=130)
+    files.append(save(fig, os.path.join(figdir, "initial-state-evolution")))
     plt.close(fig)
-    files.append(path)
     # g(r) of the packed starts (seed 1) and of the sheared state at the end, class A or the first class.
     name = names[0]
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.4), sharey=True)
@@ -268,18 +270,22 @@ def figures(runs, figdir):
         rr = (np.arange(bins) + 0.5) * r.r_max / bins / r.s
         axes[0].plot(rr, r.g_r[0], color=colours[start], lw=0.9, label=start)
         axes[1].plot(rr, r.g_r[-1], color=colours[start], lw=0.9, label=start)
-    axes[0].set_title("packed start (strain 0)", fontsize=9)
-    axes[1].set_title(f"end of the run (class {name})", fontsize=9)
+    # Panel labels (the figure's caption is in docs/initial-state.md).
+    axes[0].set_title("packed start, strain 0", fontsize=9, loc="left")
+    axes[1].set_title(f"end of the run, class {name}", fontsize=9, loc="left")
     for ax in axes:
-        ax.set_xlabel("r / s")
-    axes[0].set_ylabel("g(r)")
-    axes[0].legend(fontsize=7)
+        ax.set_xlabel(r"pair distance $r/s$")
+    axes[0].set_ylabel(r"pair correlation $g(r)$")
+    axes[0].legend(fontsize=7, title="start (seed 1)", title_fontsize=7)
     fig.tight_layout()
-    path = os.path.join(figdir, "initial-state-gr.png")
-    fig.savefig(path, dpi=130)
+    files.append(save(fig, os.path.join(figdir, "initial-state-gr")))
     plt.close(fig)
-    files.append(path)
     return files
+
+
+def save(fig, stem):
+    """Writes STEM.png (200 dpi, the one the report shows), STEM.pdf and STEM.svg; returns the PNG's path."""
+    return sphshear_io.write_figure(fig, stem, ("png", "pdf", "svg"), 200)[0]
 
 
 def runs_any(runs, name):

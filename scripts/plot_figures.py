@@ -1,14 +1,15 @@
 #!/usr/bin/env python3
 """Draw the paper's Figures 1-4 (Bierwisch & Polfer, section 4) from an analysis file of `sphshear analyze`.
 
-    python3 scripts/plot_figures.py ANALYSIS.h5 [--out DIR] [--dpi 150]
+    python3 scripts/plot_figures.py ANALYSIS.h5 [--out DIR] [--formats png,pdf,svg] [--dpi 200]
 
-Writes DIR/fig1.png ... DIR/fig4.png (DIR defaults to the current directory):
+Writes DIR/fig1.png ... DIR/fig4.png, and the same figures as PDF and SVG (fig1.pdf, fig1.svg, ...; DIR
+defaults to the current directory; --formats chooses among png, pdf, svg):
 
   fig1  rho/rho0 - 1 (squares) and S_diss/Sigma_shear - 1 (circles, triangles) vs P_tot/Sigma_stiff;
         Eq. 16 (rho/rho0 - 1 = (P_tot/Sigma_stiff)/k) and the 0.5 % threshold of S_diss (dotted)
   fig2  |S_kin/Sigma_shear| vs Re/I; Eq. 17, a (Re/I)^b
-  fig3  S_pot/P_tot vs (Ma/I)^2 = P_tot/Sigma_stiff; Eq. 18, mu_s + (1 - mu_s)/(I0/x + 1)
+  fig3  S_pot/P_tot vs J = (Ma/I)^2 = P_tot/Sigma_stiff; Eq. 18, mu_s + (1 - mu_s)/(I0/J + 1)
   fig4  P_tot/Sigma_stiff vs Ma/Re^(1/2); Eq. 19, ((beta_inert x^2)^-1 + (beta_int x^m_int)^-1)^-1, and
         its crossover x_c
 
@@ -18,7 +19,9 @@ All axes are logarithmic. As in the paper, values are plotted as absolute values
 squares) are positive values, open triangles (or open squares) negative ones. Error bars are the standard
 errors of the file. A curve is drawn only when its /fits group is present. Points whose x or y is not
 finite, or whose x is not positive, or whose y is 0, cannot go on the log axes: they are skipped and counted
-in the summary printed at the end.
+in the summary printed at the end. The figures carry no title (their captions are in the documents that show
+them); each fitted curve's legend entry names its law and gives the fitted values, their standard errors and
+chi2/dof. PDF and SVG are written without a date, so the same analysis file gives the same files.
 
 Runs under /usr/bin/python3 with Debian's numpy, matplotlib (Agg backend) and h5py.
 """
@@ -46,7 +49,7 @@ L_DISS = r"$S_\mathrm{diss}/\Sigma_\mathrm{shear} - 1$"
 L_KIN = r"$|S_\mathrm{kin}/\Sigma_\mathrm{shear}|$"
 L_REI = r"$\mathrm{Re}/I$"
 L_POT = r"$S_\mathrm{pot}/P_\mathrm{tot}$"
-L_J = r"$(\mathrm{Ma}/I)^2 = P_\mathrm{tot}/\Sigma_\mathrm{stiff}$"
+L_J = r"$J = (\mathrm{Ma}/I)^2 = P_\mathrm{tot}/\Sigma_\mathrm{stiff}$"
 L_X19 = r"$\mathrm{Ma}/\mathrm{Re}^{1/2}$"
 
 
@@ -117,9 +120,15 @@ def fnum(v, digits=3):
     return f"{v:.{digits}g}"
 
 
+# The fitted parameters' symbols in legends (mathtext).
+SYMBOLS = {"k": r"$k$", "a": r"$a$", "b": r"$b$", "mu_s": r"$\mu_s$", "I0": r"$I_0$",
+           "beta_inert": r"$\beta_\mathrm{inert}$", "beta_int": r"$\beta_\mathrm{int}$",
+           "m_int": r"$m_\mathrm{int}$", "x_c": r"$x_c$"}
+
+
 def pm(fit, name, label=None):
     v, e = fit.get(name), fit.get(name + "_stderr")
-    label = label or name
+    label = label or SYMBOLS.get(name, name)
     if e is None or not isinstance(e, (int, float)) or not math.isfinite(e):
         return f"{label} = {fnum(v)}"
     return f"{label} = {fnum(v)} ± {fnum(e, 2)}"
@@ -212,29 +221,31 @@ def decade_ticks(ax):
             set_(10 ** math.floor(math.log10(lo)), 10 ** math.ceil(math.log10(hi)))
 
 
-def finish(ax, path, title):
+def finish(ax, out):
+    """Grid, legend below the axes, and the figure written as out = (stem, formats, dpi)."""
     decade_ticks(ax)
     ax.grid(True, which="major", lw=0.4, alpha=0.5)
     ax.grid(True, which="minor", lw=0.2, alpha=0.3)
-    ax.set_title(title, fontsize=10)
     handles, labels = ax.get_legend_handles_labels()
     if handles:
         # Below the axes, so that it never hides a point.
         ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, fontsize=7.5, frameon=False,
                   handlelength=2.2, columnspacing=1.5)
-    ax.figure.savefig(path, bbox_inches="tight", pad_inches=0.08)
+    stem, formats, dpi = out
+    paths = sphshear_io.write_figure(ax.figure, stem, formats, dpi, bbox_inches="tight", pad_inches=0.08)
     plt.close(ax.figure)
+    return paths
 
 
-def new_axes(dpi):
-    fig, ax = plt.subplots(figsize=(6.0, 4.6), dpi=dpi)
+def new_axes():
+    fig, ax = plt.subplots(figsize=(6.0, 4.6))
     ax.set_xscale("log")
     ax.set_yscale("log")
     return ax
 
 
-def fig1(p, fits, summary, path, dpi):
-    ax = new_axes(dpi)
+def fig1(p, fits, summary, out):
+    ax = new_axes()
     x, xerr = p["P_norm"], p["P_norm_stderr"]
     xs_r = scatter_signed(ax, summary, "fig1", "rho/rho0 - 1", x, xerr, p["rho_dev"], p["rho_dev_stderr"],
                           "tab:blue", "s", "s", L_RHO + r" $> 0$", L_RHO + r" $< 0$ (abs.)")
@@ -251,24 +262,26 @@ def fig1(p, fits, summary, path, dpi):
         ax.plot(grid, grid / k, "-", color="tab:blue", lw=1.2, zorder=2,
                 label=rf"Eq. 16: $\rho/\rho_0 - 1 = (P_\mathrm{{tot}}/\Sigma_\mathrm{{stiff}})/k$"
                       f"\n{pm(fit, 'k')}, {gof(fit)}")
-    ax.axhline(0.005, color="0.4", ls=(0, (1, 2)), lw=0.9, zorder=1, label="0.5 % deviation")
+    ax.axhline(0.005, color="0.4", ls=(0, (1, 2)), lw=0.9, zorder=1,
+               label=r"$|S_\mathrm{diss}/\Sigma_\mathrm{shear} - 1| = 0.005$ (the 0.5 % band)")
     thr = fits.get("threshold")
     if thr is not None:
         v = thr.get("value")
         if isinstance(v, (int, float)) and math.isfinite(v) and v > 0:
             ax.axvline(v, color="k", ls=":", lw=1.2, zorder=1,
-                       label=r"$S_\mathrm{diss}$ 0.5 % threshold: " f"{fnum(v)}"
-                             f" (between {fnum(thr.get('lower'))} and {fnum(thr.get('upper'))})")
+                       label=r"threshold of the 0.5 % band: $P_\mathrm{tot}/\Sigma_\mathrm{stiff}$ = "
+                             f"{fnum(v)}\n(bracketed by the classes at {fnum(thr.get('lower'))} and "
+                             f"{fnum(thr.get('upper'))})")
         else:
             summary.note(f"fig1: threshold not drawn (value {fnum(v)}, status {thr.get('status', '?')}, "
                          f"bracket {fnum(thr.get('lower'))} .. {fnum(thr.get('upper'))})")
     ax.set_xlabel(L_P)
-    ax.set_ylabel(L_RHO + ",  " + r"$|$" + L_DISS + r"$|$")
-    finish(ax, path, "Fig. 1: density and dissipative shear stress deviation")
+    ax.set_ylabel(r"$|\rho/\rho_0 - 1|$,  $|S_\mathrm{diss}/\Sigma_\mathrm{shear} - 1|$")
+    return finish(ax, out)
 
 
-def fig2(p, fits, summary, path, dpi):
-    ax = new_axes(dpi)
+def fig2(p, fits, summary, out):
+    ax = new_axes()
     xs = scatter_signed(ax, summary, "fig2", "S_kin/Sigma_shear", p["Re_over_I"], p["Re_over_I_stderr"],
                         p["kin"], p["kin_stderr"], "tab:green", "o", "^", r"$S_\mathrm{kin} > 0$",
                         r"$S_\mathrm{kin} < 0$ (abs.)")
@@ -281,11 +294,11 @@ def fig2(p, fits, summary, path, dpi):
                 label=rf"Eq. 17: $a\,(\mathrm{{Re}}/I)^b$" f"\n{pm(fit, 'a')}, {pm(fit, 'b')}\n{gof(fit)}")
     ax.set_xlabel(L_REI)
     ax.set_ylabel(L_KIN)
-    finish(ax, path, "Fig. 2: kinetic shear stress")
+    return finish(ax, out)
 
 
-def fig3(p, fits, summary, path, dpi):
-    ax = new_axes(dpi)
+def fig3(p, fits, summary, out):
+    ax = new_axes()
     xs = scatter_signed(ax, summary, "fig3", "S_pot/P_tot", p["J"], p["J_stderr"], p["pot_ratio"],
                         p["pot_ratio_stderr"], "tab:purple", "o", "^", r"$S_\mathrm{pot}/P_\mathrm{tot} > 0$",
                         r"$S_\mathrm{pot}/P_\mathrm{tot} < 0$ (abs.)")
@@ -296,15 +309,15 @@ def fig3(p, fits, summary, path, dpi):
     if par is not None and grid is not None:
         mu, i0 = par
         ax.plot(grid, mu + (1 - mu) / (i0 / grid + 1), "-", color="k", lw=1.2, zorder=2,
-                label=r"Eq. 18: $\mu_s + (1 - \mu_s)/(I_0/x + 1)$"
-                      f"\n{pm(fit, 'mu_s', 'mu_s')}, {pm(fit, 'I0')}\n{gof(fit)}")
+                label=r"Eq. 18: $\mu_s + (1 - \mu_s)/(I_0/J + 1)$"
+                      f"\n{pm(fit, 'mu_s')}, {pm(fit, 'I0')}\n{gof(fit)}")
     ax.set_xlabel(L_J)
     ax.set_ylabel(L_POT)
-    finish(ax, path, "Fig. 3: potential shear stress")
+    return finish(ax, out)
 
 
-def fig4(p, fits, summary, path, dpi):
-    ax = new_axes(dpi)
+def fig4(p, fits, summary, out):
+    ax = new_axes()
     xs = scatter_signed(ax, summary, "fig4", "P_tot/Sigma_stiff", p["x19"], None, p["P_norm"],
                         p["P_norm_stderr"], "tab:orange", "o", "^", r"$P_\mathrm{tot} > 0$",
                         r"$P_\mathrm{tot} < 0$ (abs.)")
@@ -324,20 +337,21 @@ def fig4(p, fits, summary, path, dpi):
             return 1.0 / (1.0 / (bi * x ** 2) + 1.0 / (bn * x ** m))
 
         ax.plot(grid, eq19(grid), "-", color="k", lw=1.2, zorder=2,
-                label=r"Eq. 19: $((\beta_\mathrm{inert} x^2)^{-1} + (\beta_\mathrm{int} x^{m})^{-1})^{-1}$"
+                label=r"Eq. 19: $((\beta_\mathrm{inert} x^2)^{-1} + (\beta_\mathrm{int} x^{m_\mathrm{int}})^{-1})^{-1}$,"
+                      r" $x = \mathrm{Ma}/\mathrm{Re}^{1/2}$"
                       f"\n{pm(fit, 'beta_inert')}, {pm(fit, 'beta_int')}\n{pm(fit, 'm_int')}, {gof(fit)}")
         ax.plot(grid, bi * grid ** 2, "--", color="0.55", lw=0.8, zorder=1,
-                label=r"branches $\beta_\mathrm{inert} x^2$ and $\beta_\mathrm{int} x^{m}$")
+                label=r"its branches $\beta_\mathrm{inert} x^2$ and $\beta_\mathrm{int} x^{m_\mathrm{int}}$")
         ax.plot(grid, bn * grid ** m, "--", color="0.55", lw=0.8, zorder=1)
         if xc_ok:
             if extra:
                 ax.axvline(xc, color="k", ls=":", lw=1.0, zorder=1)
                 ax.plot([xc], [eq19(xc)], "*", ms=12, color="tab:red", mec="k", zorder=4,
-                        label=f"crossover: {pm(fit, 'x_c', 'x_c')}")
+                        label=f"crossover of the branches: {pm(fit, 'x_c')}")
             else:
                 summary.note(f"fig4: crossover x_c = {fnum(xc)} lies more than a decade outside the data "
                              f"({fnum(lo)} .. {fnum(hi)}): named in the legend only")
-                ax.plot([], [], " ", label=f"crossover {pm(fit, 'x_c', 'x_c')} (off scale)")
+                ax.plot([], [], " ", label=f"crossover of the branches {pm(fit, 'x_c')} (off scale)")
         # Keep the axes on the data and the curve, not on the asymptotes far outside.
         ys = np.abs(p["P_norm"][np.isfinite(p["x19"]) & (p["x19"] > 0) & np.isfinite(p["P_norm"])])
         ys = np.concatenate([ys[ys > 0], eq19(grid)])
@@ -346,24 +360,26 @@ def fig4(p, fits, summary, path, dpi):
             ax.set_ylim(np.min(ys) / 2, np.max(ys) * 2)
     ax.set_xlabel(L_X19)
     ax.set_ylabel(L_P)
-    finish(ax, path, "Fig. 4: total pressure")
+    return finish(ax, out)
 
 
 def main(argv):
-    ap = argparse.ArgumentParser(description="Draw the paper's Figures 1-4 from an analysis file (PNG).")
+    ap = argparse.ArgumentParser(description="Draw the paper's Figures 1-4 from an analysis file (PNG, PDF, SVG).")
     ap.add_argument("analysis", help="analysis file written by `sphshear analyze` (.h5)")
-    ap.add_argument("--out", default=".", help="directory for fig1.png ... fig4.png (created if needed)")
-    ap.add_argument("--dpi", type=int, default=150)
+    ap.add_argument("--out", default=".", help="directory for fig1.png ... fig4.svg (created if needed)")
+    ap.add_argument("--formats", default="png,pdf,svg", help="comma-separated: png, pdf, svg (default all three)")
+    ap.add_argument("--dpi", type=int, default=200, help="resolution of the PNG (default 200)")
     args = ap.parse_args(argv)
+    formats = [f.strip().lower() for f in args.formats.split(",") if f.strip()]
+    if not formats or any(f not in ("png", "pdf", "svg") for f in formats):
+        ap.error(f"--formats takes png, pdf, svg (got '{args.formats}')")
 
     points, fits, attrs, n = read_analysis(args.analysis)
     os.makedirs(args.out, exist_ok=True)
     summary = Summary()
     written = []
     for name, draw in (("fig1", fig1), ("fig2", fig2), ("fig3", fig3), ("fig4", fig4)):
-        path = os.path.join(args.out, name + ".png")
-        draw(points, fits, summary, path, args.dpi)
-        written.append(path)
+        written += draw(points, fits, summary, (os.path.join(args.out, name), formats, args.dpi))
     print(f"{args.analysis}: {n} points (classes), fits: {', '.join(sorted(fits)) or 'none'}"
           f"{'; source ' + str(attrs['source']) if 'source' in attrs else ''}")
     missing = [g for g in ("eq16", "eq17", "eq18", "eq19", "threshold") if g not in fits]

@@ -286,6 +286,11 @@ def main():
         w(f"![Figure {i}: {cap}]({args.figures}/fig{i}.png)")
         w("")
         w(f"*Figure {i}: {cap}. Circles positive, triangles negative values; error bars are standard errors.*")
+        vector = [f"[{ext.upper()}]({args.figures}/fig{i}.{ext})" for ext in ("pdf", "svg")
+                  if os.path.exists(os.path.join(os.path.dirname(os.path.abspath(args.out)), args.figures,
+                                                 f"fig{i}.{ext}"))]
+        if vector:
+            w(f"Also as {' and '.join(vector)}.")
         w("")
     w("## Caveats")
     w("")
