@@ -46,3 +46,17 @@ add_test(NAME long.threads2
   COMMAND sphshear_tests --kokkos-threads=2 --gtest_filter=LongPhysics.*)
 set_tests_properties(unit.threads2 PROPERTIES LABELS "unit" ENVIRONMENT "${_env}" TIMEOUT 900)
 set_tests_properties(long.threads2 PROPERTIES LABELS "long" ENVIRONMENT "${_env}" TIMEOUT 3600)
+
+# ---- python.scripts: the Python reader and plots (tests/python/test_scripts.py) ---------------------------
+# Makes a small run with this build's sphshear, reads it with scripts/sphshear_io.py and plots it with
+# scripts/plot_run.py and plot_structure.py, and draws the fuzz corpus' analysis file with plot_figures.py
+# (about 30 s on 2 cores). Registered only when /usr/bin/python3 has h5py, matplotlib and numpy.
+execute_process(COMMAND /usr/bin/python3 -c "import h5py, matplotlib, numpy"
+  RESULT_VARIABLE _python_scripts_rc OUTPUT_QUIET ERROR_QUIET)
+if(_python_scripts_rc STREQUAL "0")
+  add_test(NAME python.scripts COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/test_scripts.py)
+  set_tests_properties(python.scripts PROPERTIES LABELS "unit" TIMEOUT 300
+    ENVIRONMENT "${_env};SPHSHEAR_EXE=$<TARGET_FILE:sphshear>")
+else()
+  message(STATUS "python.scripts not registered: /usr/bin/python3 with h5py, matplotlib and numpy not found")
+endif()
