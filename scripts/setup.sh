@@ -35,7 +35,7 @@ KK_OPTIONS="-DKokkosKernels_ADD_DEFAULT_ETI=OFF -DKokkosKernels_INST_DOUBLE=OFF 
 
 HIP_PACKAGES="hipcc libamdhip64-dev rocm-device-libs"
 PACKAGES="g++ cmake ninja-build pkg-config xz-utils libhdf5-dev hdf5-tools libgtest-dev libgmock-dev libbenchmark-dev
-libtomlplusplus-dev libcli11-dev libfmt-dev python3 python3-numpy python3-scipy python3-matplotlib python3-h5py
+libtomlplusplus-dev libcli11-dev libfmt-dev python3 python3-numpy python3-scipy python3-matplotlib python3-h5py python3-meshio
 libopenmpi-dev openmpi-bin"
 
 say() { printf '[setup] %s\n' "$*" >&2; }

@@ -29,6 +29,7 @@
 #include "structure.hpp"
 #include "sweep.hpp"
 #include "text_util.hpp"
+#include "xdmf.hpp"
 #include "sphshear_config.hpp"
 
 namespace {
@@ -267,6 +268,21 @@ int cmd_structure(const std::string& path, bool write) {
   return 0;
 }
 
+// The XDMF sidecar of a run file (xdmf.hpp), for files written before runs wrote one, or at another path.
+int cmd_xdmf(const std::string& path, std::string out) {
+  if (out.empty()) out = sph::xdmf_sidecar_path(path);
+  sph::XdmfRun run;
+  try {
+    run = sph::read_xdmf_run(path, out);
+  } catch (const std::exception& e) {
+    throw sph::RunError(fmt::format("cannot read '{}': {}", path, e.what()), 5);
+  }
+  sph::write_xdmf_sidecar(out, run);
+  std::cout << "wrote " << out << ": " << run.snapshots.size() << " snapshots of " << run.n_particles
+            << " particles from " << run.h5_name << " (open it in ParaView)\n";
+  return 0;
+}
+
 // Kokkos' command-line options as this program accepts them: the name, and whether it takes "=INTEGER" with
 // its smallest allowed value (or "=TEXT" when min is kText, nothing when kFlag). Kokkos 3.4 and 4.x names.
 constexpr long kFlag = -1, kText = -2;
@@ -486,14 +502,21 @@ int main(int argc, char* argv[]) {
   structure->add_option("FILE", structure_path, "run file (.h5)")->required()->check(CLI::ExistingFile);
   structure->add_flag("--write", structure_write, "store the samples as /structure in a file that has none");
 
+  auto* xdmf = app.add_subcommand("xdmf", "write the XDMF sidecar of a run file, for ParaView (runs write one "
+                                         "themselves)");
+  std::string xdmf_path, xdmf_out;
+  xdmf->add_option("FILE", xdmf_path, "run file (.h5)")->required()->check(CLI::ExistingFile);
+  xdmf->add_option("--out", xdmf_out, "sidecar to write (default: FILE with .xdmf for .h5)");
+
   // Kokkos' own options (--kokkos-threads=N, ...) pass through CLI11 as extras and go to Kokkos, which is
   // initialised only once a command runs (so --help and --version print without Kokkos' banner).
   // They are accepted before the command too (`sphshear --kokkos-threads=2 run`).
   app.allow_extras();
-  for (CLI::App* sub : {run, ens, sweep, analyze, predict, calibrate, info, validate, structure}) sub->allow_extras();
+  for (CLI::App* sub : {run, ens, sweep, analyze, predict, calibrate, info, validate, structure, xdmf})
+    sub->allow_extras();
   try {
     app.parse(argc, argv);
-    for (CLI::App* sub : {&app, run, ens, sweep, analyze, predict, calibrate, info, validate, structure})
+    for (CLI::App* sub : {&app, run, ens, sweep, analyze, predict, calibrate, info, validate, structure, xdmf})
       for (const std::string& extra : sub->remaining())
         if (extra.rfind("--kokkos-", 0) != 0) throw CLI::ExtrasError({extra});
   } catch (const CLI::ParseError& e) {
@@ -517,6 +540,7 @@ int main(int argc, char* argv[]) {
     if (*run) return cmd_run(run_file, overrides, allow_long, progress, print_config, run_overwrite, run_resume);
     if (*validate) return cmd_validate(validate_path, validate_complete);
     if (*structure) return cmd_structure(structure_path, structure_write);
+    if (*xdmf) return cmd_xdmf(xdmf_path, xdmf_out);
     if (*predict) return cmd_predict(pin, h_over_s, fits_file);
     if (*analyze) return cmd_analyze(analyze_file, analyze_prefix, analyze_branch);
     if (*calibrate) return cmd_calibrate(cal, cal_out, cal_progress);

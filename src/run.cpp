@@ -23,6 +23,7 @@
 #include "checkpoint.hpp"
 #include "file_safety.hpp"
 #include "run_file.hpp"
+#include "xdmf.hpp"
 #include "ensemble.hpp"
 #include "simulation.hpp"
 #include "structure.hpp"
@@ -482,6 +483,7 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
         } else {
           check_output(path, "output.file", options.overwrite, run_file_schema, options.input_files);
         }
+        check_xdmf_sidecar(xdmf_sidecar_path(path));
         // A fresh start leaves no checkpoint of an earlier run beside its file.
         if (plans[k] == ResumeKind::Fresh) remove_checkpoints(path);
       } catch (const OutputError& e) {
@@ -610,6 +612,7 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
           }
         r.file = std::make_unique<RunFileWriter>(
             RunFileWriter::continue_after(path, step, cp.timeseries_rows, cp.structure_rows));
+        r.file->keep_xdmf_sidecar();
         r.created_utc = cp.run_created_utc;
         r.summary.file = path;
         r.summary.resumed_from_step = step;
@@ -651,6 +654,7 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
         r.file->flush();
         rename_durably(part, path);
         r.file->renamed_to(path);
+        r.file->keep_xdmf_sidecar();
         r.summary.file = path;
       } catch (const std::exception& e) {
         r.file.reset();

@@ -5,6 +5,7 @@
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <iterator>
 #include <stdexcept>
 #include <utility>
@@ -18,6 +19,7 @@
 #include <string>
 
 #include "h5io.hpp"
+#include "xdmf.hpp"
 
 namespace sph {
 
@@ -119,6 +121,30 @@ const std::pair<const char*, std::vector<double> Snapshot::*> snapshot_scalars[]
     {"pressure", &Snapshot::pressure},
 };
 
+// The `units` attribute of every dataset of a run file, by its name (docs/hdf5-schema.md): SI, "1" for a
+// number without dimension (strains, counts, indices, order parameters).
+const std::pair<const char*, const char*> dataset_units[] = {
+    {"step", "1"}, {"time", "s"}, {"strain", "1"},
+    {"stress_kinetic", "Pa"}, {"stress_potential", "Pa"}, {"stress_dissipative", "Pa"},
+    {"stress_kinetic_mean", "Pa"}, {"stress_potential_mean", "Pa"}, {"stress_dissipative_mean", "Pa"},
+    {"density_mean", "kg/m^3"}, {"pressure_eos_mean", "Pa"}, {"kinetic_energy_peculiar", "J"},
+    {"row_blocks", "1"}, {"position", "m"}, {"velocity", "m/s"}, {"acceleration", "m/s^2"},
+    {"density", "kg/m^3"}, {"pressure", "Pa"}, {"particle_index", "1"},
+    {"layer_order", "1"}, {"layer_count", "1"}, {"Q6_global", "1"}, {"q6_mean", "1"}, {"coordination", "1"},
+    {"g_r", "1"},
+};
+
+// Writes the `units` attribute of a dataset of a run file named `name` (std::logic_error for a name the table
+// above lacks: every dataset has a unit).
+void set_units(const h5::Dataset& d, const std::string& name) {
+  for (const auto& [n, unit] : dataset_units)
+    if (name == n) {
+      d.write_attribute("units", unit);
+      return;
+    }
+  throw std::logic_error("run file dataset '" + name + "' has no unit in run_file.cpp's dataset_units");
+}
+
 // Each estimate is stored as NAME and NAME_stderr.
 const std::pair<const char*, Estimate Results::*> result_estimates[] = {
     {"S_kin", &Results::S_kin},
@@ -193,9 +219,16 @@ struct StructureWriter {
       g.write_attribute("r_max", x.r_max);
       g.write_attribute("bins", static_cast<std::int64_t>(x.bins));
       g.write_attribute("q6_cutoff", x.q6_cutoff);
-      for (const char* c : structure_double_columns) doubles.push_back(g.create_extendible(c, h5::Numeric::Float64, {}));
-      for (const char* c : structure_int_columns) ints.push_back(g.create_extendible(c, h5::Numeric::Int64, {}));
+      for (const char* c : structure_double_columns) {
+        doubles.push_back(g.create_extendible(c, h5::Numeric::Float64, {}));
+        set_units(doubles.back(), c);
+      }
+      for (const char* c : structure_int_columns) {
+        ints.push_back(g.create_extendible(c, h5::Numeric::Int64, {}));
+        set_units(ints.back(), c);
+      }
       g_r = g.create_extendible("g_r", h5::Numeric::Float64, {static_cast<hsize_t>(x.bins)});
+      set_units(g_r, "g_r");
       bins = x.bins;
     }
     if (x.bins != bins || x.g_r.size() != static_cast<std::size_t>(bins))
@@ -219,7 +252,25 @@ struct RunFileWriter::Impl {
   std::int64_t n_samples = 0;
   std::vector<h5::Dataset> series;  // open /timeseries datasets, in the order of series_columns
   StructureWriter structure;
+  XdmfRun xdmf;            // what the XDMF sidecar describes (the snapshots in the file)
+  std::string xdmf_path;   // empty until keep_xdmf_sidecar()
+  void write_xdmf() {
+    if (!xdmf_path.empty()) write_xdmf_sidecar(xdmf_path, xdmf);
+  }
 };
+
+namespace {
+
+XdmfSnapshot xdmf_snapshot_of(const h5::Group& g) {
+  XdmfSnapshot s;
+  s.step = g.read_attribute_int64("step");
+  s.time = g.read_attribute_double("time");
+  s.strain = g.read_attribute_double("strain");
+  s.lees_edwards_offset = g.read_attribute_double("lees_edwards_offset");
+  return s;
+}
+
+}  // namespace
 
 RunFileWriter::RunFileWriter(const std::string& path, const RunHeader& header) : impl_(std::make_unique<Impl>()) {
   Impl& m = *impl_;
@@ -284,8 +335,17 @@ RunFileWriter::RunFileWriter(const std::string& path, const RunHeader& header) :
   for (const SeriesColumn& col : series_columns) {
     const h5::Numeric type = col.integer != nullptr ? h5::Numeric::Int64 : h5::Numeric::Float64;
     m.series.push_back(ts.create_extendible(col.name, type, col.tensor != nullptr ? tensor_shape : Shape{}));
+    set_units(m.series.back(), col.name);
   }
   root.create_group("snapshots");
+  // The vertices of the XDMF sidecar: particle i is vertex i.
+  std::vector<std::int64_t> index(static_cast<std::size_t>(m.n_particles));
+  for (std::size_t i = 0; i < index.size(); ++i) index[i] = static_cast<std::int64_t>(i);
+  set_units(root.write_dataset("particle_index", index, Shape{index.size()}), "particle_index");
+  m.xdmf.n_particles = m.n_particles;
+  m.xdmf.L = d.L;
+  m.xdmf.shear_rate = c.shear.shear_rate;
+  m.xdmf.has_particle_index = true;
   m.file.flush();
 }
 
@@ -330,6 +390,12 @@ RunFileWriter RunFileWriter::continue_after(const std::string& path, std::int64_
   const h5::Group snapshots = m.file.open_group("snapshots");
   for (const std::string& name : snapshots.link_names())
     if (snapshots.open_group(name).read_attribute_int64("step") > step) snapshots.delete_link(name);
+  const h5::Group p = m.file.open_group("parameters");
+  m.xdmf.n_particles = m.n_particles;
+  m.xdmf.L = p.read_attribute_double("L");
+  m.xdmf.shear_rate = p.read_attribute_double("shear_rate");
+  m.xdmf.has_particle_index = m.file.is_dataset("particle_index");
+  for (const std::string& name : snapshots.link_names()) m.xdmf.snapshots.push_back(xdmf_snapshot_of(snapshots.open_group(name)));
   if (m.file.has_link("results")) m.file.delete_link("results");
   m.file.write_attribute("status", "running");
   m.file.flush();
@@ -396,11 +462,24 @@ void RunFileWriter::write_snapshot(const Snapshot& snap) {
   g.write_attribute("time", snap.time);
   g.write_attribute("strain", snap.strain);
   g.write_attribute("lees_edwards_offset", snap.lees_edwards_offset);
-  for (const auto& [field, member] : snapshot_vectors) g.write_dataset(field, snap.*member, Shape{n, 3});
-  for (const auto& [field, member] : snapshot_scalars) g.write_dataset(field, snap.*member, Shape{n});
-  for (const auto& [field, member] : snapshot_tensors) g.write_dataset(field, (snap.*member).data(), tensor_shape);
+  for (const auto& [field, member] : snapshot_vectors)
+    set_units(g.write_dataset(field, snap.*member, Shape{n, 3}), field);
+  for (const auto& [field, member] : snapshot_scalars) set_units(g.write_dataset(field, snap.*member, Shape{n}), field);
+  for (const auto& [field, member] : snapshot_tensors)
+    set_units(g.write_dataset(field, (snap.*member).data(), tensor_shape), field);
   m.file.flush();
+  m.xdmf.snapshots.push_back(xdmf_snapshot_of(g));
+  m.write_xdmf();
 }
+
+void RunFileWriter::keep_xdmf_sidecar() {
+  Impl& m = impl();
+  m.xdmf_path = xdmf_sidecar_path(m.path);
+  m.xdmf.h5_name = std::filesystem::path(m.path).filename().string();
+  m.write_xdmf();
+}
+
+const std::string& RunFileWriter::xdmf_sidecar() const { return impl().xdmf_path; }
 
 void RunFileWriter::append_structure(std::int64_t step, double strain, const StructureSample& sample) {
   Impl& m = impl();
@@ -423,7 +502,8 @@ void RunFileWriter::write_results(const Results& r) {
   for (const auto& [name, member] : result_structure) g.write_attribute(name, r.*member);
   g.write_attribute("n_structure_averaged", r.n_structure_averaged);
   g.write_attribute("arrangement", r.arrangement);
-  for (const auto& [name, member] : result_tensors) g.write_dataset(name, (r.*member).data(), tensor_shape);
+  for (const auto& [name, member] : result_tensors)
+    set_units(g.write_dataset(name, (r.*member).data(), tensor_shape), name);
 }
 
 void RunFileWriter::set_status(const std::string& status) {

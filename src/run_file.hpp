@@ -48,6 +48,11 @@ class RunFileWriter {
   // later sample must have the same bins): step, strain, q6_mean, Q6_global, coordination, layer_order,
   // layer_count and g_r (bins per row). No flush.
   void append_structure(std::int64_t step, double strain, const StructureSample& sample);
+  // Writes the XDMF sidecar of the file (xdmf.hpp) beside it now, named after its current path, and again after
+  // every later snapshot. Throws OutputError when a file that sphshear did not write is in its place.
+  void keep_xdmf_sidecar();
+  // The sidecar's path, empty before keep_xdmf_sidecar().
+  const std::string& xdmf_sidecar() const;
   // Writes (or replaces) /results.
   void write_results(const Results& results);
   // Rewrites the root attribute status: "running", "complete" or "failed: <reason>" (anything else is

@@ -8,6 +8,9 @@
 #include <cstdio>
 #include <cstdint>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <map>
 #include <limits>
 #include <string>
 #include <vector>
@@ -16,6 +19,8 @@
 #include "h5io.hpp"
 #include "run_file.hpp"
 #include "run_record.hpp"
+#include "file_safety.hpp"
+#include "xdmf.hpp"
 
 namespace {
 
@@ -657,4 +662,115 @@ TEST(RunFile, ValidateInAChildProcessSurvivesAFileLibhdf5HangsOn) {
   EXPECT_LT(seconds, 10.0);
   // Whichever way libhdf5 fails on it here (it loops in 1.10.8), the caller gets a problem and goes on.
   std::printf("[validate] damaged file: %s (%.1f s)\n", problems.front().c_str(), seconds);
+}
+
+namespace {
+
+// Every dataset below `g`, with its path.
+void collect_datasets(const h5::Group& g, const std::string& at, std::vector<std::pair<std::string, h5::Dataset>>& out) {
+  for (const std::string& name : g.link_names()) {
+    if (g.is_group(name))
+      collect_datasets(g.open_group(name), at + name + "/", out);
+    else if (g.is_dataset(name))
+      out.emplace_back(at + name, g.open_dataset(name));
+  }
+}
+
+std::size_t count_of(const std::string& text, const std::string& what) {
+  std::size_t n = 0;
+  for (std::size_t at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
+  return n;
+}
+
+std::string text_of(const std::string& path) {
+  std::ifstream in(path);
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+}  // namespace
+
+// docs/hdf5-schema.md, "Conventions": every dataset carries its unit.
+TEST(RunFile, EveryDatasetCarriesItsUnit) {
+  TempFile tmp("units");
+  {
+    RunFileWriter w(tmp.path(), make_header());
+    w.append_samples(make_samples(0, 3));
+    w.write_snapshot(make_snapshot(0, 8));
+    StructureSample x;
+    x.bins = 4;
+    x.g_r.assign(4, 1.0);
+    w.append_structure(0, 0.0, x);
+    w.write_results(make_results());
+    w.set_status("complete");
+  }
+  const h5::File f = h5::File::open(tmp.path());
+  std::vector<std::pair<std::string, h5::Dataset>> all;
+  collect_datasets(f, "/", all);
+  ASSERT_GE(all.size(), 30u);
+  const std::map<std::string, std::string> expected = {
+      {"/timeseries/time", "s"},           {"/timeseries/strain", "1"},
+      {"/timeseries/stress_kinetic", "Pa"}, {"/timeseries/density_mean", "kg/m^3"},
+      {"/timeseries/kinetic_energy_peculiar", "J"}, {"/snapshots/0000000000/position", "m"},
+      {"/snapshots/0000000000/velocity", "m/s"},  {"/snapshots/0000000000/acceleration", "m/s^2"},
+      {"/snapshots/0000000000/pressure", "Pa"},   {"/results/stress_potential_mean", "Pa"},
+      {"/structure/g_r", "1"},              {"/particle_index", "1"}};
+  std::size_t matched = 0;
+  for (const auto& [path, d] : all) {
+    ASSERT_TRUE(d.has_attribute("units")) << path << " has no units attribute";
+    const auto it = expected.find(path);
+    if (it != expected.end()) {
+      EXPECT_EQ(d.read_attribute_string("units"), it->second) << path;
+      ++matched;
+    }
+  }
+  EXPECT_EQ(matched, expected.size());
+  EXPECT_TRUE(validate_run_file(tmp.path(), true).empty()) << joined(validate_run_file(tmp.path(), true));
+}
+
+// The sidecar names the file by its name, lists exactly the snapshots in the file, and follows a run that is
+// cut back to its checkpoint.
+TEST(RunFile, XdmfSidecarFollowsTheSnapshots) {
+  EXPECT_EQ(xdmf_sidecar_path("a/run.h5"), "a/run.xdmf");
+  EXPECT_EQ(xdmf_sidecar_path("b.hdf5"), "b.xdmf");
+  EXPECT_EQ(xdmf_sidecar_path("noext"), "noext.xdmf");
+  EXPECT_EQ(xdmf_sidecar_path(".h5"), ".h5.xdmf");
+  TempFile tmp("sidecar");
+  const std::string sidecar = xdmf_sidecar_path(tmp.path());
+  fs::remove(sidecar);
+  {
+    RunFileWriter w(tmp.path(), make_header());
+    w.write_snapshot(make_snapshot(0, 8));
+    EXPECT_FALSE(fs::exists(sidecar));  // not before keep_xdmf_sidecar()
+    w.keep_xdmf_sidecar();
+    EXPECT_EQ(w.xdmf_sidecar(), sidecar);
+    for (const std::int64_t step : {40, 80}) {
+      w.append_samples(make_samples(step - 30, 3));
+      w.write_snapshot(make_snapshot(step, 8));
+    }
+  }
+  const std::string name = fs::path(tmp.path()).filename().string();
+  std::string x = text_of(sidecar);
+  EXPECT_EQ(x.find("<?xml"), 0u);
+  EXPECT_EQ(count_of(x, "GridType=\"Uniform\""), 3u);
+  EXPECT_EQ(count_of(x, "<Time Value="), 3u);
+  EXPECT_EQ(count_of(x, ">" + name + ":/snapshots/0000000080/position<"), 1u);
+  EXPECT_EQ(count_of(x, ">" + name + ":/particle_index<"), 1u);
+  EXPECT_EQ(count_of(x, "<Attribute Name=\"lees_edwards_offset\""), 3u);
+  // The document of the file read back is the one the writer kept.
+  EXPECT_EQ(xdmf_document(read_xdmf_run(tmp.path(), sidecar)), x);
+  // Cut back to step 40: the sidecar loses the snapshot of step 80.
+  {
+    RunFileWriter w = RunFileWriter::continue_after(tmp.path(), 40, 3, 0);
+    w.keep_xdmf_sidecar();
+  }
+  x = text_of(sidecar);
+  EXPECT_EQ(count_of(x, "GridType=\"Uniform\""), 2u);
+  EXPECT_EQ(count_of(x, "/snapshots/0000000080/"), 0u);
+  // A file in its place that sphshear did not write is refused and kept.
+  { std::ofstream(sidecar) << "<?xml version=\"1.0\"?>\n<Xdmf/>\n"; }
+  RunFileWriter w = RunFileWriter::continue_after(tmp.path(), 40, 3, 0);
+  EXPECT_THROW(w.keep_xdmf_sidecar(), OutputError);
+  EXPECT_EQ(text_of(sidecar), "<?xml version=\"1.0\"?>\n<Xdmf/>\n");
+  EXPECT_THROW(xdmf_document(XdmfRun{}), std::invalid_argument);
+  fs::remove(sidecar);
 }
