@@ -2,7 +2,8 @@
 
 Reads the run files that `initial_state_study.py run` made, adds the structure of their snapshots where a
 file has none (`sphshear structure FILE --write`), and writes docs/initial-state.md with its figures
-(docs/figures/initial-state-*.png). Every number in the report comes from the run files: averages and their
+(docs/figures/initial-state-*.png, which the report shows, and the same figures as PDF and SVG beside them).
+Every number in the report comes from the run files: averages and their
 block-averaging standard errors over windows of strain from /timeseries (the same estimator as
 src/averaging.cpp), the drift between the halves of a window, the mean over seeds with the standard error of
 src/averaging.cpp's mean_over_seeds, and the structure (layer order, Q6) of /structure.
