@@ -58,12 +58,15 @@ class Scripts(unittest.TestCase):
                            cwd=cls.dir, capture_output=True, text=True, env=ENV, timeout=300)
         if r.returncode != 0:
             raise RuntimeError(f"sphshear run failed ({r.returncode}): {r.stderr.strip()}")
-        # A file of a run still running: the finished one without /results and with status "running".
+        # A file of a run still running: the finished one without /results and with status "running"; its
+        # stress datasets carry a `units` attribute (as a variable-length and a fixed-length string).
         cls.running_path = os.path.join(cls.dir, "running.h5")
         shutil.copy(cls.run_path, cls.running_path)
         with h5py.File(cls.running_path, "r+") as f:
             del f["results"]
             f.attrs["status"] = "running"
+            f["timeseries/stress_kinetic"].attrs["units"] = "Pa"
+            f["timeseries/density_mean"].attrs["units"] = np.bytes_(b"kg/m^3")
         # An HDF5 file that is not a run file.
         cls.other_path = os.path.join(cls.dir, "other.h5")
         with h5py.File(cls.other_path, "w") as f:
@@ -186,6 +189,10 @@ class Scripts(unittest.TestCase):
             self.assertIsNone(run.results)
             self.assertEqual(run.results_datasets(), {})
             self.assertEqual(run.averaging_window(), (PRE_STRAIN + TOTAL_STRAIN / 2, PRE_STRAIN + TOTAL_STRAIN))
+            u = run.units("timeseries")
+            self.assertEqual(u["stress_kinetic"], "Pa")
+            self.assertEqual(u["density_mean"], "kg/m^3")
+            self.assertEqual(run.units("no_such_group"), {})
 
     def test_sweep_and_analysis_files(self):
         with sphshear_io.SweepFile(os.path.join(CORPUS, "sweep.h5")) as sweep:
