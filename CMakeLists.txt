@@ -121,23 +121,52 @@ file(READ ${CMAKE_CURRENT_SOURCE_DIR}/inputs/reference-laws.toml SPHSHEAR_REFERE
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/inputs/reference-laws.toml)
 configure_file(cmake/sphshear_reference_laws.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/sphshear_reference_laws.hpp
                @ONLY)
+# Build provenance: generated/sphshear_git.hpp defines SPHSHEAR_GIT_COMMIT (the commit of the source tree,
+# "-dirty" with changes to tracked files, "unknown" without git). Written at configure time and refreshed at
+# every build by the target sphshear_git, which rewrites the file only when its content changes (so that
+# nothing recompiles at the same commit).
+find_package(Git QUIET)
+set(SPHSHEAR_GIT_HEADER ${CMAKE_CURRENT_BINARY_DIR}/generated/sphshear_git.hpp)
+set(_sphshear_git_args -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR} -DOUTPUT=${SPHSHEAR_GIT_HEADER}
+    -DGIT_EXECUTABLE=${GIT_EXECUTABLE})
+execute_process(COMMAND ${CMAKE_COMMAND} ${_sphshear_git_args} -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/sphshear_git.cmake)
+add_custom_target(sphshear_git ALL
+  COMMAND ${CMAKE_COMMAND} ${_sphshear_git_args} -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/sphshear_git.cmake
+  BYPRODUCTS ${SPHSHEAR_GIT_HEADER}
+  COMMENT "sphshear: commit of the source tree (generated/sphshear_git.hpp)"
+  VERBATIM)
 
 # ---- Kernels (header-only) ------------------------------------------------------------------------
+# Installed, with the library's headers and the generated ones, into one directory (include/sphshear, see
+# "Install" below): the headers include each other by plain name.
+include(GNUInstallDirs)
+set(SPHSHEAR_INSTALL_INCLUDEDIR ${CMAKE_INSTALL_INCLUDEDIR}/sphshear)
 add_library(sphshear_kernels INTERFACE)
+add_library(sphshear::kernels ALIAS sphshear_kernels)
+set_target_properties(sphshear_kernels PROPERTIES EXPORT_NAME kernels)
 target_include_directories(sphshear_kernels INTERFACE
-  ${CMAKE_CURRENT_SOURCE_DIR}/kernels ${CMAKE_CURRENT_BINARY_DIR}/generated)
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/kernels>
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}/generated>
+  $<INSTALL_INTERFACE:${SPHSHEAR_INSTALL_INCLUDEDIR}>)
 target_link_libraries(sphshear_kernels INTERFACE Kokkos::kokkos)
 
 # ---- Library: everything in src/ but main.cpp -----------------------------------------------------
 file(GLOB SPHSHEAR_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 list(FILTER SPHSHEAR_SOURCES EXCLUDE REGEX ".*/main\\.cpp$")
 add_library(sphshear_core STATIC ${SPHSHEAR_SOURCES})
-target_include_directories(sphshear_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
+add_library(sphshear::core ALIAS sphshear_core)
+set_target_properties(sphshear_core PROPERTIES EXPORT_NAME core)
+target_include_directories(sphshear_core PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/src>
+  $<INSTALL_INTERFACE:${SPHSHEAR_INSTALL_INCLUDEDIR}>)
+# The private dependencies are link-only ones of the installed static library: sphshearConfig.cmake finds
+# them again (cmake/sphshearConfig.cmake.in). CLI11 is the executable's alone (src/main.cpp).
 target_link_libraries(sphshear_core
   PUBLIC sphshear_kernels Kokkos::kokkos Kokkos::kokkoskernels fmt::fmt
-  PRIVATE sphshear_options tomlplusplus::tomlplusplus hdf5::hdf5 CLI11::CLI11)
+  PRIVATE sphshear_options tomlplusplus::tomlplusplus hdf5::hdf5)
 target_include_directories(sphshear_core PRIVATE ${HDF5_C_INCLUDE_DIRS})
 target_link_libraries(sphshear_core PRIVATE ${HDF5_C_LIBRARIES})
+add_dependencies(sphshear_core sphshear_git)
 string(TOUPPER "${SPHSHEAR_ENABLE_MPI}" _sphshear_mpi)
 if(NOT _sphshear_mpi MATCHES "^(AUTO|ON|OFF)$")
   message(FATAL_ERROR "SPHSHEAR_ENABLE_MPI='${SPHSHEAR_ENABLE_MPI}' is not one of AUTO, ON, OFF")
@@ -187,6 +216,52 @@ endif()
 
 add_executable(sphshear src/main.cpp)
 target_link_libraries(sphshear PRIVATE sphshear_core sphshear_options CLI11::CLI11)
+
+# ---- Install: `cmake --install BUILD --prefix P` -------------------------------------------------------
+# P/bin/sphshear; P/lib/libsphshear_core.a; P/include/sphshear/ the headers of src/ (but h5io.hpp, which
+# needs HDF5's), kernels/ and BUILD/generated/; P/share/sphshear/ inputs/, docs/ and scripts/; and the CMake
+# package P/lib/cmake/sphshear (find_package(sphshear) gives sphshear::core, README "Installing and using
+# sphshear from CMake").
+include(CMakePackageConfigHelpers)
+set(SPHSHEAR_INSTALL_BINDIR ${CMAKE_INSTALL_BINDIR})
+set(SPHSHEAR_INSTALL_DATADIR ${CMAKE_INSTALL_DATADIR}/sphshear)
+set(SPHSHEAR_INSTALL_CMAKEDIR ${CMAKE_INSTALL_LIBDIR}/cmake/sphshear)
+install(TARGETS sphshear RUNTIME DESTINATION ${SPHSHEAR_INSTALL_BINDIR})
+# sphshear_options comes along as a link-only dependency of the static library (its link options: the
+# sanitizers'); its compile options stay with the build.
+set_target_properties(sphshear_options PROPERTIES EXPORT_NAME options)
+install(TARGETS sphshear_core sphshear_kernels sphshear_options EXPORT sphshearTargets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+file(GLOB SPHSHEAR_PUBLIC_HEADERS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.hpp)
+list(FILTER SPHSHEAR_PUBLIC_HEADERS EXCLUDE REGEX ".*/h5io\\.hpp$")
+file(GLOB SPHSHEAR_KERNEL_HEADERS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/kernels/*.hpp)
+install(FILES ${SPHSHEAR_PUBLIC_HEADERS} ${SPHSHEAR_KERNEL_HEADERS}
+  ${CMAKE_CURRENT_BINARY_DIR}/generated/sphshear_config.hpp
+  ${CMAKE_CURRENT_BINARY_DIR}/generated/sphshear_reference_laws.hpp
+  ${SPHSHEAR_GIT_HEADER}
+  DESTINATION ${SPHSHEAR_INSTALL_INCLUDEDIR})
+install(DIRECTORY inputs docs DESTINATION ${SPHSHEAR_INSTALL_DATADIR})
+install(DIRECTORY scripts DESTINATION ${SPHSHEAR_INSTALL_DATADIR} USE_SOURCE_PERMISSIONS
+  PATTERN "__pycache__" EXCLUDE)
+install(EXPORT sphshearTargets NAMESPACE sphshear:: DESTINATION ${SPHSHEAR_INSTALL_CMAKEDIR})
+# HDF5 and MPI as this build found them, for a downstream project without the C language (the config's
+# fallback for their find modules).
+set(_sphshear_mpi_link_options "")
+if(SPHSHEAR_HAS_MPI)
+  get_target_property(_sphshear_mpi_link_options MPI::MPI_C INTERFACE_LINK_OPTIONS)
+  if(NOT _sphshear_mpi_link_options)
+    set(_sphshear_mpi_link_options "")
+  endif()
+endif()
+configure_package_config_file(cmake/sphshearConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/sphshearConfig.cmake
+  INSTALL_DESTINATION ${SPHSHEAR_INSTALL_CMAKEDIR}
+  PATH_VARS SPHSHEAR_INSTALL_INCLUDEDIR SPHSHEAR_INSTALL_DATADIR SPHSHEAR_INSTALL_BINDIR)
+# 0.x: a minor version may change the API.
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/sphshearConfigVersion.cmake
+  VERSION ${PROJECT_VERSION} COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/sphshearConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/sphshearConfigVersion.cmake
+  DESTINATION ${SPHSHEAR_INSTALL_CMAKEDIR})
 
 if(SPHSHEAR_ENABLE_TESTS)
   enable_testing()
