@@ -71,3 +71,26 @@ add_test(NAME paraview.xdmf
           ${CMAKE_CURRENT_SOURCE_DIR}/python/paraview_xdmf.py ${CMAKE_CURRENT_BINARY_DIR}/paraview-last-snapshot.png)
 set_tests_properties(python.xdmf_meshio paraview.xdmf PROPERTIES LABELS "unit" TIMEOUT 300 SKIP_RETURN_CODE 77
   ENVIRONMENT "${_env};SPHSHEAR_EXE=$<TARGET_FILE:sphshear>")
+
+# ---- install.downstream: the install and its CMake package, used from a project outside sphshear ---------
+# Installs this build into install-test/ of the build tree (cmake --install), then configures and builds
+# tests/downstream (find_package(sphshear), sphshear::core) against it with the same compiler and generator,
+# and runs it: a small case through the library, checked against itself and against the installed
+# executable (tests/downstream/app.cpp). About 25 s on 2 cores (6 s of it the downstream compile).
+if(SPHSHEAR_BACKEND STREQUAL "OpenMP")
+  set(_downstream_threads 2)
+else()
+  set(_downstream_threads 1)
+endif()
+add_test(NAME install.downstream
+  COMMAND ${CMAKE_COMMAND}
+    -DBUILD_DIR=${PROJECT_BINARY_DIR}
+    -DPREFIX=${PROJECT_BINARY_DIR}/install-test
+    -DDOWNSTREAM_SOURCE=${CMAKE_CURRENT_SOURCE_DIR}/downstream
+    -DDOWNSTREAM_BUILD=${CMAKE_CURRENT_BINARY_DIR}/downstream
+    -DCXX_COMPILER=${CMAKE_CXX_COMPILER}
+    -DGENERATOR=${CMAKE_GENERATOR}
+    -DMAKE_PROGRAM=${CMAKE_MAKE_PROGRAM}
+    -DAPP_ARGS=--kokkos-threads=${_downstream_threads}
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/downstream/check_install.cmake)
+set_tests_properties(install.downstream PROPERTIES LABELS "unit" TIMEOUT 600 ENVIRONMENT "${_env}")
