@@ -116,7 +116,10 @@ def main():
       + (f" ({args.machine})" if args.machine else "") + f", from the `{tier}` tier of `inputs/paper-table1.toml`: "
       f"{n} of {classes_total} classes of equal (Re, Ma) (docs/sweep.md). Wall time of the sweep in this command: "
       f"{duration(args.wall)} (runs kept from an earlier start are not counted).")
-    w(f"Sweep: {text(a.attrs, 'source')}.")
+    # The sweep file by its path relative to the working directory (the repository root for reproduce.sh),
+    # never the absolute path of the machine that made the report.
+    w(f"Sweep: `{os.path.relpath(text(a.attrs, 'source'))}`, {text(s.attrs, 'name', '?')} sweep, commit "
+      f"{text(s.attrs, 'git_commit', 'not recorded')}.")
     w("")
     if args.note:
         w(args.note)

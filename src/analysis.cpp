@@ -17,6 +17,8 @@
 #include "file_safety.hpp"
 #include "h5io.hpp"
 #include "predict.hpp"
+#include "provenance.hpp"
+#include "sphshear_config.hpp"
 
 namespace sph {
 
@@ -310,6 +312,11 @@ void write_analysis(const Analysis& a, const std::string& prefix, const std::str
     t.write_attribute("upper", a.threshold.upper);
     t.write_attribute("status", std::string(fit::to_string(a.threshold.status)));
     t.write_attribute("n_points", static_cast<std::int64_t>(a.threshold.n_used));
+    // Every column of the analysis is a dimensionless number, a count or an index.
+    h5::write_missing_units(f, [](const std::string&) { return std::string("1"); });
+    for (const auto& [name, value] : provenance_attributes()) f.write_attribute(name, value);
+    f.write_attribute("code_version", std::string(SPHSHEAR_VERSION_STRING));
+    f.write_attribute("finished_utc", utc_now());
     f.flush();
   }
   rename_durably(h5_tmp, prefix + ".h5");

@@ -573,4 +573,15 @@ File File::open(const std::string& path, bool writable) {
 
 void File::flush() const { check(H5Fflush(id(), H5F_SCOPE_GLOBAL), "cannot flush file '" + file_name() + "'"); }
 
+void write_missing_units(const Group& g, std::string (*unit_of)(const std::string& name)) {
+  for (const std::string& name : g.link_names()) {
+    if (g.is_group(name)) {
+      write_missing_units(g.open_group(name), unit_of);
+    } else if (g.is_dataset(name)) {
+      const Dataset d = g.open_dataset(name);
+      if (!d.has_attribute("units")) d.write_attribute("units", unit_of(name));
+    }
+  }
+}
+
 }  // namespace sph::h5

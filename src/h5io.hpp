@@ -154,6 +154,10 @@ class Group : public Object {
                     std::size_t n_elements) const;
 };
 
+// Writes the string attribute `units` = unit_of(name) on every dataset below `g` (at any depth) that has none;
+// `name` is the dataset's own name (the last component of its path).
+void write_missing_units(const Group& g, std::string (*unit_of)(const std::string& name));
+
 class File : public Group {
  public:
   using Group::Group;

@@ -23,6 +23,7 @@
 #include "kokkos_args.hpp"
 #include "openmp_wait.hpp"
 #include "predict.hpp"
+#include "provenance.hpp"
 #include "run.hpp"
 #include "row_chunks.hpp"
 #include "run_file.hpp"
@@ -183,8 +184,10 @@ int cmd_analyze(const std::string& sweep_file, std::string prefix, const std::st
     prefix = (slash == std::string::npos ? std::string() : sweep_file.substr(0, slash + 1)) + "analysis";
   }
   const sph::Analysis a = sph::analyze_sweep_points(sph::load_sweep_points(sweep_file, branch), branch);
-  const std::string laws_source = fmt::format("sphshear analyze ({} by sphshear {}) of {}: {}", sph::utc_now(),
-                                              SPHSHEAR_VERSION_STRING, sweep_file, sph::describe_sweep(sweep_file));
+  // The sweep by its content, not by a path that means nothing on another machine.
+  const std::string laws_source =
+      fmt::format("sphshear analyze ({} by sphshear {} at commit {}) of {}", sph::utc_now(), SPHSHEAR_VERSION_STRING,
+                  sph::git_commit(), sph::describe_sweep(sweep_file));
   sph::write_analysis(a, prefix, sweep_file, laws_source);
   std::cout << sph::format_analysis_report(a, sweep_file);
   std::cerr << "[analyze] wrote " << prefix << ".h5, " << prefix << ".csv, " << prefix << ".md, " << prefix
@@ -381,6 +384,7 @@ int main(int argc, char* argv[]) {
   // Short spin-waits for the OpenMP threads unless the environment chooses (openmp_wait.hpp): this may
   // execute the program again, so it comes before anything else.
   sph::restart_with_short_spin_waits(argv);
+  sph::process_started_utc();  // the start time in the files this command writes
   CLI::App app{"sphshear: SPH shear cell with Lees-Edwards boundaries and implicit-viscosity measurement"};
   app.set_version_flag("--version", std::string("sphshear ") + SPHSHEAR_VERSION_STRING);
   app.require_subcommand(1);

@@ -19,6 +19,7 @@
 #include <string>
 
 #include "h5io.hpp"
+#include "provenance.hpp"
 #include "xdmf.hpp"
 
 namespace sph {
@@ -287,6 +288,7 @@ RunFileWriter::RunFileWriter(const std::string& path, const RunHeader& header) :
   root.write_attribute("execution_space", header.execution_space);
   root.write_attribute("created_utc", header.created_utc);
   root.write_attribute("input_toml", to_toml(c));
+  for (const auto& [name, value] : provenance_attributes()) root.write_attribute(name, value);
   root.write_attribute("status", "running");
 
   const h5::Group p = root.create_group("parameters");
@@ -398,6 +400,8 @@ RunFileWriter RunFileWriter::continue_after(const std::string& path, std::int64_
   for (const std::string& name : snapshots.link_names()) m.xdmf.snapshots.push_back(xdmf_snapshot_of(snapshots.open_group(name)));
   if (m.file.has_link("results")) m.file.delete_link("results");
   m.file.write_attribute("status", "running");
+  m.file.write_attribute("resumed_utc", utc_now());
+  if (m.file.has_attribute("finished_utc")) m.file.delete_attribute("finished_utc");
   m.file.flush();
   return w;
 }
@@ -511,6 +515,7 @@ void RunFileWriter::set_status(const std::string& status) {
   if (!is_valid_status(status))
     throw std::invalid_argument("run status '" + status + "' is not \"running\", \"complete\" or \"failed: <reason>\"");
   m.file.write_attribute("status", status);
+  if (status != "running") m.file.write_attribute("finished_utc", utc_now());
   m.file.flush();
 }
 

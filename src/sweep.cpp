@@ -26,6 +26,7 @@
 #include "file_safety.hpp"
 #include "h5io.hpp"
 #include "openmp_wait.hpp"
+#include "provenance.hpp"
 #include "run_file.hpp"
 #include "simulation.hpp"
 #include "text_util.hpp"
@@ -341,6 +342,8 @@ void write_sweep_file(const std::string& path, const SweepSpec& spec, const Swee
     f.write_attribute("name", spec.name);
     f.write_attribute("code_version", std::string(SPHSHEAR_VERSION_STRING));
     f.write_attribute("updated_utc", utc_now());
+    for (const auto& [name, value] : provenance_attributes()) f.write_attribute(name, value);
+    f.write_attribute("kokkos_version", kokkos_version_string());
     f.write_attribute("tier", plan.tier);
     f.write_attribute("step_cap", plan.step_cap);
     f.write_attribute("grid_size", static_cast<std::int64_t>(plan.grid_size));
@@ -513,6 +516,14 @@ void write_sweep_file(const std::string& path, const SweepSpec& spec, const Swee
       if (j.status != 5 && j.seed_index == 0)
         mg.write_attribute(fmt::format("run_file_{:04d}", plan.members[j.member].index),
                          fs::path(j.run_path).lexically_relative(fs::path(path).parent_path()).string());
+    // The members' inputs carry units; every other column is normalised, a count, an index or a status code.
+    h5::write_missing_units(f, [](const std::string& name) {
+      if (name == "spacing") return std::string("m");
+      if (name == "shear_rate") return std::string("1/s");
+      if (name == "eta0") return std::string("Pa s");
+      if (name == "B") return std::string("Pa");
+      return std::string("1");
+    });
     f.flush();
   }
   fs::rename(tmp, path);

@@ -192,8 +192,14 @@ std::string describe_sweep(const std::string& sweep_file) {
       base = ", base input unreadable";
     }
   }
-  return fmt::format("sweep '{}', tier '{}'{}{}; sweep file updated {} by sphshear {}", text("name"), text("tier"),
-                     classes, base, text("updated_utc"), text("code_version"));
+  std::string seeds;
+  if (f.is_dataset("classes/seeds/seed")) {
+    const h5::Shape shape = f.open_dataset("classes/seeds/seed").shape();
+    if (shape.size() == 2) seeds = fmt::format(", {} seeds per class", shape[1]);
+  }
+  return fmt::format("sweep '{}', tier '{}'{}{}{}; sweep file updated {} by sphshear {} at commit {}", text("name"),
+                     text("tier"), classes, seeds, base, text("updated_utc"), text("code_version"),
+                     f.has_attribute("git_commit") ? f.read_attribute_string("git_commit") : "not recorded");
 }
 
 }  // namespace sph

@@ -9,17 +9,9 @@
 #include <Kokkos_Core.hpp>
 #include <fmt/format.h>
 
-namespace sph {
+#include "provenance.hpp"  // utc_now
 
-// ISO 8601 UTC time, e.g. 2026-12-13T01:29:55Z.
-inline std::string utc_now() {
-  const std::time_t t = std::time(nullptr);
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
-}
+namespace sph {
 
 // "3.4.1" from KOKKOS_VERSION = 30401.
 inline std::string kokkos_version_string() {

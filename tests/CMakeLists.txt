@@ -47,6 +47,17 @@ add_test(NAME long.threads2
 set_tests_properties(unit.threads2 PROPERTIES LABELS "unit" ENVIRONMENT "${_env}" TIMEOUT 900)
 set_tests_properties(long.threads2 PROPERTIES LABELS "long" ENVIRONMENT "${_env}" TIMEOUT 3600)
 
+# ---- The XDMF sidecar (src/xdmf.hpp) read by meshio and by ParaView --------------------------------------
+# Each makes a small run of its own. They report "skipped" (exit 77) where python3-meshio, or ParaView's
+# pvpython with xvfb-run (Debian: python3-paraview, xvfb), is not installed.
+add_test(NAME python.xdmf_meshio
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/test_xdmf.py)
+add_test(NAME paraview.xdmf
+  COMMAND sh -c "command -v pvpython >/dev/null && command -v xvfb-run >/dev/null || { echo 'skipped: pvpython or xvfb-run is not installed'; exit 77; }; exec xvfb-run -a pvpython --force-offscreen-rendering \"$0\" --png \"$1\""
+          ${CMAKE_CURRENT_SOURCE_DIR}/python/paraview_xdmf.py ${CMAKE_CURRENT_BINARY_DIR}/paraview-last-snapshot.png)
+set_tests_properties(python.xdmf_meshio paraview.xdmf PROPERTIES LABELS "unit" TIMEOUT 300 SKIP_RETURN_CODE 77
+  ENVIRONMENT "${_env};SPHSHEAR_EXE=$<TARGET_FILE:sphshear>")
+
 # ---- python.scripts: the Python reader and plots (tests/python/test_scripts.py) ---------------------------
 # Makes a small run with this build's sphshear, reads it with scripts/sphshear_io.py and plots it with
 # scripts/plot_run.py and plot_structure.py, and draws the fuzz corpus' analysis file with plot_figures.py
@@ -60,17 +71,6 @@ if(_python_scripts_rc STREQUAL "0")
 else()
   message(STATUS "python.scripts not registered: /usr/bin/python3 with h5py, matplotlib and numpy not found")
 endif()
-
-# ---- The XDMF sidecar (src/xdmf.hpp) read by meshio and by ParaView --------------------------------------
-# Each makes a small run of its own. They report "skipped" (exit 77) where python3-meshio, or ParaView's
-# pvpython with xvfb-run (Debian: python3-paraview, xvfb), is not installed.
-add_test(NAME python.xdmf_meshio
-  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/test_xdmf.py)
-add_test(NAME paraview.xdmf
-  COMMAND sh -c "command -v pvpython >/dev/null && command -v xvfb-run >/dev/null || { echo 'skipped: pvpython or xvfb-run is not installed'; exit 77; }; exec xvfb-run -a pvpython --force-offscreen-rendering \"$0\" --png \"$1\""
-          ${CMAKE_CURRENT_SOURCE_DIR}/python/paraview_xdmf.py ${CMAKE_CURRENT_BINARY_DIR}/paraview-last-snapshot.png)
-set_tests_properties(python.xdmf_meshio paraview.xdmf PROPERTIES LABELS "unit" TIMEOUT 300 SKIP_RETURN_CODE 77
-  ENVIRONMENT "${_env};SPHSHEAR_EXE=$<TARGET_FILE:sphshear>")
 
 # ---- install.downstream: the install and its CMake package, used from a project outside sphshear ---------
 # Installs this build into install-test/ of the build tree (cmake --install), then configures and builds

@@ -11,6 +11,7 @@
 #include <fstream>
 #include <iterator>
 #include <map>
+#include <regex>
 #include <limits>
 #include <string>
 #include <vector>
@@ -20,6 +21,7 @@
 #include "run_file.hpp"
 #include "run_record.hpp"
 #include "file_safety.hpp"
+#include "provenance.hpp"
 #include "xdmf.hpp"
 
 namespace {
@@ -773,4 +775,32 @@ TEST(RunFile, XdmfSidecarFollowsTheSnapshots) {
   EXPECT_EQ(text_of(sidecar), "<?xml version=\"1.0\"?>\n<Xdmf/>\n");
   EXPECT_THROW(xdmf_document(XdmfRun{}), std::invalid_argument);
   fs::remove(sidecar);
+}
+
+// docs/hdf5-schema.md, "Root attributes": where the file came from.
+TEST(RunFile, RootAttributesRecordTheProvenance) {
+  TempFile tmp("provenance");
+  {
+    RunFileWriter w(tmp.path(), make_header());
+    const h5::File f = h5::File::open(tmp.path());
+    EXPECT_FALSE(f.has_attribute("finished_utc"));
+  }
+  const std::regex iso("^20[0-9]{2}-[01][0-9]-[0-3][0-9]T[0-2][0-9]:[0-5][0-9]:[0-6][0-9]Z$");
+  {
+    const h5::File f = h5::File::open(tmp.path());
+    EXPECT_TRUE(std::regex_match(f.read_attribute_string("git_commit"), std::regex("^([0-9a-f]{40}(-dirty)?|unknown)$")))
+        << f.read_attribute_string("git_commit");
+    EXPECT_NE(f.read_attribute_string("command_line").find("sphshear_tests"), std::string::npos)
+        << f.read_attribute_string("command_line");
+    EXPECT_EQ(f.read_attribute_string("host"), host_name());
+    EXPECT_TRUE(std::regex_match(f.read_attribute_string("started_utc"), iso));
+  }
+  {
+    RunFileWriter w = RunFileWriter::continue_after(tmp.path(), 0, 0, 0);
+    w.set_status("complete");
+  }
+  const h5::File f = h5::File::open(tmp.path());
+  EXPECT_TRUE(std::regex_match(f.read_attribute_string("finished_utc"), iso));
+  EXPECT_TRUE(std::regex_match(f.read_attribute_string("resumed_utc"), iso));
+  EXPECT_GE(f.read_attribute_string("finished_utc"), f.read_attribute_string("started_utc"));
 }
