@@ -167,6 +167,8 @@ target_link_libraries(sphshear_core
 target_include_directories(sphshear_core PRIVATE ${HDF5_C_INCLUDE_DIRS})
 target_link_libraries(sphshear_core PRIVATE ${HDF5_C_LIBRARIES})
 add_dependencies(sphshear_core sphshear_git)
+# The headers are C++17: a project linking sphshear::core compiles with at least that.
+target_compile_features(sphshear_core PUBLIC cxx_std_17)
 string(TOUPPER "${SPHSHEAR_ENABLE_MPI}" _sphshear_mpi)
 if(NOT _sphshear_mpi MATCHES "^(AUTO|ON|OFF)$")
   message(FATAL_ERROR "SPHSHEAR_ENABLE_MPI='${SPHSHEAR_ENABLE_MPI}' is not one of AUTO, ON, OFF")
@@ -195,7 +197,8 @@ endif()
 # --host-only). A Kokkos include added to one of them shows up in the CUDA compile check
 # (scripts/gpu-compile-check.sh).
 set(SPHSHEAR_HOST_ONLY_SOURCES src/analysis.cpp src/averaging.cpp src/config.cpp src/h5io.cpp src/predict.cpp
-    src/run_file.cpp src/sweep_spec.cpp src/checkpoint.cpp src/file_safety.cpp src/sweep_comm.cpp)
+    src/run_file.cpp src/sweep_spec.cpp src/checkpoint.cpp src/file_safety.cpp src/sweep_comm.cpp src/xdmf.cpp
+    src/provenance.cpp)
 if(CMAKE_CXX_COMPILER MATCHES "nvcc_wrapper$")
   set_source_files_properties(${SPHSHEAR_HOST_ONLY_SOURCES} PROPERTIES COMPILE_OPTIONS "--host-only")
 endif()

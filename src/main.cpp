@@ -3,7 +3,9 @@
 // 6 non-finite state, 130 interrupted; `sweep`: 1 when a run failed; `calibrate`: 1 when a member failed or no xi*
 // was found).
 #include <cstdio>
+#include <algorithm>
 #include <fstream>
+#include <sstream>
 #include <map>
 #include <optional>
 
@@ -59,6 +61,18 @@ std::string enabled_backends() {
   return s;
 }
 
+// An input file, or standard input for "-" (read once: a second "-" is refused by the caller).
+sph::Config load_input(const std::string& file) {
+  if (file != "-") return sph::load_config_file(file);
+  std::ostringstream text;
+  text << std::cin.rdbuf();
+  return sph::parse_config(text.str(), "standard input");
+}
+
+// CLI11's ExistingFile, with "-" (standard input) allowed.
+const CLI::Validator kInputFile(
+    [](std::string& path) { return path == "-" ? std::string() : CLI::ExistingFile(path); }, "FILE or -");
+
 int cmd_info() {
   std::cout << "sphshear " << SPHSHEAR_VERSION_STRING << "\n"
             << "  Kokkos version:          " << sph::kokkos_version_string() << "\n"
@@ -80,7 +94,7 @@ int cmd_info() {
 
 int cmd_run(const std::string& file, const std::vector<std::string>& overrides, bool allow_long,
             const std::string& progress, bool print_config, bool overwrite, bool resume) {
-  sph::Config config = file.empty() ? sph::default_config() : sph::load_config_file(file);
+  sph::Config config = file.empty() ? sph::default_config() : load_input(file);
   sph::apply_overrides(config, overrides);
   sph::validate(config);
   if (print_config) {
@@ -91,7 +105,7 @@ int cmd_run(const std::string& file, const std::vector<std::string>& overrides, 
   options.allow_long = allow_long;
   options.overwrite = overwrite;
   options.resume = resume;
-  if (!file.empty()) options.input_files.push_back(file);
+  if (!file.empty() && file != "-") options.input_files.push_back(file);
   options.progress = progress == "none" ? sph::ProgressMode::None
                      : progress == "lines" ? sph::ProgressMode::Lines
                                            : sph::ProgressMode::Auto;
@@ -103,8 +117,10 @@ int cmd_run(const std::string& file, const std::vector<std::string>& overrides, 
 int cmd_ensemble(const std::vector<std::string>& files, const std::vector<std::string>& overrides, bool allow_long,
                  const std::string& progress, bool overwrite, bool resume) {
   std::vector<sph::Config> configs;
+  if (std::count(files.begin(), files.end(), std::string("-")) > 1)
+    throw sph::ConfigError("standard input ('-') can be only one of the members' inputs");
   for (const std::string& file : files) {
-    sph::Config config = sph::load_config_file(file);
+    sph::Config config = load_input(file);
     sph::apply_overrides(config, overrides);
     sph::validate(config);
     const sph::Derived d = sph::derive(config);
@@ -123,7 +139,8 @@ int cmd_ensemble(const std::vector<std::string>& files, const std::vector<std::s
   options.allow_long = true;
   options.overwrite = overwrite;
   options.resume = resume;
-  options.input_files = files;
+  for (const std::string& file : files)
+    if (file != "-") options.input_files.push_back(file);
   options.progress = progress == "none" ? sph::ProgressMode::None
                      : progress == "lines" ? sph::ProgressMode::Lines
                                            : sph::ProgressMode::Auto;
@@ -202,7 +219,13 @@ int cmd_predict(const sph::PredictInput& in, double h_over_s, const std::string&
                                        h_over_s));
   // Without --fits: the reference laws embedded at build time (inputs/reference-laws.toml).
   const sph::ScalingLaws laws = fits.empty() ? sph::reference_scaling_laws() : sph::load_scaling_laws(fits);
-  std::cout << sph::format_prediction(sph::predict(laws, in), in, laws);
+  sph::Prediction p;
+  try {
+    p = sph::predict(laws, in);
+  } catch (const std::invalid_argument& e) {
+    throw sph::ConfigError(fmt::format("cannot predict: {}", e.what()));
+  }
+  std::cout << sph::format_prediction(p, in, laws);
   return 0;
 }
 
@@ -395,7 +418,7 @@ int main(int argc, char* argv[]) {
   std::vector<std::string> overrides;
   bool allow_long = false, print_config = false;
   std::string progress = "auto";
-  run->add_option("FILE", run_file, "TOML input (docs/input.md)")->check(CLI::ExistingFile);
+  run->add_option("FILE", run_file, "TOML input (docs/input.md); - reads it from standard input")->check(kInputFile);
   run->add_option("--set", overrides, "override one key: section.key=value (repeatable)")->take_all();
   run->add_flag("--allow-long", allow_long, "allow runs above run.step_limit steps");
   run->add_option("--progress", progress, "progress display: auto (live line on a terminal), lines, none")
@@ -414,7 +437,9 @@ int main(int argc, char* argv[]) {
   std::vector<std::string> ens_files, ens_overrides;
   bool ens_allow_long = false;
   std::string ens_progress = "auto";
-  ens->add_option("FILES", ens_files, "TOML inputs (docs/input.md), one per member")->required()->check(CLI::ExistingFile);
+  ens->add_option("FILES", ens_files, "TOML inputs (docs/input.md), one per member; - reads one from standard input")
+      ->required()
+      ->check(kInputFile);
   ens->add_option("--set", ens_overrides, "override one key of every member: section.key=value (repeatable)")->take_all();
   ens->add_flag("--allow-long", ens_allow_long, "allow runs above run.step_limit steps");
   bool ens_overwrite = false;
@@ -518,11 +543,44 @@ int main(int argc, char* argv[]) {
   app.allow_extras();
   for (CLI::App* sub : {run, ens, sweep, analyze, predict, calibrate, info, validate, structure, xdmf})
     sub->allow_extras();
+  const std::vector<CLI::App*> commands = {run, ens, sweep, analyze, predict, calibrate, info, validate, structure, xdmf};
+  std::string command_names;
+  for (const CLI::App* sub : commands) command_names += (command_names.empty() ? "" : ", ") + sub->get_name();
+  // The command is the first argument that is not an option: one that is not a command is named, with the list.
+  for (int k = 1; k < argc; ++k) {
+    const std::string a = argv[k];
+    if (a.empty() || a[0] == '-') continue;
+    bool known = false;
+    for (const CLI::App* sub : commands) known = known || sub->get_name() == a;
+    if (!known) {
+      std::cerr << "sphshear: unknown command '" << a << "'; the commands are: " << command_names
+                << " (sphshear --help)\n";
+      return 2;
+    }
+    break;
+  }
   try {
     app.parse(argc, argv);
-    for (CLI::App* sub : {&app, run, ens, sweep, analyze, predict, calibrate, info, validate, structure, xdmf})
+    for (CLI::App* sub : commands)
       for (const std::string& extra : sub->remaining())
-        if (extra.rfind("--kokkos-", 0) != 0) throw CLI::ExtrasError({extra});
+        if (extra.rfind("--kokkos-", 0) != 0) {
+          std::cerr << "sphshear " << sub->get_name() << ": unknown "
+                    << (extra.rfind('-', 0) == 0 ? "option" : "argument") << " '" << extra << "' (sphshear "
+                    << sub->get_name() << " --help lists what it takes)\n";
+          return 2;
+        }
+    for (const std::string& extra : app.remaining())
+      if (extra.rfind("--kokkos-", 0) != 0) {
+        std::cerr << "sphshear: unknown option '" << extra << "' (sphshear --help)\n";
+        return 2;
+      }
+  } catch (const CLI::RequiredError& e) {
+    if (app.get_subcommands().empty()) {
+      std::cerr << "sphshear: a command is required: " << command_names << " (sphshear --help)\n";
+      return 2;
+    }
+    const int code = app.exit(e);
+    return code == 0 ? 0 : 2;
   } catch (const CLI::ParseError& e) {
     const int code = app.exit(e);  // prints help, the version, or the error
     return code == 0 ? 0 : 2;

@@ -632,13 +632,25 @@ LawValues propagate(const ScalingLaws& L, double Re, double Ma, const LawValues&
 
 Prediction predict(const ScalingLaws& L, const PredictInput& in) {
   const double nan = kNaN;
-  if (!(in.spacing > 0 && in.shear_rate > 0 && in.eta0 > 0 && in.B > 0 && in.rho0 > 0 && in.eos_exponent > 0))
-    throw std::invalid_argument("predict: s, shear rate, eta0, B, rho0 and the EOS exponent must all be > 0");
+  for (const auto& [name, v] : {std::pair<const char*, double>{"s", in.spacing}, {"shear rate", in.shear_rate},
+                                 {"eta0", in.eta0}, {"B", in.B}, {"rho0", in.rho0}, {"the EOS exponent", in.eos_exponent}})
+    if (!(v > 0) || !std::isfinite(v))
+      throw std::invalid_argument(fmt::format("{} = {} is not a finite number > 0", name, v));
   Prediction p{};
   const double cs = std::sqrt(in.eos_exponent * in.B / in.rho0);
   p.Re = in.rho0 * in.shear_rate * in.spacing * in.spacing / in.eta0;
   p.Ma = in.shear_rate * in.spacing / cs;
   p.x19 = p.Ma / std::sqrt(p.Re);
+  // A case that no SPH fluid of this kind can be: refused rather than answered with infinities.
+  if (!std::isfinite(p.Re) || !std::isfinite(p.Ma) || !(p.Re > 0) || !(p.Ma > 0) || !std::isfinite(p.x19))
+    throw std::invalid_argument(fmt::format("Re = {:.3g} and Ma = {:.3g} of these inputs are not finite numbers > 0",
+                                            p.Re, p.Ma));
+  if (p.Ma >= 1.0)
+    throw std::invalid_argument(fmt::format(
+        "Ma = shear rate * s / c_s = {:.3g} >= 1 (c_s = {:.3g} m/s): the shear is supersonic at the particle scale, "
+        "where weakly compressible SPH, and the laws fitted to it, need Ma << 1 (the paper's cases have Ma <= 0.6); "
+        "raise B or lower the shear rate or s",
+        p.Ma, cs));
   const double x = p.x19;
   const LawValues v = evaluate_laws(L, p.Re, p.Ma);
   const LawValues e = propagate(L, p.Re, p.Ma, v, p.diagonal_only);
@@ -706,6 +718,15 @@ Prediction predict(const ScalingLaws& L, const PredictInput& in) {
                                      L.p_points.size() >= 2
                                          ? fmt::format(" ({:.3g} .. {:.3g})", L.p_points.front(), L.p_points.back())
                                          : std::string(" (fewer than 2 with P_tot > 0)")));
+  // A law that is present but gives no finite value here describes nothing at this point.
+  for (const auto& [name, v] : {std::pair<const char*, double>{"P_tot/Sigma_stiff", L.has_eq19 ? p.P_norm : 0.0},
+                                 {"rho/rho0 - 1", L.has_eq16 && L.has_eq19 ? p.density_error : 0.0},
+                                 {"eta_kin/eta0", L.has_eq17 && L.has_eq19 ? p.eta_kin_over_eta0 : 0.0},
+                                 {"S_pot/P_tot", L.has_eq18 && L.has_eq19 ? p.pot_ratio : 0.0}})
+    if (!std::isfinite(v) && (p.P_norm > 0 || std::string(name) == "P_tot/Sigma_stiff" || std::string(name) == "rho/rho0 - 1"))
+      throw std::invalid_argument(fmt::format("the laws give {} = {} at Re = {:.3g}, Ma = {:.3g}: outside what they "
+                                              "can describe",
+                                              name, v, p.Re, p.Ma));
   if (!p.diagonal_only.empty())
     p.warnings.push_back(fmt::format("correlations unknown: diagonal errors only (no covariance stored for {}, as in "
                                      "files written before `sphshear analyze` stored it; the propagated errors "

@@ -97,6 +97,43 @@ TEST(Cli, KokkosOptionsAreCheckedWithOneLineErrors) {
   EXPECT_CONTAINS(good.out, "concurrency 1");
 }
 
+// An unknown command or option is named in one line with what there is; no command lists the commands.
+TEST(Cli, UnknownCommandsAndOptionsAreNamedWithTheCommands) {
+  const fs::path dir = fresh_dir("unknown");
+  const Outcome cmd = sphshear(dir, "frobnicate");
+  EXPECT_EQ(cmd.status, 2);
+  EXPECT_EQ(cmd.err, "sphshear: unknown command 'frobnicate'; the commands are: run, ensemble, sweep, analyze, "
+                     "predict, calibrate, info, validate, structure, xdmf (sphshear --help)\n");
+  const Outcome none = sphshear(dir, "");
+  EXPECT_EQ(none.status, 2);
+  EXPECT_CONTAINS(none.err, "sphshear: a command is required: run, ensemble,");
+  const Outcome opt = sphshear(dir, "run --frob");
+  EXPECT_EQ(opt.status, 2);
+  EXPECT_EQ(opt.err, "sphshear run: unknown option '--frob' (sphshear run --help lists what it takes)\n");
+  const Outcome top = sphshear(dir, "--frob info");
+  EXPECT_EQ(top.status, 2);
+  EXPECT_EQ(top.err, "sphshear: unknown option '--frob' (sphshear --help)\n");
+  EXPECT_EQ(sphshear(dir, "--kokkos-threads=1 info").status, 0);
+}
+
+// `-` reads the input from standard input: the printed configuration fed back gives the same configuration.
+TEST(Cli, ADashReadsTheInputFromStandardInput) {
+  const fs::path dir = fresh_dir("stdin");
+  const Outcome printed = sphshear(dir, "run --print-config --set particles.n_per_side=7");
+  ASSERT_EQ(printed.status, 0) << printed.err;
+  { std::ofstream(dir / "in.toml") << printed.out; }
+  const Outcome again = sphshear(dir, "run - --print-config < in.toml");
+  ASSERT_EQ(again.status, 0) << again.err;
+  EXPECT_EQ(again.out, printed.out);
+  { std::ofstream(dir / "bad.toml") << "bogus = 1\n"; }
+  const Outcome bad = sphshear(dir, "run - < bad.toml");
+  EXPECT_EQ(bad.status, 2);
+  EXPECT_CONTAINS(bad.err, "standard input:1:1: unknown top-level key 'bogus'");
+  const Outcome two = sphshear(dir, "ensemble - - < in.toml");
+  EXPECT_EQ(two.status, 2);
+  EXPECT_CONTAINS(two.err, "standard input ('-') can be only one of the members' inputs");
+}
+
 TEST(Cli, AnExistingOutputIsRefusedUnlessOverwriteAndNeverTheInput) {
   const fs::path dir = fresh_dir("overwrite");
   Outcome o = sphshear(dir, "run " + kQuick + " --set output.file=a.h5");

@@ -744,3 +744,37 @@ void expect_same_laws_and_predictions(const ScalingLaws& a, const ScalingLaws& b
   expect_same_prediction(predict(a, in), predict(b, in));
 }
 }  // namespace sph::test
+
+// `sphshear predict` refuses a case no weakly compressible SPH fluid can be, with one line, instead of printing
+// infinities: inputs that are not finite, Re or Ma that overflow, and Ma >= 1.
+TEST(PredictErrors, NonPhysicalInputsAreRefusedWithOneLine) {
+  const sph::ScalingLaws ref = sph::reference_scaling_laws();
+  const sph::PredictInput paper{1e-4, 1000.0, 0.1, 400.0};
+  const sph::Prediction ok = sph::predict(ref, paper);
+  EXPECT_NEAR(ok.Re, 0.1, 1e-15);
+  EXPECT_TRUE(std::isfinite(ok.P_norm) && std::isfinite(ok.density_error));
+  auto message = [&](sph::PredictInput in) {
+    try {
+      sph::predict(ref, in);
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  sph::PredictInput in = paper;
+  in.spacing = 1e300;  // Re overflows
+  EXPECT_NE(message(in).find("not finite"), std::string::npos) << message(in);
+  in = paper;
+  in.B = 1e-300;  // c_s -> 0: Ma ~ 1e150
+  EXPECT_NE(message(in).find(">= 1"), std::string::npos) << message(in);
+  in = paper;
+  in.B = 0.3;  // Ma = 1000 * 1e-4 / sqrt(7 * 0.3 / 1000) = 2.18
+  EXPECT_NE(message(in).find("Ma = shear rate * s / c_s = 2.18 >= 1"), std::string::npos) << message(in);
+  in = paper;
+  in.shear_rate = std::numeric_limits<double>::infinity();
+  EXPECT_EQ(message(in), "shear rate = inf is not a finite number > 0");
+  in = paper;
+  in.eta0 = -1.0;
+  EXPECT_EQ(message(in), "eta0 = -1 is not a finite number > 0");
+  for (const std::string& m : {message(paper), message(in)}) EXPECT_EQ(m.find('\n'), std::string::npos);
+}
