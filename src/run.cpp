@@ -72,6 +72,11 @@ class Progress {
     if (mode == ProgressMode::Auto) mode = isatty(STDERR_FILENO) && &out == &std::cerr ? ProgressMode::Auto : ProgressMode::Lines;
     mode_ = mode;
   }
+  // The newest stress sample, normalised: S_tot/Sigma_shear and P_tot/Sigma_stiff, shown on the line as LAMMPS'
+  // thermo output shows pxz.
+  void set_stress(double s_tot_norm, double p_tot_norm) {
+    stress_ = fmt::format("  S_tot/Sigma_shear {:.4g}  P_tot/Sigma_stiff {:.4g}", s_tot_norm, p_tot_norm);
+  }
   void update(std::int64_t step, double strain) {
     if (mode_ == ProgressMode::None) return;
     const auto now = Clock::now();
@@ -89,8 +94,8 @@ class Progress {
     last_decile_ = percent / 10;
     const double rate = elapsed > 0 ? (step - first_) / elapsed : 0.0;
     const double left = rate > 0 ? (total_ - step) / rate : NAN;
-    const std::string line = fmt::format("step {}/{} ({:3d}%)  strain {:.3g}  {:.0f} steps/s  elapsed {}  left {}",
-                                         step, total_, percent, strain, rate, format_duration(elapsed),
+    const std::string line = fmt::format("step {}/{} ({:3d}%)  strain {:.3g}{}  {:.0f} steps/s  elapsed {}  left {}",
+                                         step, total_, percent, strain, stress_, rate, format_duration(elapsed),
                                          format_duration(left));
     if (mode_ == ProgressMode::Auto) {
       out_ << '\r' << line << "\033[K" << std::flush;
@@ -112,6 +117,7 @@ class Progress {
   Clock::time_point start_, last_;
   int last_decile_ = 0;
   bool live_ = false;
+  std::string stress_;
 };
 
 bool finite_sample(const Sample& s) {
@@ -143,6 +149,8 @@ class MemberRun {
   // Structure samples in the averaging window: layer order, Q6, q6, coordination.
   std::vector<double> w_layer, w_Q6, w_q6, w_coord;
   std::vector<Sample> pending;
+  Sample last_sample;  // the newest stress sample (for the progress line)
+  bool has_sample = false;
   Clock::time_point last_flush = Clock::now();
   Clock::time_point started = Clock::now();
   bool failed = false, done = false;
@@ -177,6 +185,8 @@ class MemberRun {
     }
     averager->add(s);
     if (file) pending.push_back(s);
+    last_sample = s;
+    has_sample = true;
     return true;
   }
 };
@@ -852,7 +862,19 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
         eprogress->note(fmt::format("member {} failed: {}", index[m], r.error));
       }
     }
-    if (progress) progress->update(ens.step_count(0), ens.strain(0));
+    if (progress) {
+      const MemberRun& r = runs[index[0]];
+      if (r.has_sample) {
+        const Sample& q = r.last_sample;
+        double s_tot = 0.0, p_tot = 0.0;
+        for (const Tensor* t : {&q.stress_kinetic, &q.stress_potential, &q.stress_dissipative}) {
+          s_tot -= (*t)[2];  // S = -sigma_xz
+          p_tot += ((*t)[0] + (*t)[4] + (*t)[8]) / 3.0;
+        }
+        progress->set_stress(s_tot / r.summary.derived.Sigma_shear, p_tot / r.summary.derived.Sigma_stiff);
+      }
+      progress->update(ens.step_count(0), ens.strain(0));
+    }
     if (eprogress) eprogress->update(done_steps, finished, false);
     if (g_stop_signal != 0) {
       if (progress) progress->finish();
