@@ -16,6 +16,7 @@
 #include "config.hpp"
 #include "file_safety.hpp"
 #include "h5io.hpp"
+#include "number_format.hpp"
 #include "predict.hpp"
 #include "provenance.hpp"
 #include "sphshear_config.hpp"
@@ -125,7 +126,7 @@ void write_covariance(const h5::Group& g, const char* law, const LawFitInfo& inf
   g.write_attribute("covariance_parameters", order);
 }
 
-std::string pm(const fit::FitParameter& p) { return fmt::format("{:.4g} ± {:.2g}", p.value, p.stderr_); }
+std::string pm(const fit::FitParameter& p) { return with_error(p.value, p.stderr_); }
 std::string gof(const fit::FitResult& r) {
   return fmt::format("chi2/dof = {:.3g}/{} = {:.3g}, p = {:.3g}", r.chi2, r.dof, r.reduced_chi2, r.p_value);
 }
@@ -169,11 +170,11 @@ std::string format_analysis_report(const Analysis& a, const std::string& source)
          "S_kin/Sigma_shear | Re/I | S_pot/P_tot | Ma/Re^(1/2) | spread | drift | arrangement |\n"
          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const AnalysisPoint& q : a.points)
-    out << fmt::format("| {} | {:.3g} | {:.3g} | {} | {:.3g} ± {:.1g} | {:.3g} ± {:.1g} | {:.3g} ± {:.1g} | {:.3g} ± {:.1g} | "
-                       "{:.3g} ± {:.1g} | {:.3g} ± {:.1g} | {:.3g} | {:.2g} | {:.2g}{} | {} |\n",
-                       q.class_id, q.Re, q.Ma, q.seeds, q.rho_dev, q.rho_dev_stderr, q.P_norm, q.P_norm_stderr,
-                       q.diss_dev, q.diss_dev_stderr, q.kin, q.kin_stderr, q.Re_over_I, q.Re_over_I_stderr,
-                       q.pot_ratio, q.pot_ratio_stderr, q.x19, q.diss_spread, q.max_abs_drift,
+    out << fmt::format("| {} | {:.3g} | {:.3g} | {} | {} | {} | {} | {} | {} | {} | {:.3g} | {:.2g} | {:.2g}{} | {} |\n",
+                       q.class_id, q.Re, q.Ma, q.seeds, with_error(q.rho_dev, q.rho_dev_stderr),
+                       with_error(q.P_norm, q.P_norm_stderr), with_error(q.diss_dev, q.diss_dev_stderr),
+                       with_error(q.kin, q.kin_stderr), with_error(q.Re_over_I, q.Re_over_I_stderr),
+                       with_error(q.pot_ratio, q.pot_ratio_stderr), q.x19, q.diss_spread, q.max_abs_drift,
                        q.max_abs_drift > kDriftLimit ? " (drifts)" : "", to_string(q.arrangement));
   if (!a.branches.empty()) {
     out << "\n## Classes on two branches\n\nSeeds of these classes end in different arrangements; each branch's "
@@ -186,10 +187,10 @@ std::string format_analysis_report(const Analysis& a, const std::string& source)
         const AnalysisPoint& q = b.branches[k];
         std::string members;
         for (std::int64_t m : b.members[k]) members += (members.empty() ? "" : ", ") + std::to_string(m);
-        out << fmt::format("| {} | {} | {} | {:.2f} | {:.3g} ± {:.1g} | {:.3g} ± {:.1g} | {:.3g} ± {:.1g} | {:.3g} ± {:.1g} |\n",
-                           b.class_id, to_string(q.arrangement), members, static_cast<double>(q.seeds) / total,
-                           q.P_norm, q.P_norm_stderr, q.diss_dev, q.diss_dev_stderr, q.kin, q.kin_stderr,
-                           q.pot_ratio, q.pot_ratio_stderr);
+        out << fmt::format("| {} | {} | {} | {:.2f} | {} | {} | {} | {} |\n", b.class_id, to_string(q.arrangement),
+                           members, static_cast<double>(q.seeds) / total, with_error(q.P_norm, q.P_norm_stderr),
+                           with_error(q.diss_dev, q.diss_dev_stderr), with_error(q.kin, q.kin_stderr),
+                           with_error(q.pot_ratio, q.pot_ratio_stderr));
       }
     }
   }

@@ -10,6 +10,7 @@
 #include <fmt/format.h>
 
 #include "fits.hpp"
+#include "number_format.hpp"
 #include "sphshear_config.hpp"
 #include "text_util.hpp"
 #include "toml_text.hpp"
@@ -316,21 +317,20 @@ std::string format_calibration(const Calibration& c) {
   for (const CalibrationMember& m : c.members) {
     if (m.ok)
       out << fmt::format("  {:>10.6g} {:>6} {:>26} {:>24} {:>14.3g} {:>7}  {}\n", m.xi, m.seed,
-                         fmt::format("{:.6f} ± {:.2g}", m.r, m.r_stderr),
-                         fmt::format("{:.3g} ± {:.2g}", m.P_norm, m.P_norm_stderr), m.resting_P_norm, m.steps, m.file);
+                         with_error(m.r, m.r_stderr), with_error(m.P_norm, m.P_norm_stderr), m.resting_P_norm, m.steps, m.file);
     else
       out << fmt::format("  {:>10.6g} {:>6}  failed: {}\n", m.xi, m.seed, m.error);
   }
   if (c.fitted) {
     const LineFit& f = c.fit;
-    out << fmt::format("  fit r = c0 + c1 xi (weighted least squares, {} members): c0 = {:.6g} ± {:.2g}, c1 = {:.6g} ± "
-                       "{:.2g} (correlation {:.4f})\n",
-                       f.n_points, f.c0, std::sqrt(f.var_c0), f.c1, std::sqrt(f.var_c1),
+    out << fmt::format("  fit r = c0 + c1 xi (weighted least squares, {} members): c0 = {}, c1 = {} (correlation "
+                       "{:.4f})\n",
+                       f.n_points, with_error(f.c0, std::sqrt(f.var_c0)), with_error(f.c1, std::sqrt(f.var_c1)),
                        f.cov_c0_c1 / std::sqrt(f.var_c0 * f.var_c1));
     out << fmt::format("  goodness of fit: chi2/dof = {:.3g}/{}, p = {:.3g}\n", f.chi2, f.dof, f.p_value);
-    out << fmt::format("  xi* = {:.4f} ± {:.2g}  (r = 1; error from the members' errors {:.2g}, times "
+    out << fmt::format("  xi* = {}  (r = 1; error from the members' errors {:.2g}, times "
                        "sqrt(max(1, chi2/dof)) = {:.3g}; sampled xi {:.4g} .. {:.4g})\n",
-                       c.root.x, c.root.stderr_, c.root.stderr_unscaled, c.root.scale, c.xi_min, c.xi_max);
+                       with_error(c.root.x, c.root.stderr_), c.root.stderr_unscaled, c.root.scale, c.xi_min, c.xi_max);
     if (!c.seed_xi.empty()) {
       std::string per;
       for (std::size_t i = 0; i < c.seed_xi.size(); ++i)

@@ -1,5 +1,7 @@
 #include "predict.hpp"
 
+#include "number_format.hpp"
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -741,9 +743,9 @@ std::string value(double v) { return std::isfinite(v) ? fmt::format("{:.4g}", v)
 // A predicted value with its propagated standard error ("error unknown" when a law it uses has none, e.g. dof = 0).
 std::string value_pm(double v, double e) {
   if (!std::isfinite(v)) return value(v);
-  return std::isfinite(e) ? fmt::format("{:.4g} ± {:.2g}", v, e) : fmt::format("{:.4g} (error unknown)", v);
+  return std::isfinite(e) ? with_error(v, e) : fmt::format("{:.4g} (error unknown)", v);
 }
-std::string pm(double v, double e) { return fmt::format("{:.4g} ± {:.2g}", v, e); }
+std::string pm(double v, double e) { return with_error(v, e); }
 std::string quality(const char* law, const LawFitInfo& f) {
   return fmt::format("    {}: {} points, chi2/dof = {:.3g}/{}, p = {:.3g}\n", law, f.n_points, f.chi2, f.dof, f.p_value);
 }

@@ -22,6 +22,7 @@
 #include "build_space.hpp"
 #include "checkpoint.hpp"
 #include "file_safety.hpp"
+#include "number_format.hpp"
 #include "run_file.hpp"
 #include "xdmf.hpp"
 #include "ensemble.hpp"
@@ -933,9 +934,11 @@ std::string format_results_table(const RunSummary& r) {
   const Derived& d = r.derived;
   const Results& s = r.results;
   std::ostringstream out;
+  // Values rounded to their standard errors (number_format.hpp).
   auto row = [&](const char* name, const Estimate& e, double scale, const char* scale_name, const char* unit) {
-    out << fmt::format("  {:<18} {:>14.6g} ± {:<10.2g} {:<6} {:>12.6g} ± {:.2g}  ({})\n", name, e.value, e.stderr_, unit,
-                       e.value / scale, e.stderr_ / scale, scale_name);
+    out << fmt::format("  {:<18} {:>14} ± {:<10} {:<6} {:>12} ± {}  ({})\n", name,
+                       rounded_to_error(e.value, e.stderr_), error_text(e.stderr_), unit,
+                       rounded_to_error(e.value / scale, e.stderr_ / scale), error_text(e.stderr_ / scale), scale_name);
   };
   out << fmt::format("sphshear results: s = {:g} m, shear rate = {:g} 1/s, eta0 = {:g} Pa s, B = {:g} Pa\n",
                      r.config.particles.spacing, r.config.shear.shear_rate, r.config.fluid.eta0, r.config.fluid.B);

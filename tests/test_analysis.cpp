@@ -91,8 +91,8 @@ TEST(Analysis, ExactPointsFitBackAndPredictRoundTrips) {
   EXPECT_NEAR(p.eta_pot_over_eta0 / (L.p18(P) * P * Re / (Ma * Ma)), 1.0, 1e-5);
   EXPECT_NEAR(p.diss_deviation / (10.0 * P), 1.0, 1e-9);  // log-log interpolation of a power law is exact
   EXPECT_TRUE(p.warnings.empty()) << p.warnings[0];
-  // Outside the range (Ma/Re^(1/2) = 1.9 > 0.6): a warning.
-  const sph::Prediction far = sph::predict(laws, sph::PredictInput{1e-3, 1000.0, 1.0, 40.0});
+  // Outside the range (Ma = 0.60, Re = 0.1: Ma/Re^(1/2) = 1.9 > 0.6): a warning.
+  const sph::Prediction far = sph::predict(laws, sph::PredictInput{1e-3, 1000.0, 10.0, 400.0});
   ASSERT_FALSE(far.warnings.empty());
   EXPECT_NE(far.warnings[0].find("outside the fitted range"), std::string::npos);
 
@@ -104,7 +104,7 @@ TEST(Analysis, ExactPointsFitBackAndPredictRoundTrips) {
   EXPECT_EQ(laws.source, "analysis of synthetic");
   EXPECT_NEAR(toml.k_stderr, a.eq16->k.stderr_, 0.0);
   EXPECT_NEAR(toml.m_int_stderr, a.eq19->m_int.stderr_, 0.0);
-  for (const sph::PredictInput& q : {in, sph::PredictInput{1e-3, 1000.0, 1.0, 40.0}, sph::PredictInput{1e-5, 10.0, 1e-3, 4e6}}) {
+  for (const sph::PredictInput& q : {in, sph::PredictInput{1e-3, 1000.0, 10.0, 400.0}, sph::PredictInput{1e-5, 10.0, 1e-3, 4e6}}) {
     sph::test::expect_same_laws_and_predictions(toml, laws, q);
     sph::test::expect_same_laws_and_predictions(sph::scaling_laws_from_analysis(a, "analysis of synthetic"), laws, q);
   }

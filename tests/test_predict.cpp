@@ -18,6 +18,7 @@
 #include "analysis.hpp"
 #include "config.hpp"
 #include "h5io.hpp"
+#include "number_format.hpp"
 #include "predict.hpp"
 #include "toml_text.hpp"
 
@@ -722,7 +723,7 @@ TEST(PredictErrors, OutputShowsValuePlusMinusError) {
                              {p.density_error, p.density_error_stderr}, {p.I, p.I_stderr},
                              {p.eta_pot_over_eta0, p.eta_pot_stderr}, {p.eta_kin_over_eta0, p.eta_kin_stderr},
                              {p.pot_ratio, p.pot_ratio_stderr}})
-    EXPECT_NE(out.find(fmt::format("= {:.4g} ± {:.2g}", v, e)), std::string::npos) << v << " ± " << e << "\n" << out;
+    EXPECT_NE(out.find("= " + sph::with_error(v, e)), std::string::npos) << v << " ± " << e << "\n" << out;
   ASSERT_TRUE(std::isfinite(p.diss_deviation));
   EXPECT_NE(out.find(fmt::format("= {:.4g}  (no error estimate: interpolated", p.diss_deviation)), std::string::npos)
       << out;
