@@ -337,4 +337,52 @@ void write_analysis(const Analysis& a, const std::string& prefix, const std::str
   write_text_atomically(prefix + ".laws.toml", scaling_laws_to_toml(laws));
 }
 
+Json analysis_json(const Analysis& a, const std::string& source) {
+  auto parameter = [](const fit::FitParameter& p) {
+    return Json::object().set("value", p.value).set("stderr", p.stderr_).set("stderr_unscaled", p.stderr_unscaled);
+  };
+  auto goodness = [](Json law, const fit::FitResult& f, int n_used, int n_skipped) {
+    law.set("chi2", f.chi2).set("dof", f.dof).set("reduced_chi2", f.reduced_chi2).set("p_value", f.p_value);
+    law.set("n_points", n_used).set("n_skipped", n_skipped);
+    return law;
+  };
+  Json laws = Json::object();
+  if (a.eq16)
+    laws.set("eq16", goodness(Json::object().set("law", "P_tot/Sigma_stiff = k (rho/rho0 - 1)")
+                                  .set("k", parameter(a.eq16->k)),
+                              a.eq16->fit, a.eq16->n_used, a.eq16->n_skipped));
+  if (a.eq17)
+    laws.set("eq17", goodness(Json::object().set("law", "|S_kin/Sigma_shear| = a (Re/I)^b")
+                                  .set("a", parameter(a.eq17->a)).set("b", parameter(a.eq17->b)),
+                              a.eq17->fit, a.eq17->n_used, a.eq17->n_skipped));
+  if (a.eq18)
+    laws.set("eq18", goodness(Json::object().set("law", "S_pot/P_tot = mu_s + (1 - mu_s)/(I0/J + 1), J = (Ma/I)^2")
+                                  .set("mu_s", parameter(a.eq18->mu_s)).set("I0", parameter(a.eq18->I0)),
+                              a.eq18->fit, a.eq18->n_used, a.eq18->n_skipped));
+  if (a.eq19)
+    laws.set("eq19", goodness(Json::object()
+                                  .set("law", "P_tot/Sigma_stiff = ((beta_inert x^2)^-1 + (beta_int x^m_int)^-1)^-1, "
+                                              "x = Ma/Re^(1/2)")
+                                  .set("beta_inert", parameter(a.eq19->beta_inert))
+                                  .set("beta_int", parameter(a.eq19->beta_int))
+                                  .set("m_int", parameter(a.eq19->m_int))
+                                  .set("x_c", parameter(a.eq19->x_c)),
+                              a.eq19->fit, a.eq19->n_used, a.eq19->n_skipped));
+  Json j = Json::object();
+  j.set("schema", "sphshear-analysis-summary/1");
+  j.set("source", source);
+  j.set("branch", std::string(to_string(a.branch)));
+  j.set("classes", static_cast<long long>(a.points.size()));
+  j.set("seed_points", static_cast<long long>(a.seed_points.size()));
+  j.set("classes_on_two_branches", static_cast<long long>(a.branches.size()));
+  j.set("laws", laws);
+  j.set("dissipative_threshold", Json::object()
+                                     .set("P_tot_over_Sigma_stiff", a.threshold.threshold)
+                                     .set("lower", a.threshold.lower)
+                                     .set("upper", a.threshold.upper)
+                                     .set("status", std::string(fit::to_string(a.threshold.status))));
+  j.set("notes", Json::array_of(a.notes));
+  return j;
+}
+
 }  // namespace sph

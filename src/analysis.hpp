@@ -10,6 +10,8 @@
 #include <string>
 #include <vector>
 
+#include "json.hpp"
+
 #include "fits.hpp"
 
 namespace sph {
@@ -90,5 +92,8 @@ void write_analysis(const Analysis& analysis, const std::string& prefix, const s
 std::string describe_sweep(const std::string& sweep_file);
 
 std::string format_analysis_report(const Analysis& analysis, const std::string& source);
+// The fits as one JSON object (`analyze --json`; docs/output.md): each law's parameters with their standard
+// errors, its goodness of fit and the points it used, the threshold, the notes, and the classes analysed.
+Json analysis_json(const Analysis& analysis, const std::string& source);
 
 }  // namespace sph

@@ -73,8 +73,36 @@ sph::Config load_input(const std::string& file) {
 const CLI::Validator kInputFile(
     [](std::string& path) { return path == "-" ? std::string() : CLI::ExistingFile(path); }, "FILE or -");
 
-int cmd_info() {
+int cmd_info(bool json) {
+  if (json) {
+    std::vector<std::string> backends;
+    for (std::string rest = enabled_backends(); !rest.empty();) {
+      const std::size_t comma = rest.find(", ");
+      backends.push_back(rest.substr(0, comma));
+      rest = comma == std::string::npos ? std::string() : rest.substr(comma + 2);
+    }
+    sph::Json j = sph::Json::object();
+    j.set("schema", "sphshear-info/1");
+    j.set("version", SPHSHEAR_VERSION_STRING);
+    j.set("git_commit", sph::git_commit());
+    j.set("kokkos_version", sph::kokkos_version_string());
+    j.set("enabled_backends", sph::Json::array_of(backends));
+    j.set("build_backend", SPHSHEAR_BACKEND_NAME);
+    j.set("run_execution_space", sph::default_execution_space_description());
+    j.set("kokkos_default_space", sph::Json::object()
+                                      .set("name", Kokkos::DefaultExecutionSpace::name())
+                                      .set("concurrency", static_cast<long long>(
+                                                              Kokkos::DefaultExecutionSpace().concurrency())));
+    j.set("host_instruction_set", std::string(SPHSHEAR_ARCH_NAME).empty() ? std::string("compiler baseline")
+                                                                          : "-march=" + std::string(SPHSHEAR_ARCH_NAME));
+    j.set("openmp_wait", sph::openmp_wait_description());
+    j.set("host_pair_loops_vectorised", static_cast<bool>(sph::kHostVectorUnits));
+    j.set("host", sph::host_name());
+    std::cout << j.dump();
+    return 0;
+  }
   std::cout << "sphshear " << SPHSHEAR_VERSION_STRING << "\n"
+            << "  git commit:              " << sph::git_commit() << "\n"
             << "  Kokkos version:          " << sph::kokkos_version_string() << "\n"
             << "  enabled backends:        " << enabled_backends() << "\n"
             << "  build backend:           " << SPHSHEAR_BACKEND_NAME << "\n"
@@ -93,7 +121,7 @@ int cmd_info() {
 }
 
 int cmd_run(const std::string& file, const std::vector<std::string>& overrides, bool allow_long,
-            const std::string& progress, bool print_config, bool overwrite, bool resume) {
+            const std::string& progress, bool print_config, bool overwrite, bool resume, bool json) {
   sph::Config config = file.empty() ? sph::default_config() : load_input(file);
   sph::apply_overrides(config, overrides);
   sph::validate(config);
@@ -110,12 +138,12 @@ int cmd_run(const std::string& file, const std::vector<std::string>& overrides, 
                      : progress == "lines" ? sph::ProgressMode::Lines
                                            : sph::ProgressMode::Auto;
   const sph::RunSummary summary = sph::run_case_default(config, options);
-  std::cout << sph::format_results_table(summary);
+  std::cout << (json ? sph::run_summary_json(summary).dump() : sph::format_results_table(summary));
   return 0;
 }
 
 int cmd_ensemble(const std::vector<std::string>& files, const std::vector<std::string>& overrides, bool allow_long,
-                 const std::string& progress, bool overwrite, bool resume) {
+                 const std::string& progress, bool overwrite, bool resume, bool json) {
   std::vector<sph::Config> configs;
   if (std::count(files.begin(), files.end(), std::string("-")) > 1)
     throw sph::ConfigError("standard input ('-') can be only one of the members' inputs");
@@ -151,14 +179,30 @@ int cmd_ensemble(const std::vector<std::string>& files, const std::vector<std::s
     throw sph::ConfigError(e.what());
   }
   int failed = 0;
+  sph::Json members = sph::Json::array();
   for (std::size_t k = 0; k < out.size(); ++k) {
+    if (json) {
+      sph::Json m = sph::Json::object().set("member", static_cast<long long>(k)).set("input", files[k]);
+      m.set("ok", out[k].ok);
+      if (out[k].ok)
+        m.set("summary", sph::run_summary_json(out[k].summary));
+      else
+        m.set("error", out[k].error).set("exit_code", out[k].exit_code);
+      members.push(m);
+    }
     if (out[k].ok) {
-      std::cout << "member " << k << " (" << files[k] << ")\n" << sph::format_results_table(out[k].summary);
+      if (!json) std::cout << "member " << k << " (" << files[k] << ")\n" << sph::format_results_table(out[k].summary);
     } else {
       std::cerr << "sphshear: member " << k << " (" << files[k] << "): " << out[k].error << "\n";
       ++failed;
     }
   }
+  if (json)
+    std::cout << sph::Json::object()
+                     .set("schema", "sphshear-ensemble-summary/1")
+                     .set("failed", failed)
+                     .set("members", members)
+                     .dump();
   return failed > 0 ? 1 : 0;
 }
 
@@ -193,7 +237,7 @@ int cmd_sweep(const std::string& file, const std::string& tier, int jobs, int th
   return out.runs_failed > 0 ? 1 : 0;
 }
 
-int cmd_analyze(const std::string& sweep_file, std::string prefix, const std::string& branch_name) {
+int cmd_analyze(const std::string& sweep_file, std::string prefix, const std::string& branch_name, bool json) {
   const sph::Arrangement branch =
       branch_name.empty() ? sph::Arrangement::Unknown : sph::arrangement_from_string(branch_name);
   if (prefix.empty()) {
@@ -206,13 +250,21 @@ int cmd_analyze(const std::string& sweep_file, std::string prefix, const std::st
       fmt::format("sphshear analyze ({} by sphshear {} at commit {}) of {}", sph::utc_now(), SPHSHEAR_VERSION_STRING,
                   sph::git_commit(), sph::describe_sweep(sweep_file));
   sph::write_analysis(a, prefix, sweep_file, laws_source);
-  std::cout << sph::format_analysis_report(a, sweep_file);
+  if (json) {
+    sph::Json j = sph::analysis_json(a, sweep_file);
+    j.set("laws_source", laws_source);
+    j.set("outputs", sph::Json::array_of(std::vector<std::string>{prefix + ".h5", prefix + ".csv", prefix + ".md",
+                                                                   prefix + ".laws.toml"}));
+    std::cout << j.dump();
+  } else {
+    std::cout << sph::format_analysis_report(a, sweep_file);
+  }
   std::cerr << "[analyze] wrote " << prefix << ".h5, " << prefix << ".csv, " << prefix << ".md, " << prefix
             << ".laws.toml\n";
   return 0;
 }
 
-int cmd_predict(const sph::PredictInput& in, double h_over_s, const std::string& fits) {
+int cmd_predict(const sph::PredictInput& in, double h_over_s, const std::string& fits, bool json) {
   if (h_over_s != 1.0)
     throw sph::ConfigError(fmt::format("--h-over-s = {} is not covered: the fitted laws are for h/s = 1 (the "
                                        "paper's resolution); sweep and analyze at your h/s to predict there",
@@ -225,7 +277,7 @@ int cmd_predict(const sph::PredictInput& in, double h_over_s, const std::string&
   } catch (const std::invalid_argument& e) {
     throw sph::ConfigError(fmt::format("cannot predict: {}", e.what()));
   }
-  std::cout << sph::format_prediction(p, in, laws);
+  std::cout << (json ? sph::prediction_json(p, in, laws).dump() : sph::format_prediction(p, in, laws));
   return 0;
 }
 
@@ -424,6 +476,8 @@ int main(int argc, char* argv[]) {
   run->add_option("--progress", progress, "progress display: auto (live line on a terminal), lines, none")
       ->check(CLI::IsMember({"auto", "lines", "none"}));
   run->add_flag("--print-config", print_config, "print the resolved input as TOML and exit");
+  bool run_json = false;
+  run->add_flag("--json", run_json, "print the results as one JSON document instead of the table (docs/output.md)");
   bool run_overwrite = false;
   run->add_flag("--overwrite", run_overwrite, "replace an existing output.file (a sphshear run file no other process "
                                               "has open; anything else is refused)");
@@ -448,6 +502,8 @@ int main(int argc, char* argv[]) {
   bool ens_resume = false;
   ens->add_flag("--resume", ens_resume, "continue each member from its checkpoint (the same input), start those "
                                         "without one, skip complete ones");
+  bool ens_json = false;
+  ens->add_flag("--json", ens_json, "print the members' results as one JSON document instead of the tables");
   ens->add_option("--progress", ens_progress, "progress display: auto (live line on a terminal), lines, none")
       ->check(CLI::IsMember({"auto", "lines", "none"}));
 
@@ -482,6 +538,8 @@ int main(int argc, char* argv[]) {
       ->required()
       ->check(CLI::ExistingFile);
   analyze->add_option("--out", analyze_prefix, "output prefix (default: analysis next to the sweep file)");
+  bool analyze_json = false;
+  analyze->add_flag("--json", analyze_json, "print the fits as one JSON document instead of the report");
   std::string analyze_branch;
   analyze->add_option("--branch", analyze_branch,
                       "fit the seeds on one branch only: layered or disordered (default: all seeds)")
@@ -497,6 +555,8 @@ int main(int argc, char* argv[]) {
   predict->add_option("--B", pin.B, "Tait stiffness [Pa]")->required()->check(CLI::PositiveNumber);
   predict->add_option("--rho0", pin.rho0, "reference density [kg/m^3] (default 1000)")->check(CLI::PositiveNumber);
   predict->add_option("--h-over-s", h_over_s, "smoothing length / spacing (the fits cover 1)");
+  bool predict_json = false;
+  predict->add_flag("--json", predict_json, "print the prediction as one JSON document instead of the table");
   predict->add_option("--fits", fits_file, "fitted laws: PREFIX.h5 or PREFIX.laws.toml of `sphshear analyze` "
                                            "(default: the embedded reference laws)")
       ->check(CLI::ExistingFile);
@@ -518,6 +578,8 @@ int main(int argc, char* argv[]) {
       ->check(CLI::IsMember({"auto", "lines", "none"}));
 
   auto* info = app.add_subcommand("info", "code version, Kokkos version, backends, execution space");
+  bool info_json = false;
+  info->add_flag("--json", info_json, "print it as one JSON document");
   auto* validate = app.add_subcommand("validate", "check a run file against the HDF5 schema");
   std::string validate_path;
   validate->add_option("FILE", validate_path, "run file (.h5)")->required();
@@ -598,15 +660,17 @@ int main(int argc, char* argv[]) {
   if (*sweep) mpi.emplace();
   KokkosSession kokkos(argc, argv, sph::MpiEnvironment::active() ? 1 : 0);
   try {
-    if (*info) return cmd_info();
-    if (*run) return cmd_run(run_file, overrides, allow_long, progress, print_config, run_overwrite, run_resume);
+    if (*info) return cmd_info(info_json);
+    if (*run)
+      return cmd_run(run_file, overrides, allow_long, progress, print_config, run_overwrite, run_resume, run_json);
     if (*validate) return cmd_validate(validate_path, validate_complete);
     if (*structure) return cmd_structure(structure_path, structure_write);
     if (*xdmf) return cmd_xdmf(xdmf_path, xdmf_out);
-    if (*predict) return cmd_predict(pin, h_over_s, fits_file);
-    if (*analyze) return cmd_analyze(analyze_file, analyze_prefix, analyze_branch);
+    if (*predict) return cmd_predict(pin, h_over_s, fits_file, predict_json);
+    if (*analyze) return cmd_analyze(analyze_file, analyze_prefix, analyze_branch, analyze_json);
     if (*calibrate) return cmd_calibrate(cal, cal_out, cal_progress);
-    if (*ens) return cmd_ensemble(ens_files, ens_overrides, ens_allow_long, ens_progress, ens_overwrite, ens_resume);
+    if (*ens)
+      return cmd_ensemble(ens_files, ens_overrides, ens_allow_long, ens_progress, ens_overwrite, ens_resume, ens_json);
     if (*sweep)
       return cmd_sweep(sweep_file, tier, jobs, threads, sweep_seeds, dry_run, sweep_progress, engine, list_jobs);
   } catch (const sph::ConfigError& e) {

@@ -36,9 +36,19 @@ inline std::string rounded_to_error(double value, double error, int fallback_dig
   return fmt::format("{:.{}f}", value, -last);
 }
 
-// The error to two significant digits ("0.00073"); "?" when it is not finite.
+// The error to two significant digits, written like its value ("0.00073", "0.00020", "1200"; "4.1e-11" beyond
+// 1e-6 .. 1e10); "?" when it is not a finite number >= 0.
 inline std::string error_text(double error) {
-  return std::isfinite(error) ? fmt::format("{:.2g}", error) : std::string("?");
+  if (!(std::isfinite(error) && error >= 0)) return "?";
+  if (error == 0.0) return "0";
+  const int exp = static_cast<int>(std::floor(std::log10(error)));
+  const int last = exp - 1;
+  if (exp < -6 || exp > 9) return fmt::format("{:.1e}", error);
+  if (last >= 0) {
+    const double unit = std::pow(10.0, last);
+    return fmt::format("{:.0f}", std::round(error / unit) * unit);
+  }
+  return fmt::format("{:.{}f}", error, -last);
 }
 
 // "0.05409 ± 0.00073".

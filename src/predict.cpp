@@ -804,4 +804,31 @@ std::string format_prediction(const Prediction& p, const PredictInput& in, const
   return out.str();
 }
 
+Json prediction_json(const Prediction& p, const PredictInput& in, const ScalingLaws& laws) {
+  Json j = Json::object();
+  j.set("schema", "sphshear-prediction/1");
+  j.set("input", Json::object()
+                     .set("spacing", with_unit(in.spacing, "m"))
+                     .set("shear_rate", with_unit(in.shear_rate, "1/s"))
+                     .set("eta0", with_unit(in.eta0, "Pa s"))
+                     .set("B", with_unit(in.B, "Pa"))
+                     .set("rho0", with_unit(in.rho0, "kg/m^3")));
+  j.set("laws_source", laws.source);
+  j.set("dimensionless", Json::object().set("Re", p.Re).set("Ma", p.Ma).set("Ma_over_sqrt_Re", p.x19));
+  // null where not predicted (the reasons are in "unavailable").
+  j.set("predicted", Json::object()
+                         .set("P_tot_over_Sigma_stiff", quantity(p.P_norm, p.P_norm_stderr, "1"))
+                         .set("P_tot", quantity(p.P_tot, p.P_tot_stderr, "Pa"))
+                         .set("density_error", quantity(p.density_error, p.density_error_stderr, "1"))
+                         .set("I", quantity(p.I, p.I_stderr, "1"))
+                         .set("S_pot_over_P_tot", quantity(p.pot_ratio, p.pot_ratio_stderr, "1"))
+                         .set("eta_pot_over_eta0", quantity(p.eta_pot_over_eta0, p.eta_pot_stderr, "1"))
+                         .set("eta_kin_over_eta0", quantity(p.eta_kin_over_eta0, p.eta_kin_stderr, "1"))
+                         .set("S_diss_over_Sigma_shear_minus_1", quantity(p.diss_deviation, kNaN, "1")));
+  j.set("below_threshold", p.below_threshold);
+  j.set("unavailable", Json::array_of(p.unavailable));
+  j.set("warnings", Json::array_of(p.warnings));
+  return j;
+}
+
 }  // namespace sph

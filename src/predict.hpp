@@ -10,6 +10,8 @@
 #include <string>
 #include <vector>
 
+#include "json.hpp"
+
 namespace sph {
 
 struct Analysis;
@@ -109,5 +111,7 @@ struct Prediction {
 
 Prediction predict(const ScalingLaws& laws, const PredictInput& in);
 std::string format_prediction(const Prediction& p, const PredictInput& in, const ScalingLaws& laws);
+// The same prediction as one JSON object (`predict --json`; docs/output.md).
+Json prediction_json(const Prediction& p, const PredictInput& in, const ScalingLaws& laws);
 
 }  // namespace sph

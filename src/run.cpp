@@ -987,6 +987,76 @@ std::string format_results_table(const RunSummary& r) {
   return out.str();
 }
 
+Json run_summary_json(const RunSummary& r) {
+  const Derived& d = r.derived;
+  const Results& s = r.results;
+  // Each estimate with its error and unit, its normalised value, and its drift between the window's halves.
+  auto estimate = [](const Estimate& e, const char* unit, double scale, const char* scale_name) {
+    Json q = quantity(e.value, e.stderr_, unit);
+    q.set("normalised", e.value / scale).set("normalised_stderr", e.stderr_ / scale).set("normalised_by", scale_name);
+    q.set("drift", e.drift);
+    return q;
+  };
+  Json results = Json::object();
+  results.set("S_kin", estimate(s.S_kin, "Pa", d.Sigma_shear, "Sigma_shear"));
+  results.set("S_pot", estimate(s.S_pot, "Pa", d.Sigma_shear, "Sigma_shear"));
+  results.set("S_diss", estimate(s.S_diss, "Pa", d.Sigma_shear, "Sigma_shear"));
+  results.set("S_tot", estimate(s.S_tot, "Pa", d.Sigma_shear, "Sigma_shear"));
+  results.set("P_tot", estimate(s.P_tot, "Pa", d.Sigma_stiff, "Sigma_stiff"));
+  results.set("pressure_eos_mean", estimate(s.pressure_eos_mean, "Pa", d.Sigma_stiff, "Sigma_stiff"));
+  results.set("density_mean", estimate(s.density_mean, "kg/m^3", r.config.fluid.rho0, "rho0"));
+  results.set("I", estimate(s.I, "1", 1.0, "1"));
+  Json j = Json::object();
+  j.set("schema", "sphshear-run-summary/1");
+  j.set("input", Json::object()
+                     .set("spacing", with_unit(r.config.particles.spacing, "m"))
+                     .set("shear_rate", with_unit(r.config.shear.shear_rate, "1/s"))
+                     .set("eta0", with_unit(r.config.fluid.eta0, "Pa s"))
+                     .set("B", with_unit(r.config.fluid.B, "Pa"))
+                     .set("rho0", with_unit(r.config.fluid.rho0, "kg/m^3")));
+  j.set("dimensionless", Json::object().set("Re", d.Re).set("Ma", d.Ma).set("Re_system", d.Re_system));
+  j.set("scales", Json::object()
+                      .set("Sigma_shear", with_unit(d.Sigma_shear, "Pa"))
+                      .set("Sigma_stiff", with_unit(d.Sigma_stiff, "Pa"))
+                      .set("Sigma_inert", with_unit(d.Sigma_inert, "Pa")));
+  j.set("n_particles", static_cast<long long>(d.n_particles));
+  j.set("steps", static_cast<long long>(r.steps));
+  j.set("dt", with_unit(d.dt, "s"));
+  j.set("averaging", Json::object()
+                         .set("start_strain", s.averaging_start_strain)
+                         .set("end_strain", r.config.shear.pre_strain + r.config.shear.total_strain)
+                         .set("n_samples", static_cast<long long>(s.n_samples_averaged)));
+  j.set("results", results);
+  j.set("stationarity", Json::object()
+                            .set("max_abs_drift", s.max_abs_drift)
+                            .set("quantity", s.max_drift_quantity)
+                            .set("limit", kDriftLimit)
+                            .set("stationary", std::isnan(s.max_abs_drift) ? Json() : Json(s.max_abs_drift <= kDriftLimit)));
+  j.set("structure", Json::object()
+                         .set("n_samples", static_cast<long long>(s.n_structure_averaged))
+                         .set("layer_order", s.layer_order)
+                         .set("Q6_global", s.Q6_global)
+                         .set("q6_mean", s.q6_mean)
+                         .set("coordination", s.coordination)
+                         .set("arrangement", s.arrangement));
+  j.set("packing", Json::object()
+                       .set("steps", static_cast<long long>(r.packing.steps))
+                       .set("converged", r.packing.converged)
+                       .set("resting_pressure", with_unit(r.packing.resting_pressure, "Pa"))
+                       .set("mean_gamma", r.packing.mean_gamma));
+  j.set("timing", Json::object()
+                      .set("already_complete", r.already_complete)
+                      .set("time_loop", with_unit(r.wall_seconds, "s"))
+                      .set("per_step", with_unit(r.microseconds_per_step * 1e-6, "s"))
+                      .set("execution_space", r.execution_space)
+                      .set("resumed_from_step", r.resumed_from_step >= 0 ? Json(static_cast<long long>(r.resumed_from_step))
+                                                                        : Json())
+                      .set("checkpoints", static_cast<long long>(r.checkpoints)));
+  j.set("run_file", r.file.empty() ? Json() : Json(r.file));
+  j.set("xdmf_file", r.file.empty() ? Json() : Json(xdmf_sidecar_path(r.file)));
+  return j;
+}
+
 RunSummary run_case_default(const Config& config, const RunOptions& options) {
   return run_case<BuildExecutionSpace>(config, options);
 }

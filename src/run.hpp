@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "config.hpp"
+#include "json.hpp"
 #include "run_record.hpp"
 
 namespace sph {
@@ -91,5 +92,8 @@ std::string default_execution_space_description();
 
 // The results table printed at the end of a run.
 std::string format_results_table(const RunSummary& summary);
+// The same results as one JSON object (`run --json`; docs/output.md): every value with its standard error and
+// unit, the normalised values, the stationarity, the structure, the packing and the timing.
+Json run_summary_json(const RunSummary& summary);
 
 }  // namespace sph

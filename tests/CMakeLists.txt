@@ -55,7 +55,9 @@ add_test(NAME python.xdmf_meshio
 add_test(NAME paraview.xdmf
   COMMAND sh -c "command -v pvpython >/dev/null && command -v xvfb-run >/dev/null || { echo 'skipped: pvpython or xvfb-run is not installed'; exit 77; }; exec xvfb-run -a pvpython --force-offscreen-rendering \"$0\" --png \"$1\""
           ${CMAKE_CURRENT_SOURCE_DIR}/python/paraview_xdmf.py ${CMAKE_CURRENT_BINARY_DIR}/paraview-last-snapshot.png)
-set_tests_properties(python.xdmf_meshio paraview.xdmf PROPERTIES LABELS "unit" TIMEOUT 300 SKIP_RETURN_CODE 77
+# --json of run, ensemble, predict, analyze and info, checked against the files they write.
+add_test(NAME python.json COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/test_json.py)
+set_tests_properties(python.xdmf_meshio paraview.xdmf python.json PROPERTIES LABELS "unit" TIMEOUT 300 SKIP_RETURN_CODE 77
   ENVIRONMENT "${_env};SPHSHEAR_EXE=$<TARGET_FILE:sphshear>")
 
 # ---- python.scripts: the Python reader and plots (tests/python/test_scripts.py) ---------------------------

@@ -809,14 +809,16 @@ TEST(RunFile, RootAttributesRecordTheProvenance) {
 // Tables round a value to the second significant digit of its standard error (src/number_format.hpp).
 TEST(NumberFormat, ValuesAreRoundedToTheirErrors) {
   EXPECT_EQ(with_error(0.054089, 0.00073), "0.05409 ± 0.00073");
-  EXPECT_EQ(with_error(1.02831, 0.0002), "1.02831 ± 0.0002");
+  EXPECT_EQ(with_error(1.02831, 0.0002), "1.02831 ± 0.00020");  // the error's zero is a digit too
   EXPECT_EQ(with_error(0.99999, 0.0073), "1.0000 ± 0.0073");  // the zeros are digits
-  EXPECT_EQ(with_error(9.756e-5, 8.4e-6), "0.0000976 ± 8.4e-06");
+  EXPECT_EQ(with_error(9.756e-5, 8.4e-6), "0.0000976 ± 0.0000084");
   EXPECT_EQ(with_error(123456.0, 12.0), "123456 ± 12");
-  EXPECT_EQ(with_error(123456.0, 1200.0), "123500 ± 1.2e+03");
+  EXPECT_EQ(with_error(123456.0, 1200.0), "123500 ± 1200");
   EXPECT_EQ(with_error(-0.9426, 0.0016), "-0.9426 ± 0.0016");
-  EXPECT_EQ(with_error(0.001, 0.02), "0.001 ± 0.02");  // below its error: at the error's decimal place
+  EXPECT_EQ(with_error(0.001, 0.02), "0.001 ± 0.020");  // below its error: at the error's decimal place
   EXPECT_EQ(with_error(3.2e-9, 4.1e-11), "3.200e-09 ± 4.1e-11");
+  EXPECT_EQ(error_text(0.0), "0");
+  EXPECT_EQ(error_text(-1.0), "?");
   EXPECT_EQ(with_error(5.0, std::nan("")), "5 ± ?");
   EXPECT_EQ(rounded_to_error(5.123456789, 0.0), "5.12346");  // no error: six digits
   EXPECT_EQ(rounded_to_error(std::nan(""), 0.1), "nan");
