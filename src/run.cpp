@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <iostream>
 #include <limits>
+#include <map>
 #include <memory>
 #include <sstream>
 #include <vector>
@@ -526,6 +527,20 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
   }
   candidates.clear();
 
+  // Members whose inputs differ only in fluid.xi and output.file (calibrate's members of one seed) start from the
+  // same packed state: it is packed once and shared (packing reads neither key, so the bits are the same).
+  struct PackedStart {
+    PackingOutcome packing;
+    std::vector<double> x, v;
+    std::size_t member = 0;
+  };
+  std::map<std::string, PackedStart> packed;
+  auto packing_key = [](Config c) {
+    c.fluid.xi = 1.0;
+    c.output.file.clear();
+    return to_toml(c);
+  };
+
   for (std::size_t k = 0; k < configs.size(); ++k) {
     MemberRun& r = runs[k];
     if (r.failed) continue;
@@ -555,14 +570,27 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
         x = r.resume_from->state.x;
         v = r.resume_from->state.v;
       } else {
-        r.summary.packing = initial_state(configs[k], exec, x, v, r.summary.packing_seconds);
+        const std::string key = packing_key(configs[k]);
+        const auto it = packed.find(key);
+        if (it != packed.end()) {
+          r.summary.packing = it->second.packing;
+          x = it->second.x;
+          v = it->second.v;
+          r.summary.packing_seconds = 0.0;
+          if (!quiet)
+            log << fmt::format("[sphshear] {}packing: the packed state of member {} (the same input but fluid.xi)\n",
+                               tag(k), it->second.member);
+        } else {
+          r.summary.packing = initial_state(configs[k], exec, x, v, r.summary.packing_seconds);
+          packed.emplace(key, PackedStart{r.summary.packing, x, v, k});
+        }
       }
       if (g_stop_signal != 0)
         throw RunError(fmt::format("interrupted by signal {} {} (nothing was written)", static_cast<int>(g_stop_signal),
                                    r.resume_from ? "before the run continued" : "after packing"),
                        130);
       const PackingOutcome& p = r.summary.packing;
-      if (!quiet && !r.resume_from)
+      if (!quiet && !r.resume_from && r.summary.packing_seconds > 0.0)
         log << fmt::format("[sphshear] {}packing: {} steps, max|grad Gamma| s = {:.2e}, <Gamma> = {:.8f}, resting "
                            "P_tot = {:.6g} Pa, <rho> = {:.6f} kg/m^3 ({:.2f} s)\n",
                            tag(k), p.steps, p.max_grad_gamma, p.mean_gamma, p.resting_pressure, p.resting_density_mean,

@@ -11,6 +11,8 @@
 #include <gtest/gtest.h>
 
 #include "calibrate.hpp"
+#include "run.hpp"
+#include "run_file.hpp"
 #include "fits.hpp"
 
 namespace {
@@ -208,7 +210,7 @@ TEST(CalibrateRun, TinyEndToEnd) {
   o.overrides = {"packing.start=lattice", "packing.perturbation=0.2", "output.sample_every=2"};
   o.out_dir = (dir / "runs").string();
   std::ostringstream log;
-  o.run.progress = sph::ProgressMode::None;
+  o.run.progress = sph::ProgressMode::Lines;  // into `log`: it says which members share a packed state
   o.run.log = &log;
   const auto t0 = std::chrono::steady_clock::now();
   const sph::Calibration c = sph::run_calibration(o);
@@ -235,6 +237,26 @@ TEST(CalibrateRun, TinyEndToEnd) {
   EXPECT_EQ(text.str().find("xi = nan"), std::string::npos);
   EXPECT_NE(sph::format_calibration(c).find("xi* = "), std::string::npos);
   RecordProperty("seconds", std::to_string(seconds));
+  // One packing for the three members of the seed: the others start from its state, which is the one a member
+  // packed alone has, to the bit.
+  const std::string text_log = log.str();
+  std::size_t shared = 0;
+  for (std::size_t at = text_log.find("the packed state of member 0"); at != std::string::npos;
+       at = text_log.find("the packed state of member 0", at + 1))
+    ++shared;
+  EXPECT_EQ(shared, 2u) << text_log;
+  sph::Config alone = c.base;  // the overrides, h/s and total strain applied
+  alone.fluid.xi = c.members[2].xi;
+  alone.output.file = (dir / "alone.h5").string();
+  sph::RunOptions quiet;
+  quiet.progress = sph::ProgressMode::None;
+  quiet.log = &log;
+  sph::run_case_default(alone, quiet);
+  const std::vector<std::int64_t> steps = sph::read_snapshot_steps(alone.output.file);
+  ASSERT_FALSE(steps.empty());
+  EXPECT_EQ(sph::read_snapshot(alone.output.file, 0).position, sph::read_snapshot(c.members[2].file, 0).position);
+  EXPECT_EQ(sph::read_packing(alone.output.file).resting_pressure,
+            sph::read_packing(c.members[2].file).resting_pressure);
 }
 
 }  // namespace
