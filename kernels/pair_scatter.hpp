@@ -51,7 +51,7 @@ Kokkos::RangePolicy<ExecutionSpace, Kokkos::Schedule<Kokkos::Dynamic>> member_it
 // A launch of `items` such work items: handed out one at a time (member_item_policy) when there are more
 // items than threads, else one fixed item per thread. With no more items than threads nothing is left to
 // balance, and the dynamic hand-out costs an extra barrier of the threads per launch (Kokkos 3.4 OpenMP:
-// 4.6-5.0 against 3.3-3.5 us for an empty launch on the 2-vCPU development VM, docs/performance.md).
+// 4.6-5.0 against 3.3-3.5 us for an empty launch on 2 vCPUs, docs/performance.md).
 template <class ExecutionSpace, class Functor>
 void for_member_items(const char* label, const ExecutionSpace& exec, const int items, const Functor& f) {
   if (items <= exec.concurrency())
@@ -70,10 +70,10 @@ struct PairScatter {
   static constexpr int kMaxCopies = 16;
   // Members of at most this many particles get partner mirrors (reserve_mirrors) when they have row blocks.
   // A block's work item reads its partners in other blocks from cache lines that another core has just
-  // written, one random miss each (about 220 ns between the two CPUs of the development VM, measured); a
-  // copy of the member's fields made at the start of the item streams them instead. Measured with two
-  // blocks on 2 threads (docs/performance.md, session 8): 10-15 % faster steps at N = 1000, the same at
-  // N = 8000, 1.4 % slower at N = 125 000 (a copy of 5 MB per item).
+  // written, one random miss each (about 220 ns between two vCPUs, measured); a copy of the member's fields
+  // made at the start of the item streams them instead. Measured with two blocks on 2 threads
+  // (docs/performance.md): 10-15 % faster steps at N = 1000, the same at N = 8000, 1.4 % slower at
+  // N = 125 000 (a copy of 5 MB per item).
   static constexpr int kMirrorParticles = 8192;
 
   Kokkos::View<double**, Kokkos::LayoutRight, memory_space> copies;  // n_copies x (entries); zero between uses

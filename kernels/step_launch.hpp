@@ -1,7 +1,8 @@
 // A whole velocity Verlet step of a batch in one launch, for host backends whose half-list passes run one row
 // block of a member per work item (PairScatter::member_items) with no more such items than threads: one
 // team of all the threads, thread r holding item r for the whole step, with barriers of the team between
-// the phases instead of the fork and join of a launch per phase (docs/performance.md, session 10):
+// the phases instead of the fork and join of a launch per phase (docs/performance.md, "What bounds the
+// 2-core step"):
 //   1. kick_drift of the item's particles and their largest displacements (kick_drift_range);
 //   barrier;
 //   2. the rebuild and filter tests of every member (needs_rebuild, the same tests as

@@ -50,9 +50,9 @@ Tensor to_tensor(const Tensor3& t, double inv_volume);
 // NeighborList::geometry), which saves the force pair its gathers, minimum image and square root but costs
 // 40 bytes per pair of memory traffic. Keep and Recompute give the same bits. Auto keeps it on host backends
 // while the pair lists' geometry fits in kGeometryBytesPerThread per thread, and never on GPUs. Measured
-// here (docs/performance.md, session 6): keeping it is faster up to about 8000 rows of 44 entries per
-// thread (14 MB: ensembles of 8 members of N = 1000 on one thread, 16 on two), recomputing beyond (1.17x
-// for 16 members on one thread, 2x for N = 125 000).
+// on 2 CPU cores (the git history of docs/performance.md): keeping it is faster up to about 8000 rows of
+// 44 entries per thread (14 MB: ensembles of 8 members of N = 1000 on one thread, 16 on two), recomputing
+// beyond (1.17x for 16 members on one thread, 2x for N = 125 000).
 // The environment variable SPHSHEAR_PAIR_GEOMETRY = auto | keep | recompute chooses (default auto).
 enum class PairGeometry { Auto, Keep, Recompute };
 PairGeometry pair_geometry_from_environment();  // throws std::invalid_argument for another value

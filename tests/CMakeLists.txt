@@ -19,8 +19,8 @@ endif()
 # excluded from the default label set and run with `ctest -L long`.
 # GOMP_SPINCOUNT: a waiting OpenMP thread spins 1000 times before it sleeps, not libgomp's 300 000, so that the
 # suite keeps its pace when other work shares the cores (the sweep tests' processes slowed 10x beside one busy
-# process with the default; docs/sweep.md, "Other work on the same cores"). The speed of the tests alone is the
-# same or better (97 s against 114 s, one run each).
+# process with the default; docs/performance.md, "Other work on the same cores"). The speed of the tests
+# alone is the same or better (97 s against 114 s, one run each).
 set(_env "OMP_PROC_BIND=false;GOMP_SPINCOUNT=1000")
 if(SPHSHEAR_SANITIZE)
   # Under the sanitizers (three to four times slower) the one-thread suite runs as two GoogleTest shards,
@@ -29,7 +29,7 @@ if(SPHSHEAR_SANITIZE)
     set(_tmp ${CMAKE_CURRENT_BINARY_DIR}/tmp-shard${shard})
     file(MAKE_DIRECTORY ${_tmp})
     # Sweep.PaperSmokeTier (9 runs of the paper's smoke tier, 2.5-3.5 min in the OpenMP build) takes over
-    # half an hour here; the smaller sweep tests cover the same code.
+    # half an hour on 2 cores; the smaller sweep tests cover the same code.
     add_test(NAME unit.threads1.shard${shard}
       COMMAND sphshear_tests --kokkos-threads=1 --gtest_filter=-LongPhysics.*:Sweep.PaperSmokeTier)
     set_tests_properties(unit.threads1.shard${shard} PROPERTIES LABELS "unit" TIMEOUT 3600
