@@ -438,16 +438,16 @@ void with_stdout_on_stderr(F&& f) {
 }
 
 // Kokkos for the lifetime of a command, initialised and finalised with its output on stderr.
-class KokkosSession {
+class KokkosScope {
  public:
-  KokkosSession(int argc, char* argv[], int default_threads = 0) : args_(argc, argv, default_threads) {
+  KokkosScope(int argc, char* argv[], int default_threads = 0) : args_(argc, argv, default_threads) {
     with_stdout_on_stderr([&] { Kokkos::initialize(args_.argc(), args_.argv()); });
   }
-  ~KokkosSession() {
+  ~KokkosScope() {
     with_stdout_on_stderr([] { Kokkos::finalize(); });
   }
-  KokkosSession(const KokkosSession&) = delete;
-  KokkosSession& operator=(const KokkosSession&) = delete;
+  KokkosScope(const KokkosScope&) = delete;
+  KokkosScope& operator=(const KokkosScope&) = delete;
 
  private:
   sph::KokkosArguments args_;  // the thread option under the name this Kokkos knows (kokkos_args.hpp)
@@ -658,7 +658,7 @@ int main(int argc, char* argv[]) {
   // Each rank's own Kokkos only times the base case: one thread, unless the command line gives the threads.
   std::optional<sph::MpiEnvironment> mpi;
   if (*sweep) mpi.emplace();
-  KokkosSession kokkos(argc, argv, sph::MpiEnvironment::active() ? 1 : 0);
+  KokkosScope kokkos(argc, argv, sph::MpiEnvironment::active() ? 1 : 0);
   try {
     if (*info) return cmd_info(info_json);
     if (*run)
