@@ -638,11 +638,14 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
       const std::int64_t step = cp.state.step;
       try {
         ens.restore_member_state(m, cp.state);
-        for (const Sample& sample : read_timeseries(path))
-          if (sample.step <= step) r.averager->add(sample);
+        // The rows up to the checkpoint: those it counted (rows after them, including any that a kill left
+        // unwritten at the end, are dropped with the file's cut below).
+        const std::vector<Sample> series = read_timeseries(path);
+        for (std::size_t q = 0; q < series.size() && static_cast<std::int64_t>(q) < cp.timeseries_rows; ++q)
+          if (series[q].step <= step) r.averager->add(series[q]);
         const StructureSeries st = read_structure(path);
         const double start = config.shear.pre_strain + 0.5 * config.shear.total_strain;
-        for (std::size_t q = 0; q < st.step.size(); ++q)
+        for (std::size_t q = 0; q < st.step.size() && static_cast<std::int64_t>(q) < cp.structure_rows; ++q)
           if (st.step[q] <= step && st.strain[q] >= start * (1.0 - 1e-12)) {
             r.w_layer.push_back(st.layer_order[q]);
             r.w_Q6.push_back(st.Q6_global[q]);

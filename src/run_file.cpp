@@ -354,8 +354,14 @@ RunFileWriter::RunFileWriter(const std::string& path, const RunHeader& header) :
 namespace {
 
 // How many of the ascending `steps` are at most `step`.
+// Rows of a series up to and including `step`: its leading rows while their steps increase and stay at or below
+// `step`. A run killed while it wrote a batch can leave rows at the end of a series that read as HDF5's fill
+// value, step 0 (the dataset's new extent reached the disk, the index of its new chunk did not); they end the
+// count like any row after the checkpoint.
 std::int64_t rows_up_to(const std::vector<std::int64_t>& steps, std::int64_t step) {
-  return static_cast<std::int64_t>(std::upper_bound(steps.begin(), steps.end(), step) - steps.begin());
+  std::size_t i = 0;
+  while (i < steps.size() && steps[i] <= step && (i == 0 || steps[i] > steps[i - 1])) ++i;
+  return static_cast<std::int64_t>(i);
 }
 
 }  // namespace
@@ -728,6 +734,7 @@ std::string attr_where(const std::string& obj_path, const std::string& name) {
 // Collects problems; each check reports what is wrong and returns whether the object is usable.
 class Validator {
  public:
+  bool running = false;  // the file's status is "running" (a run goes on, or one was killed)
   std::vector<std::string> problems;
 
   void problem(std::string text) { problems.push_back(std::move(text)); }
@@ -874,6 +881,7 @@ void Validator::check_file(const h5::File& file, bool require_complete) {
   }
   if (require_complete && is_valid_status(status) && status != "complete") problem("status is \"" + status + "\", expected \"complete\"");
   const bool complete = status == "complete";
+  running = status == "running";
 
   // Parameters; n_particles sizes the snapshots.
   hsize_t n_particles = unknown;
@@ -941,8 +949,14 @@ void Validator::check_timeseries(const h5::Group& ts) {
     if (std::string(col.name) == "step") {
       for (std::size_t i = 1; i < values.size(); ++i)
         if (values[i] <= values[i - 1]) {
-          problem("dataset /timeseries/step is not strictly increasing (row " + std::to_string(i) + ": " +
-                  std::to_string(values[i - 1]) + " then " + std::to_string(values[i]) + ")");
+          // The rows a kill left unwritten at the end of a running run's series read as the fill value 0
+          // (docs/hdf5-schema.md, "Files of a running run"); --resume drops them with every row after its
+          // checkpoint.
+          const bool torn_tail = running && std::all_of(values.begin() + static_cast<std::ptrdiff_t>(i),
+                                                        values.end(), [](std::int64_t v) { return v == 0; });
+          if (!torn_tail)
+            problem("dataset /timeseries/step is not strictly increasing (row " + std::to_string(i) + ": " +
+                    std::to_string(values[i - 1]) + " then " + std::to_string(values[i]) + ")");
           break;
         }
     } else {

@@ -823,3 +823,42 @@ TEST(NumberFormat, ValuesAreRoundedToTheirErrors) {
   EXPECT_EQ(rounded_to_error(5.123456789, 0.0), "5.12346");  // no error: six digits
   EXPECT_EQ(rounded_to_error(std::nan(""), 0.1), "nan");
 }
+
+// A run killed while it wrote a batch can leave rows at the end of /timeseries that read as the fill value (the
+// extent reached the disk, the index of the new chunk did not): a running file with such a tail is valid, and
+// continuing it from a checkpoint drops the tail with every row after the checkpoint.
+TEST(RunFile, RowsAKillLeftUnwrittenAreDroppedByTheContinuation) {
+  TempFile tmp("torn");
+  {
+    RunFileWriter w(tmp.path(), make_header());
+    w.append_samples(make_samples(0, 4));  // steps 0, 10, 20, 30
+    w.write_snapshot(make_snapshot(0, 8));
+  }
+  {
+    // The torn tail: five more rows in every column, never written.
+    const h5::File f = h5::File::open(tmp.path(), true);
+    const h5::Group ts = f.open_group("timeseries");
+    for (const std::string& name : ts.link_names()) ts.open_dataset(name).set_rows(9);
+  }
+  EXPECT_EQ(read_timeseries(tmp.path()).back().step, 0);
+  EXPECT_TRUE(validate_run_file(tmp.path(), false).empty()) << joined(validate_run_file(tmp.path(), false));
+  {
+    RunFileWriter w = RunFileWriter::continue_after(tmp.path(), 20, 3, 0);  // the checkpoint of step 20
+    EXPECT_EQ(w.n_samples(), 3);
+    w.append_samples(make_samples(30, 2));  // steps 30, 40
+  }
+  std::vector<std::int64_t> steps;
+  for (const Sample& s : read_timeseries(tmp.path())) steps.push_back(s.step);
+  EXPECT_EQ(steps, (std::vector<std::int64_t>{0, 10, 20, 30, 40}));
+  EXPECT_TRUE(validate_run_file(tmp.path(), false).empty()) << joined(validate_run_file(tmp.path(), false));
+  // In a file that is not running, such rows are a problem.
+  {
+    const h5::File f = h5::File::open(tmp.path(), true);
+    for (const std::string& name : f.open_group("timeseries").link_names())
+      f.open_group("timeseries").open_dataset(name).set_rows(7);
+    f.write_attribute("status", "failed: a test");
+  }
+  const std::vector<std::string> problems = validate_run_file(tmp.path(), false);
+  ASSERT_FALSE(problems.empty());
+  EXPECT_NE(problems.front().find("not strictly increasing (row 5: 40 then 0)"), std::string::npos) << problems.front();
+}
