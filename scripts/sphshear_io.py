@@ -194,8 +194,19 @@ class RunFile(_File):
 
     def timeseries(self, names=None):
         """The /timeseries datasets as {name: numpy array}, one row per stress sample (all of them, or those
-        of `names` that are present). `strain`, `step`, `time` are (n,), the stress tensors (n, 3, 3)."""
-        return datasets(self.h5["timeseries"], names) if "timeseries" in self.h5 else {}
+        of `names` that are present). `strain`, `step`, `time` are (n,), the stress tensors (n, 3, 3).
+        Rows after the first whose step does not increase are left out: a run killed while it wrote a batch
+        can leave rows at the end that read as the fill value (docs/hdf5-schema.md, "Files of a running
+        run")."""
+        if "timeseries" not in self.h5:
+            return {}
+        out = datasets(self.h5["timeseries"], names)
+        step = self.h5["timeseries"]["step"][:]
+        bad = np.nonzero(np.diff(step) <= 0)[0]
+        if len(bad):
+            keep = int(bad[0]) + 1
+            out = {k: v[:keep] for k, v in out.items()}
+        return out
 
     def stress_series(self, normalised=False):
         """The shear stresses and the pressure per sample, from /timeseries, with the signs of

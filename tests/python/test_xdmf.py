@@ -118,6 +118,23 @@ class XdmfWithMeshio(unittest.TestCase):
         np.testing.assert_array_equal(cells[0].data.ravel(), np.arange(216))
         self.assertEqual(len(steps), len(self.read_series(self.xdmf)[2]))
 
+    def test_rows_a_kill_left_unwritten_are_not_read(self):
+        sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))),
+                                        "scripts"))
+        import sphshear_io
+        torn = os.path.join(self.dir, "torn.h5")
+        shutil.copy(self.run_file, torn)
+        with h5py.File(torn, "r+") as f:
+            n = len(f["timeseries"]["step"])
+            for d in f["timeseries"].values():
+                d.resize(n + 3, axis=0)  # rows that read as the fill value, as a kill can leave them
+            f.attrs["status"] = "running"
+        ts = sphshear_io.RunFile(torn).timeseries()
+        self.assertEqual(len(ts["step"]), n)
+        self.assertEqual(len(ts["stress_kinetic"]), n)
+        p = subprocess.run([EXE, "validate", torn], capture_output=True, text=True)
+        self.assertEqual(p.returncode, 0, p.stderr)
+
 
 if __name__ == "__main__":
     if meshio is None:
