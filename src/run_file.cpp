@@ -255,8 +255,31 @@ struct RunFileWriter::Impl {
   StructureWriter structure;
   XdmfRun xdmf;            // what the XDMF sidecar describes (the snapshots in the file)
   std::string xdmf_path;   // empty until keep_xdmf_sidecar()
+  // The sidecar is rewritten whole, so a run with many snapshots rewrites it at most every
+  // kXdmfSeconds (and at every flush, status change and close), not at every snapshot.
+  static constexpr double kXdmfSeconds = 30.0;
+  bool xdmf_pending = false;
+  std::chrono::steady_clock::time_point xdmf_written{};
   void write_xdmf() {
-    if (!xdmf_path.empty()) write_xdmf_sidecar(xdmf_path, xdmf);
+    if (xdmf_path.empty()) return;
+    write_xdmf_sidecar(xdmf_path, xdmf);
+    xdmf_pending = false;
+    xdmf_written = std::chrono::steady_clock::now();
+  }
+  void snapshot_added() {
+    xdmf_pending = true;
+    if (xdmf.snapshots.size() <= 2 ||
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - xdmf_written).count() >= kXdmfSeconds)
+      write_xdmf();
+  }
+  void write_xdmf_if_pending() {
+    if (xdmf_pending) write_xdmf();
+  }
+  ~Impl() {
+    try {
+      write_xdmf_if_pending();
+    } catch (...) {  // a destructor does not throw; `sphshear xdmf RUN.h5` writes the sidecar again
+    }
   }
 };
 
@@ -479,7 +502,7 @@ void RunFileWriter::write_snapshot(const Snapshot& snap) {
     set_units(g.write_dataset(field, (snap.*member).data(), tensor_shape), field);
   m.file.flush();
   m.xdmf.snapshots.push_back(xdmf_snapshot_of(g));
-  m.write_xdmf();
+  m.snapshot_added();
 }
 
 void RunFileWriter::keep_xdmf_sidecar() {
@@ -523,9 +546,14 @@ void RunFileWriter::set_status(const std::string& status) {
   m.file.write_attribute("status", status);
   if (status != "running") m.file.write_attribute("finished_utc", utc_now());
   m.file.flush();
+  m.write_xdmf_if_pending();
 }
 
-void RunFileWriter::flush() { impl().file.flush(); }
+void RunFileWriter::flush() {
+  Impl& m = impl();
+  m.file.flush();
+  m.write_xdmf_if_pending();
+}
 
 const std::string& RunFileWriter::path() const { return impl().path; }
 

@@ -49,7 +49,9 @@ class RunFileWriter {
   // layer_count and g_r (bins per row). No flush.
   void append_structure(std::int64_t step, double strain, const StructureSample& sample);
   // Writes the XDMF sidecar of the file (xdmf.hpp) beside it now, named after its current path, and again after
-  // every later snapshot. Throws OutputError when a file that sphshear did not write is in its place.
+  // later snapshots: at once for the first two, then at most every 30 s, and at every flush, status change and
+  // close (so a killed run's sidecar lists the snapshots up to its last flush). Throws OutputError when a file
+  // that sphshear did not write is in its place.
   void keep_xdmf_sidecar();
   // The sidecar's path, empty before keep_xdmf_sidecar().
   const std::string& xdmf_sidecar() const;

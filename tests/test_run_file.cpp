@@ -750,6 +750,10 @@ TEST(RunFile, XdmfSidecarFollowsTheSnapshots) {
       w.append_samples(make_samples(step - 30, 3));
       w.write_snapshot(make_snapshot(step, 8));
     }
+    // The first two snapshots at once, later ones at most every 30 s or at the next flush.
+    EXPECT_EQ(count_of(text_of(sidecar), "GridType=\"Uniform\""), 2u);
+    w.flush();
+    EXPECT_EQ(count_of(text_of(sidecar), "GridType=\"Uniform\""), 3u);
   }
   const std::string name = fs::path(tmp.path()).filename().string();
   std::string x = text_of(sidecar);
