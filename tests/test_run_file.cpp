@@ -11,7 +11,6 @@
 #include <fstream>
 #include <iterator>
 #include <map>
-#include <regex>
 #include <limits>
 #include <string>
 #include <vector>
@@ -782,31 +781,56 @@ TEST(RunFile, XdmfSidecarFollowsTheSnapshots) {
   fs::remove(sidecar);
 }
 
+namespace {
+
+// "2026-12-24T16:51:40Z".
+bool is_iso_utc(const std::string& t) {
+  if (t.size() != 20) return false;
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    const char want = i == 4 || i == 7 ? '-' : i == 10 ? 'T' : i == 13 || i == 16 ? ':' : i == 19 ? 'Z' : '0';
+    if (want == '0' ? !(t[i] >= '0' && t[i] <= '9') : t[i] != want) return false;
+  }
+  return true;
+}
+
+// 40 hex digits, "-dirty" allowed after them, or "unknown".
+bool is_commit(const std::string& c) {
+  if (c == "unknown") return true;
+  const std::string hex = c.substr(0, 40);
+  const std::string rest = c.size() > 40 ? c.substr(40) : std::string();
+  return hex.size() == 40 && hex.find_first_not_of("0123456789abcdef") == std::string::npos &&
+         (rest.empty() || rest == "-dirty");
+}
+
+}  // namespace
+
 // docs/hdf5-schema.md, "Root attributes": where the file came from.
 TEST(RunFile, RootAttributesRecordTheProvenance) {
+  EXPECT_TRUE(is_iso_utc("2026-12-24T16:51:40Z"));
+  EXPECT_FALSE(is_iso_utc("2026-12-24 16:51:40Z"));
+  EXPECT_TRUE(is_commit(std::string(40, 'a') + "-dirty"));
+  EXPECT_FALSE(is_commit(std::string(39, 'a')));
   TempFile tmp("provenance");
   {
     RunFileWriter w(tmp.path(), make_header());
     const h5::File f = h5::File::open(tmp.path());
     EXPECT_FALSE(f.has_attribute("finished_utc"));
   }
-  const std::regex iso("^20[0-9]{2}-[01][0-9]-[0-3][0-9]T[0-2][0-9]:[0-5][0-9]:[0-6][0-9]Z$");
   {
     const h5::File f = h5::File::open(tmp.path());
-    EXPECT_TRUE(std::regex_match(f.read_attribute_string("git_commit"), std::regex("^([0-9a-f]{40}(-dirty)?|unknown)$")))
-        << f.read_attribute_string("git_commit");
+    EXPECT_TRUE(is_commit(f.read_attribute_string("git_commit"))) << f.read_attribute_string("git_commit");
     EXPECT_NE(f.read_attribute_string("command_line").find("sphshear_tests"), std::string::npos)
         << f.read_attribute_string("command_line");
     EXPECT_EQ(f.read_attribute_string("host"), host_name());
-    EXPECT_TRUE(std::regex_match(f.read_attribute_string("started_utc"), iso));
+    EXPECT_TRUE(is_iso_utc(f.read_attribute_string("started_utc"))) << f.read_attribute_string("started_utc");
   }
   {
     RunFileWriter w = RunFileWriter::continue_after(tmp.path(), 0, 0, 0);
     w.set_status("complete");
   }
   const h5::File f = h5::File::open(tmp.path());
-  EXPECT_TRUE(std::regex_match(f.read_attribute_string("finished_utc"), iso));
-  EXPECT_TRUE(std::regex_match(f.read_attribute_string("resumed_utc"), iso));
+  EXPECT_TRUE(is_iso_utc(f.read_attribute_string("finished_utc")));
+  EXPECT_TRUE(is_iso_utc(f.read_attribute_string("resumed_utc")));
   EXPECT_GE(f.read_attribute_string("finished_utc"), f.read_attribute_string("started_utc"));
 }
 
