@@ -30,6 +30,10 @@ file(READ ${root}/inputs/reference-laws.toml SPHSHEAR_REFERENCE_LAWS_TOML)
 configure_file(${root}/cmake/sphshear_config.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/sphshear_config.hpp @ONLY)
 configure_file(${root}/cmake/sphshear_reference_laws.hpp.in
                ${CMAKE_CURRENT_BINARY_DIR}/generated/sphshear_reference_laws.hpp @ONLY)
+# The provenance header (written once, at configure time: the fuzz targets record no commit that matters).
+execute_process(COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${root}
+                        -DOUTPUT=${CMAKE_CURRENT_BINARY_DIR}/generated/sphshear_git.hpp
+                        -P ${root}/cmake/sphshear_git.cmake)
 
 # toml++'s internal assertions are left out as in the release build, where NDEBUG removes them and GCC makes
 # their assumptions no-ops. Here NDEBUG stays undefined (under clang it would turn them into
@@ -39,7 +43,7 @@ set(_sanitize -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-
 add_library(sphshear_loaders STATIC
   ${root}/src/config.cpp ${root}/src/sweep_spec.cpp ${root}/src/predict.cpp ${root}/src/h5io.cpp
   ${root}/src/run_file.cpp ${root}/src/sweep_points.cpp ${root}/src/averaging.cpp ${root}/src/file_safety.cpp
-  ${root}/src/checkpoint.cpp)
+  ${root}/src/checkpoint.cpp ${root}/src/provenance.cpp ${root}/src/xdmf.cpp)
 target_include_directories(sphshear_loaders PUBLIC ${root}/src ${CMAKE_CURRENT_BINARY_DIR}/generated
                            ${HDF5_C_INCLUDE_DIRS})
 # (A function-like macro: CMake passes it as a compile option, not as a definition.)
