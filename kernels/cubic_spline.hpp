@@ -8,6 +8,7 @@
 namespace sph {
 
 struct CubicSpline {
+  static constexpr const char* name = "cubic_spline";  // fluid.kernel (kernels/pair_model.hpp)
   static constexpr double inv_4pi = 0.079577471545947667884;  // 1 / (4 pi)
 
   // max(x, 0) as (x + |x|) / 2: the same value for every finite x (2x and the halving are exact), with no

@@ -15,6 +15,7 @@
 #include "batch.hpp"
 #include "cell_list.hpp"
 #include "cubic_spline.hpp"
+#include "pair_loop.hpp"
 #include "pair_scatter.hpp"
 #include "row_chunks.hpp"
 #include "types.hpp"
@@ -98,190 +99,96 @@ int filter_pass(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const V
   return max_count;
 }
 
-// The first loop of the host's two passes (kernels/row_chunks.hpp) over mv entries (a multiple of
-// kHostLanes, padded_count): the kernel values W_ij into w and, with Keep, the pair geometry into g0..g4,
-// from the same expressions as the single loop. The pointers are parameters so that their restrict
-// qualifiers hold: the compiler may then vectorise the loop although it gathers from x and stores the
-// geometry.
-template <bool Keep, class Box>
-KOKKOS_INLINE_FUNCTION void density_chunk(const Box& box, const int mv, const int* __restrict__ nb,
-                                          const double* __restrict__ xp, const double xi[3], const double ih,
-                                          double* __restrict__ w, double* __restrict__ g0, double* __restrict__ g1,
-                                          double* __restrict__ g2, double* __restrict__ g3, double* __restrict__ g4) {
-  for (int u = 0; u < mv; ++u) {
-    const int j = nb[u];
-    double d[3] = {xi[0] - xp[3 * j], xi[1] - xp[3 * j + 1], xi[2] - xp[3 * j + 2]};
+}  // namespace detail
+
+// The pair term of the density pass (kernels/pair_loop.hpp) of row g: W_ij into the row's sum and, through a
+// half list's scatter, into j's; with KeepGeometry also each entry's pair geometry (d, |d|, the image's
+// velocity shift) into the list, for the force pass of the same positions.
+template <class Kernel, class Box, class MemorySpace, class Geometry>
+struct DensityTerm {
+  static constexpr bool keep = std::is_same<Geometry, KeepGeometry>::value;
+  using Pair = PairValues<keep ? 6 : 1>;  // W_ij, then (kept) d, |d|, shift
+  using Sum = double;
+  using HostLoop = ChunkLoop;
+  static constexpr bool scatters = true;
+
+  const Box& box;
+  double ih;
+  const VectorView<MemorySpace>& x;
+  const RowGeometryView<MemorySpace>& geometry;
+  int g;
+  double xi[3];
+
+  KOKKOS_FORCEINLINE_FUNCTION Pair pair(const int /*q*/, const int j) const {
+    double d[3] = {xi[0] - x(j, 0), xi[1] - x(j, 1), xi[2] - x(j, 2)};
     double shift[3] = {0.0, 0.0, 0.0};
     box.minimum_image(d, shift);
     const double r = math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
-    if constexpr (Keep) {
-      g0[u] = d[0];
-      g1[u] = d[1];
-      g2[u] = d[2];
-      g3[u] = r;
-      g4[u] = shift[2];
+    Pair p;
+    p.v[0] = Kernel::W_inv(r, ih);
+    if constexpr (keep) {
+      p.v[1] = d[0];
+      p.v[2] = d[1];
+      p.v[3] = d[2];
+      p.v[4] = r;
+      p.v[5] = shift[2];
     }
-    w[u] = CubicSpline::W_inv(r, ih);
+    return p;
   }
-}
-
-// Row g of the density pass: `sum` plus W_ij of g's pair-list entries in entry order, with each W_ij also
-// added to j through `out` (Half) when j lies in g's row block `block` (a partner in another block has g in
-// its own row: MemberData::blocks) and, with Keep, the entries' pair geometry stored. TwoPass: the host's
-// chunked form (kernels/row_chunks.hpp), which must give the same bits as the single loop (tests compare
-// the two). Blocked = false: `block` is the whole member, so every partner is in it (no test per entry).
-template <bool TwoPass, bool Half, bool Atomic, bool Keep, class Box, bool Blocked = true, class MemorySpace>
-KOKKOS_FORCEINLINE_FUNCTION double density_row(const Box& box, const double ih, const VectorView<MemorySpace>& x,
-                                          const NeighborList<MemorySpace>& nl, const int g, const RowRange& block,
-                                          const ScatterRow<Atomic>& out, double sum) {
-  const auto& geometry = nl.geometry;
-  const double xi[3] = {x(g, 0), x(g, 1), x(g, 2)};
-  const int count = nl.count(g);
-  if constexpr (TwoPass) {
-    // The kernel values (and the kept geometry) of a chunk in a vectorised loop, then the sum and the
-    // scatter in entry order.
-    const int* const nb = row_pointer(nl.neighbors, g);
-    double* gp[5] = {nullptr, nullptr, nullptr, nullptr, nullptr};
-    if constexpr (Keep)
-      for (int c = 0; c < 5; ++c) gp[c] = row_pointer(geometry, g) + c * geometry.stride(1);
-    double wb[kRowChunk];
-    for (int q0 = 0; q0 < count; q0 += kRowChunk) {
-      const int m = count - q0 < kRowChunk ? count - q0 : kRowChunk;
-      double* gq[5] = {nullptr, nullptr, nullptr, nullptr, nullptr};  // entry q0 of each component
-      if constexpr (Keep)
-        for (int c = 0; c < 5; ++c) gq[c] = gp[c] + q0;
-      density_chunk<Keep>(box, padded_count(m), nb + q0, vector_pointer(x), xi, ih, wb, gq[0], gq[1], gq[2], gq[3],
-                          gq[4]);
-      for (int u = 0; u < m; ++u) {
-        sum += wb[u];
-        if constexpr (Half) {
-          const int j = nb[q0 + u];
-          if (!Blocked || block.contains(j)) out.add(j, wb[u]);
-        }
-      }
-    }
-  } else {
-    for (int q = 0; q < count; ++q) {
-      const int j = nl.neighbor(g, q);
-      double d[3] = {xi[0] - x(j, 0), xi[1] - x(j, 1), xi[2] - x(j, 2)};
-      double shift[3] = {0.0, 0.0, 0.0};
-      box.minimum_image(d, shift);
-      const double r = math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
-      if constexpr (Keep) {
-        geometry(g, 0, q) = d[0];
-        geometry(g, 1, q) = d[1];
-        geometry(g, 2, q) = d[2];
-        geometry(g, 3, q) = r;
-        geometry(g, 4, q) = shift[2];
-      }
-      const double w = CubicSpline::W_inv(r, ih);
-      sum += w;
-      if constexpr (Half)
-        if (!Blocked || block.contains(j)) out.add(j, w);
-    }
+  KOKKOS_FORCEINLINE_FUNCTION void add(Sum& sum, const int q, const Pair& p, const double /*share*/) const {
+    sum += p.v[0];
+    if constexpr (keep)
+      for (int c = 0; c < 5; ++c) geometry(g, c, q) = p.v[1 + c];
   }
-  return sum;
-}
-
-// The density pass over the pair list: sum_j W_ij, finished in the same launch (full list) or also added
-// to j through the scatter (half list). W_ij of an entry beyond 2h is exactly 0 (the spline's support), so
-// the entries of the pair skin add +0 and change no bit of the sums. With Keep, each entry's pair geometry
-// is stored for the force launch of the same positions.
-template <bool Half, bool Atomic, bool Keep, class Box, class ExecutionSpace, class MemorySpace>
-void density_pass(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const Fields<MemorySpace>& f,
-                  const NeighborList<MemorySpace>& nl, const PairScatter<ExecutionSpace>& sc, const bool predict) {
-  const Fields<MemorySpace> fields = f;
-  const auto x = f.x;
-  Kokkos::parallel_for(
-      Half ? "sph::density_pairs" : "sph::density", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()),
-      KOKKOS_LAMBDA(const int t) {
-        const int k = b.member(t), g = b.particle(t);
-        const MemberData md = b.members(k);
-        if (md.phase != kPhaseInStep) return;  // the device-resident step: not stepping now
-        const Box box = BoxOf<Box>::make(md);
-        const double ih = 1.0 / md.params.h;
-        int id = 0;
-        ScatterRow<Atomic> out{nullptr};
-        // Plain ifs on Half: nvcc does not let an extended lambda capture a variable first inside an if constexpr.
-        if (Half) {
-          id = sc.acquire();
-          out = sc.template row<Atomic>(id);
-        }
-        const double start = Half ? 0.0 : CubicSpline::W_inv(0.0, ih);
-        const RowRange block = block_range_of(g, k, b.n, md.blocks);
-        const double sum =
-            density_row<kTwoPassRows<MemorySpace>, Half, Atomic, Keep, Box>(box, ih, x, nl, g, block, out, start);
-        if (Half) {
-          out.add(g, sum);
-          sc.release(id);
-        } else {
-          finish_density(md, fields, g, sum, predict);
-        }
-      });
-}
-
-// Row block s of member k of the half-list density pass (PairScatter::member_items, MemberData::blocks; s
-// below the member's blocks): the rows of the block in order, adding into copy 0 of the scatter, then the
-// block's densities from the sums. A block's sums get additions only from its own rows, so it finishes
-// them without waiting for the others. With one block per member these are the same operations in the same
-// order as density_pass and the reading launch on one thread.
-template <bool Keep, class Box, class ExecutionSpace, class MemorySpace>
-KOKKOS_INLINE_FUNCTION void density_block(const Batch<MemorySpace>& b, const Fields<MemorySpace>& fields,
-                                          const NeighborList<MemorySpace>& nl, const PairScatter<ExecutionSpace>& sc,
-                                          const int k, const int s, const bool predict) {
-  const auto& x = fields.x;
-  const MemberData md = b.members(k);
-  const RowRange block = block_range(k, b.n, md.blocks, s);
-  const Box box = BoxOf<Box>::make(md);
-  const double ih = 1.0 / md.params.h;
-  const ScatterRow<false> out = sc.template row<false>(0);
-  constexpr bool two_pass = kTwoPassRows<MemorySpace>;
-  const int id = sc.acquire();
-  // With row blocks, the positions of the member from a mirror copied here (PairScatter::mirrors; the same
-  // values, so the same bits).
-  double* const mirror = md.blocks > 1 ? sc.mirror(id, 3 * static_cast<std::size_t>(x.extent(0))) : nullptr;
-  VectorView<MemorySpace> xr = x;
-  if (mirror) {
-    for (int e = 3 * k * b.n; e < 3 * (k + 1) * b.n; ++e) mirror[e] = x.data()[e];
-    xr = VectorView<MemorySpace>(mirror, x.extent(0));
+  template <class Out>
+  KOKKOS_FORCEINLINE_FUNCTION void scatter(const Out& out, const int j, const Pair& p) const {
+    out.add(j, p.v[0]);
   }
-  if (md.blocks > 1)
-    for (int g = block.first; g < block.last; ++g)
-      out.add(g, density_row<two_pass, true, false, Keep, Box, true>(box, ih, xr, nl, g, block, out, 0.0));
-  else
-    for (int g = block.first; g < block.last; ++g)
-      out.add(g, density_row<two_pass, true, false, Keep, Box, false>(box, ih, x, nl, g, block, out, 0.0));
-  sc.release(id);
-  const double w0 = CubicSpline::W(0.0, md.params.h);
-  for (int g = block.first; g < block.last; ++g) finish_density(md, fields, g, w0 + sc.take_first(g), predict);
-}
+};
 
-// The half-list density pass with one row block of a member per work item (density_block), in one launch.
-template <bool Keep, class Box, class ExecutionSpace, class MemorySpace>
-void density_members(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const Fields<MemorySpace>& f,
-                     const NeighborList<MemorySpace>& nl, const PairScatter<ExecutionSpace>& sc, const bool predict) {
-  const Fields<MemorySpace> fields = f;
-  const int per_member = b.max_blocks;
-  for_member_items(
-      "sph::density_members", exec, b.n_tasks * per_member,
-      KOKKOS_LAMBDA(const int item) {
-        const int k = b.tasks(item / per_member), s = item % per_member;
-        if (s < b.members(k).blocks) density_block<Keep, Box>(b, fields, nl, sc, k, s, predict);
-      });
-}
+// The density pass (kernels/pair_loop.hpp, run_pair_pass): sum_j W_ij with the self term, finished in the
+// same launch (full list) or from the scatter's sums (half list). W_ij of an entry beyond 2h is exactly 0
+// (the kernels' support), so the entries of the pair skin add +0 and change no bit of the sums.
+template <class Kernel, class Box, class MemorySpace, class Geometry>
+struct DensityPass {
+  using Term = DensityTerm<Kernel, Box, MemorySpace, Geometry>;
+  struct Reads {
+    VectorView<MemorySpace> x;
+  };
+  Fields<MemorySpace> fields;
+  NeighborList<MemorySpace> nl;
+  Reads in;
+  bool predict;
 
-// The instantiation for the list's kind and the scatter's.
-template <bool Keep, class Box, class ExecutionSpace, class MemorySpace>
-void density_launch(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const Fields<MemorySpace>& f,
-                    const NeighborList<MemorySpace>& nl, const PairScatter<ExecutionSpace>& sc, const bool predict) {
-  if (!nl.half)
-    density_pass<false, false, Keep, Box>(exec, b, f, nl, sc, predict);
-  else if (sc.atomic)
-    density_pass<true, true, Keep, Box>(exec, b, f, nl, sc, predict);
-  else
-    density_pass<true, false, Keep, Box>(exec, b, f, nl, sc, predict);
-}
-}  // namespace detail
+  KOKKOS_INLINE_FUNCTION const Reads& reads() const { return in; }
+  std::size_t mirror_doubles(const std::size_t total) const { return 3 * total; }
+  KOKKOS_INLINE_FUNCTION Reads mirrored(const Reads& r, double* const mirror, const std::size_t first,
+                                        const std::size_t last, const std::size_t total) const {
+    for (std::size_t e = 3 * first; e < 3 * last; ++e) mirror[e] = r.x.data()[e];
+    return Reads{VectorView<MemorySpace>(mirror, total)};
+  }
+  template <class List, class Blocks, class Loop = RowLoopOf<Term, MemorySpace>, class Out>
+  KOKKOS_FORCEINLINE_FUNCTION double row(const MemberData& md, const Box& box, const Reads& r, const int g,
+                                         const RowRange& block, const Out& out) const {
+    const double ih = 1.0 / md.params.h;
+    const Term term{box, ih, r.x, nl.geometry, g, {r.x(g, 0), r.x(g, 1), r.x(g, 2)}};
+    double sum = List::half ? 0.0 : Kernel::W_inv(0.0, ih);
+    for_each_pair<List, Blocks, Loop>(term, nl, g, block, out, sum);
+    return sum;
+  }
+  template <class Out>
+  KOKKOS_FORCEINLINE_FUNCTION void scatter_own(const Out& out, const int g, const double sum) const {
+    out.add(g, sum);
+  }
+  KOKKOS_INLINE_FUNCTION void finish(const MemberData& md, const int g, const double sum) const {
+    finish_density(md, fields, g, sum, predict);
+  }
+  template <class Scatter>
+  KOKKOS_INLINE_FUNCTION void finish_half(const MemberData& md, const int g, const Scatter& sc, const bool first) const {
+    const double w0 = Kernel::W(0.0, md.params.h);
+    finish_density(md, fields, g, w0 + (first ? sc.take_first(g) : sc.take(g)), predict);
+  }
+};
 
 // The pair list `pairs` of the batch's members: the entries of `stored` within each member's pair range
 // (MemberData::pair_range, 2h if 0) of the current positions, with the member's current box, in the stored
@@ -324,49 +231,35 @@ void filter_resident(const ExecutionSpace& exec, const Batch<MemorySpace>& b, co
 
 // Density, pressure, P/rho^2, 1/rho and, with predict, the predictor of the batch's members from their pair
 // list (which must hold every pair within 2h; pairs beyond 2h add nothing), with the pair geometry stored
-// when pairs.keep_geometry. Launches: one (full list), or a pair launch that adds W_ij to both particles
-// through `scatter` (at least K n entries) and one that reads the sums (half list), or one with a member
-// per work item (half list, PairScatter::member_items).
-template <class Box, class ExecutionSpace, class MemorySpace>
+// when pairs.keep_geometry. Launches (run_pair_pass): one (full list), or a pair launch that adds W_ij to
+// both particles through `scatter` (at least K n entries) and one that reads the sums (half list), or one
+// with a member per work item (half list, PairScatter::member_items).
+template <class Box, class Kernel = CubicSpline, class ExecutionSpace, class MemorySpace>
 void compute_density(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, const Fields<MemorySpace>& f,
                      NeighborList<MemorySpace>& pairs, bool predict, const PairScatter<ExecutionSpace>& scatter) {
-  const Batch<MemorySpace> b = batch;
   const int total = static_cast<int>(f.x.extent(0));
   if (pairs.half && scatter.entries() < total)
     throw std::logic_error("compute_density: the half list's scatter has fewer entries than particles");
   if (pairs.keep_geometry && !pairs.has_geometry()) detail::reserve_rows(exec, pairs, total, pairs.capacity);
-  if constexpr (std::is_same<MemorySpace, Kokkos::HostSpace>::value) {
-    if (pairs.half && scatter.member_items(exec, b.block_items, b.blocked)) {
-      if (pairs.keep_geometry)
-        detail::density_members<true, Box>(exec, b, f, pairs, scatter, predict);
-      else
-        detail::density_members<false, Box>(exec, b, f, pairs, scatter, predict);
-      return;
-    }
-  }
+  auto run = [&](auto geometry) {
+    using Pass = DensityPass<Kernel, Box, MemorySpace, decltype(geometry)>;
+    const Pass pass{f, pairs, {f.x}, predict};
+    run_pair_pass<Box>(exec, batch, pass, scatter, pairs.half, "sph::density", "sph::density_pairs",
+                       "sph::density_members");
+  };
   if (pairs.keep_geometry)
-    detail::density_launch<true, Box>(exec, b, f, pairs, scatter, predict);
+    run(KeepGeometry{});
   else
-    detail::density_launch<false, Box>(exec, b, f, pairs, scatter, predict);
-  if (!pairs.half) return;
-  const Fields<MemorySpace> fields = f;
-  const PairScatter<ExecutionSpace> sc = scatter;
-  Kokkos::parallel_for(
-      "sph::density", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
-        const int k = b.member(t), g = b.particle(t);
-        const MemberData md = b.members(k);
-        if (md.phase != kPhaseInStep) return;
-        finish_density(md, fields, g, CubicSpline::W(0.0, md.params.h) + sc.take(g), predict);
-      });
+    run(ComputeGeometry{});
 }
 
 // Both: the pair list from the stored one, then the density (tests, benchmarks).
-template <class Box, class ExecutionSpace, class MemorySpace>
+template <class Box, class Kernel = CubicSpline, class ExecutionSpace, class MemorySpace>
 void filter_and_density(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, const Fields<MemorySpace>& f,
                         const NeighborList<MemorySpace>& stored, NeighborList<MemorySpace>& pairs, bool predict,
                         const PairScatter<ExecutionSpace>& scatter) {
   filter_pairs<Box>(exec, batch, f.x, f.x_filter, stored, pairs);
-  compute_density<Box>(exec, batch, f, pairs, predict, scatter);
+  compute_density<Box, Kernel>(exec, batch, f, pairs, predict, scatter);
 }
 
 // One cell, no batch (tests, benchmarks): density and pressure from `list` (full or half, entries within 2h),

@@ -10,14 +10,16 @@
 //      here and the host rebuilds it and runs the rest of the step as separate launches;
 //   3. the pair lists of the members that are due, each item its own rows (filter_row), then a barrier: if
 //      a row overflowed the capacity, the launch stops and the host filters again with room;
-//   4. the density pass of the item's block with the predictor (density_block);
+//   4. the density pass of the item's block with the predictor (pair_block, kernels/pair_loop.hpp);
 //   barrier;
-//   5. the force pass of the item's block with the final kick (force_block).
+//   5. the force pass of the item's block with the final kick (pair_block).
 // Every phase runs the same per-particle and per-row code as the separate launches, and each block's rows in
 // the same order, so the results are the same bits (tests compare the two). What the host needs afterwards
 // comes back through small Views: the displacements of step 2 (for the rebuild or filter decisions), the
 // largest filtered count, and whether the launch finished the step.
 #pragma once
+
+#include <type_traits>
 
 #include <Kokkos_Core.hpp>
 
@@ -25,6 +27,8 @@
 #include "cell_list.hpp"
 #include "density.hpp"
 #include "forces.hpp"
+#include "pair_loop.hpp"
+#include "pair_model.hpp"
 #include "integrate.hpp"
 #include "math.hpp"
 #include "pair_scatter.hpp"
@@ -46,7 +50,7 @@ enum StepLaunchStatus : int {
 };
 
 namespace detail {
-template <bool Keep, class Box, class ExecutionSpace>
+template <bool Keep, class Box, class Model, class ExecutionSpace>
 void step_launch(const ExecutionSpace& exec, const Batch<Kokkos::HostSpace>& b, const Fields<Kokkos::HostSpace>& f,
                  const NeighborList<Kokkos::HostSpace>& stored, const NeighborList<Kokkos::HostSpace>& pairs,
                  const PairScatter<ExecutionSpace>& density_scatter, const PairScatter<ExecutionSpace>& force_scatter,
@@ -61,6 +65,11 @@ void step_launch(const ExecutionSpace& exec, const Batch<Kokkos::HostSpace>& b, 
   const auto neighbors = pairs.neighbors;
   const int capacity = pairs.capacity;
   const int threads = exec.concurrency();
+  using DensityGeometry = std::conditional_t<Keep, KeepGeometry, ComputeGeometry>;
+  using ForceGeometry = std::conditional_t<Keep, ReadGeometry, ComputeGeometry>;
+  const DensityPass<typename Model::Kernel, Box, Kokkos::HostSpace, DensityGeometry> density{f, pairs, {f.x}, true};
+  const ForcePass<Model, Box, Kokkos::HostSpace, ForceGeometry> forces{
+      f, pairs, {f.x, f.v_pred, f.p_over_rho2, f.inv_rho}, true};
   Kokkos::parallel_for(
       "sph::step", Policy(exec, 1, threads), KOKKOS_LAMBDA(const typename Policy::member_type& team) {
         const int r = team.team_rank(), size = team.team_size();
@@ -132,10 +141,10 @@ void step_launch(const ExecutionSpace& exec, const Batch<Kokkos::HostSpace>& b, 
             }
         }
         // 4. Density, pressure and the predictor of the item's block.
-        if (k >= 0) density_block<Keep, Box>(b, fields, pairs, density_scatter, k, s, true);
+        if (k >= 0) pair_block<Box>(b, density, density_scatter, k, s);
         team.team_barrier();
         // 5. Forces of the item's block (the partners' densities are all done) and the final kick.
-        if (k >= 0) force_block<Keep, Box>(b, fields, fields.v_pred, pairs, force_scatter, k, s, true);
+        if (k >= 0) pair_block<Box>(b, forces, force_scatter, k, s);
         if (r == 0) status(0) = kStepDone;
       });
 }
@@ -157,7 +166,7 @@ bool step_launch_applies(const ExecutionSpace& exec, const Batch<Kokkos::HostSpa
 // kStepDone, or kStepListsDue when the host must run the lists and the rest of the step itself (the
 // displacements are then in `displacement` and `displacement_filter`, as after
 // kick_drift_and_displacement).
-template <class Box, class ExecutionSpace>
+template <class Box, class Model = DefaultPairModel, class ExecutionSpace>
 StepLaunchStatus step_in_one_launch(const ExecutionSpace& exec, const Batch<Kokkos::HostSpace>& b,
                                     const Fields<Kokkos::HostSpace>& f, const NeighborList<Kokkos::HostSpace>& stored,
                                     const NeighborList<Kokkos::HostSpace>& pairs,
@@ -167,10 +176,10 @@ StepLaunchStatus step_in_one_launch(const ExecutionSpace& exec, const Batch<Kokk
                                     const ScalarView<Kokkos::HostSpace>& displacement_filter,
                                     const StepLaunchScratch<Kokkos::HostSpace>& scratch) {
   if (pairs.has_geometry())
-    detail::step_launch<true, Box>(exec, b, f, stored, pairs, density_scatter, force_scatter, displacement,
+    detail::step_launch<true, Box, Model>(exec, b, f, stored, pairs, density_scatter, force_scatter, displacement,
                                    displacement_filter, scratch);
   else
-    detail::step_launch<false, Box>(exec, b, f, stored, pairs, density_scatter, force_scatter, displacement,
+    detail::step_launch<false, Box, Model>(exec, b, f, stored, pairs, density_scatter, force_scatter, displacement,
                                     displacement_filter, scratch);
   exec.fence();
   return scratch.status(0) == kStepDone ? kStepDone : kStepListsDue;

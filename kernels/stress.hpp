@@ -12,6 +12,8 @@
 #include "batch.hpp"
 #include "cell_list.hpp"
 #include "forces.hpp"
+#include "pair_loop.hpp"
+#include "pair_model.hpp"
 #include "reducer.hpp"
 #include "row_chunks.hpp"
 #include "types.hpp"
@@ -41,10 +43,71 @@ struct StateSums {
   }
 };
 
-// The sums of particle g (global index) of member k (of n particles, constants md) into s. Each pair counts
-// once: a full list holds it in both rows (weight 1/2 each), a half list in one row, except a pair of two
-// row blocks (MemberData::blocks), which sits in both rows (weight 1/2 each).
-template <class Box, class MemorySpace>
+// The pair term of the stress sums (kernels/pair_loop.hpp) of row g: r_ij (x) f_ij^pot, r_ij (x) f_ij^diss
+// and the power -v_ij . f_ij^diss, each with the row's share of the pair (1 when the row holds it alone, 1/2
+// when the partner's row holds it too: a full list, or a pair of two row blocks). Nothing is scattered: the
+// sums are the cell's. On hosts the rows run in lanes (LaneLoop).
+struct StressPair {
+  double d[3], f_pot[3], f_diss[3];
+  double diss, power;  // the viscous coefficient and v_ij . e (e: the direction of f^diss)
+};
+template <class Model, class Box, class MemorySpace>
+struct StressTerm {
+  using Pair = StressPair;
+  using Sum = StateSums;
+  using HostLoop = LaneLoop;
+  static constexpr bool scatters = false;
+  static constexpr int kLaneSums = 19;  // sigma^pot, sigma^diss, dissipation
+
+  const Box& box;
+  const PairConstants& pc;
+  const Fields<MemorySpace>& f;
+  double xi[3], vi[3];
+  double pr_i, ir_i;
+
+  KOKKOS_FORCEINLINE_FUNCTION Pair pair(const int /*q*/, const int j) const {
+    Pair p;
+    double dv[3] = {vi[0] - f.v(j, 0), vi[1] - f.v(j, 1), vi[2] - f.v(j, 2)};
+    for (int a = 0; a < 3; ++a) p.d[a] = xi[a] - f.x(j, a);
+    box.minimum_image(p.d, dv);
+    const PairTerms t = pair_terms<Model>(pc, p.d, dv, pr_i, f.p_over_rho2(j), ir_i, f.inv_rho(j));
+    const double* const e = Model::Viscosity::along(p.d, dv);
+    for (int a = 0; a < 3; ++a) {
+      p.f_pot[a] = t.pot * p.d[a];
+      p.f_diss[a] = t.diss * e[a];
+    }
+    p.diss = t.diss;
+    p.power = dv[0] * e[0] + dv[1] * e[1] + dv[2] * e[2];
+    return p;
+  }
+  KOKKOS_FORCEINLINE_FUNCTION void add(Sum& s, const int /*q*/, const Pair& p, const double share) const {
+    s.potential.add_outer(p.d, p.f_pot, share);
+    s.dissipative.add_outer(p.d, p.f_diss, share);
+    s.dissipation -= share * p.diss * p.power;
+  }
+  template <int L>
+  KOKKOS_FORCEINLINE_FUNCTION void add_lane(double (&acc)[kLaneSums][L], const int l, const Pair& p,
+                                            const double share) const {
+    for (int a = 0; a < 3; ++a)
+      for (int c = 0; c < 3; ++c) {
+        acc[3 * a + c][l] += share * p.d[a] * p.f_pot[c];
+        acc[9 + 3 * a + c][l] += share * p.d[a] * p.f_diss[c];
+      }
+    acc[18][l] -= share * p.diss * p.power;
+  }
+  template <int L>
+  KOKKOS_FORCEINLINE_FUNCTION void add_lanes(Sum& s, const double (&acc)[kLaneSums][L]) const {
+    for (int c = 0; c < 9; ++c) {
+      s.potential.t[c] += acc[c][0];
+      s.dissipative.t[c] += acc[9 + c][0];
+    }
+    s.dissipation += acc[18][0];
+  }
+};
+
+// The sums of particle g (global index) of member k (of n particles, constants md) into s: its own terms and
+// its row's pairs (StressTerm).
+template <class Model, class Box, class MemorySpace>
 KOKKOS_INLINE_FUNCTION void add_particle_sums(const MemberData& md, const Box& box, const Fields<MemorySpace>& f,
                                               const NeighborList<MemorySpace>& nl, const int k, const int n,
                                               const int g, StateSums& s) {
@@ -57,66 +120,21 @@ KOKKOS_INLINE_FUNCTION void add_particle_sums(const MemberData& md, const Box& b
   s.density += rho_i;
   s.pressure += f.p(g);
   s.internal_energy += p.mass * p.eos.energy_per_mass(rho_i);
-  const double pr_i = f.p_over_rho2(g), ir_i = f.inv_rho(g);
   const RowRange block = block_range_of(g, k, n, nl.half ? md.blocks : 1);
-  const PairConstants pc = pair_constants(p);
-  const int count = nl.count(g);
-  if constexpr (kTwoPassRows<MemorySpace>) {
-    // Host: the row in whole vectors (kernels/row_chunks.hpp). Lane l adds entries l, l + L, ... into its
-    // own 19 sums (sigma^pot, sigma^diss, dissipation), and the lanes are then added pairwise in a fixed
-    // order: the same terms as the loop below, summed in another order (round-off). The lanes past the
-    // row's count hold its padding (valid partners) and add 0 (weight 0).
-    constexpr int L = kHostLanes;
-    const int* const __restrict__ nb = row_pointer(nl.neighbors, g);
-    const double* const __restrict__ xp = vector_pointer(f.x);
-    const double* const __restrict__ vp = vector_pointer(f.v);
-    const double* const __restrict__ prp = f.p_over_rho2.data();
-    const double* const __restrict__ irp = f.inv_rho.data();
-    const double xi[3] = {xp[3 * g], xp[3 * g + 1], xp[3 * g + 2]}, vi[3] = {vp[3 * g], vp[3 * g + 1], vp[3 * g + 2]};
-    double acc[19][L];
-    for (int c = 0; c < 19; ++c)
-      for (int l = 0; l < L; ++l) acc[c][l] = 0.0;
-    const int mv = padded_count(count);
-    for (int u0 = 0; u0 < mv; u0 += L)
-      for (int l = 0; l < L; ++l) {
-        const int q = u0 + l, j = nb[q];
-        const double w = q < count ? (nl.half && block.contains(j) ? 1.0 : 0.5) : 0.0;
-        double d[3] = {xi[0] - xp[3 * j], xi[1] - xp[3 * j + 1], xi[2] - xp[3 * j + 2]};
-        double dv[3] = {vi[0] - vp[3 * j], vi[1] - vp[3 * j + 1], vi[2] - vp[3 * j + 2]};
-        box.minimum_image(d, dv);
-        const PairTerms t = pair_terms(pc, d, dv, pr_i, prp[j], ir_i, irp[j]);
-        const double f_pot[3] = {t.pot * d[0], t.pot * d[1], t.pot * d[2]};
-        const double f_diss[3] = {t.diss * d[0], t.diss * d[1], t.diss * d[2]};
-        for (int a = 0; a < 3; ++a)
-          for (int c = 0; c < 3; ++c) {
-            acc[3 * a + c][l] += w * d[a] * f_pot[c];
-            acc[9 + 3 * a + c][l] += w * d[a] * f_diss[c];
-          }
-        acc[18][l] -= w * t.diss * (dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2]);
-      }
-    for (int h = L / 2; h > 0; h /= 2)
-      for (int c = 0; c < 19; ++c)
-        for (int l = 0; l < h; ++l) acc[c][l] += acc[c][l + h];
-    for (int c = 0; c < 9; ++c) {
-      s.potential.t[c] += acc[c][0];
-      s.dissipative.t[c] += acc[9 + c][0];
-    }
-    s.dissipation += acc[18][0];
-    return;
-  }
-  for (int q = 0; q < count; ++q) {
-    const int j = nl.neighbor(g, q);
-    const double w = nl.half && block.contains(j) ? 1.0 : 0.5;
-    double d[3] = {f.x(g, 0) - f.x(j, 0), f.x(g, 1) - f.x(j, 1), f.x(g, 2) - f.x(j, 2)};
-    double dv[3] = {f.v(g, 0) - f.v(j, 0), f.v(g, 1) - f.v(j, 1), f.v(g, 2) - f.v(j, 2)};
-    box.minimum_image(d, dv);
-    const PairTerms t = pair_terms(pc, d, dv, pr_i, f.p_over_rho2(j), ir_i, f.inv_rho(j));
-    const double f_pot[3] = {t.pot * d[0], t.pot * d[1], t.pot * d[2]};
-    const double f_diss[3] = {t.diss * d[0], t.diss * d[1], t.diss * d[2]};
-    s.potential.add_outer(d, f_pot, w);
-    s.dissipative.add_outer(d, f_diss, w);
-    s.dissipation -= w * t.diss * (dv[0] * d[0] + dv[1] * d[1] + dv[2] * d[2]);
-  }
+  const PairConstants pc = pair_constants<Model>(p);
+  using Term = StressTerm<Model, Box, MemorySpace>;
+  const Term term{box,
+                  pc,
+                  f,
+                  {f.x(g, 0), f.x(g, 1), f.x(g, 2)},
+                  {f.v(g, 0), f.v(g, 1), f.v(g, 2)},
+                  f.p_over_rho2(g),
+                  f.inv_rho(g)};
+  const NoScatter none{};
+  if (nl.half)
+    for_each_pair<HalfList, BlockTest, RowLoopOf<Term, MemorySpace>>(term, nl, g, block, none, s);
+  else
+    for_each_pair<FullList, BlockTest, RowLoopOf<Term, MemorySpace>>(term, nl, g, block, none, s);
 }
 
 // The launch bounds of a sample's kernels (reduce_states) on ExecutionSpace. A sample's thread holds the 38 sums
@@ -149,7 +167,7 @@ struct StressLaunchBounds<Kokkos::Experimental::HIP> {
 // recomputed from this v, so the dissipative stress belongs to the synchronised state, not to the
 // integrator's predicted velocity. A lone member is one flat reduction over its particles; several members
 // get one team each.
-template <class Box, class ExecutionSpace, class MemorySpace>
+template <class Box, class Model = DefaultPairModel, class ExecutionSpace, class MemorySpace>
 void reduce_states(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, const Fields<MemorySpace>& f,
                    const NeighborList<MemorySpace>& list, const Kokkos::View<StateSums*, MemorySpace>& out) {
   const Batch<MemorySpace> b = batch;
@@ -164,7 +182,7 @@ void reduce_states(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, 
         "sph::stress", Kokkos::RangePolicy<ExecutionSpace, Bounds>(exec, 0, n),
         KOKKOS_LAMBDA(const int i, StateSums& s) {
           const MemberData md = b.members(k);
-          add_particle_sums(md, BoxOf<Box>::make(md), fields, nl, k, n, k * n + i, s);
+          add_particle_sums<Model>(md, BoxOf<Box>::make(md), fields, nl, k, n, k * n + i, s);
         },
         JoinReducer<StateSums, Kokkos::HostSpace>(total));
     exec.fence();
@@ -183,7 +201,7 @@ void reduce_states(const ExecutionSpace& exec, const Batch<MemorySpace>& batch, 
         StateSums total;
         Kokkos::parallel_reduce(
             Kokkos::TeamThreadRange(team, n),
-            [&](const int i, StateSums& s) { add_particle_sums(md, box, fields, nl, k, n, k * n + i, s); },
+            [&](const int i, StateSums& s) { add_particle_sums<Model>(md, box, fields, nl, k, n, k * n + i, s); },
             JoinReducer<StateSums, MemorySpace>(total));
         Kokkos::single(Kokkos::PerTeam(team), [&]() { out(k) = total; });
       });

@@ -45,6 +45,8 @@ const KeySpec kKeys[] = {
     SPH_CONFIG_KEY(fluid, eta0),
     SPH_CONFIG_KEY(fluid, xi),
     SPH_CONFIG_KEY(fluid, epsilon),
+    SPH_CONFIG_KEY(fluid, kernel),
+    SPH_CONFIG_KEY(fluid, viscosity),
     SPH_CONFIG_KEY(shear, shear_rate),
     SPH_CONFIG_KEY(shear, total_strain),
     SPH_CONFIG_KEY(shear, pre_strain),
@@ -362,6 +364,13 @@ void validate(const Config& c) {
   require(f.eta0 >= 0, "fluid.eta0", f.eta0, ">= 0 Pa s");
   require(f.xi > 0, "fluid.xi", f.xi, "> 0");
   require(f.epsilon > 0 && f.epsilon <= 1, "fluid.epsilon", f.epsilon, "(0, 1]");
+  // The names of the pair model's registry (kernels/pair_model.hpp; a test holds the two lists equal).
+  if (f.kernel != "cubic_spline" && f.kernel != "wendland_c2")
+    throw ConfigError(fmt::format("fluid.kernel = {} is not allowed: use \"cubic_spline\" or \"wendland_c2\"",
+                                  toml_string(f.kernel)));
+  if (f.viscosity != "cleary" && f.viscosity != "morris")
+    throw ConfigError(fmt::format("fluid.viscosity = {} is not allowed: use \"cleary\" or \"morris\"",
+                                  toml_string(f.viscosity)));
 
   const ShearConfig& sh = c.shear;
   require(sh.shear_rate >= 0, "shear.shear_rate", sh.shear_rate, ">= 0 1/s");

@@ -25,6 +25,8 @@ struct FluidConfig {
   double eta0 = 0.1;
   double xi = 23.9;
   double epsilon = 0.01;
+  std::string kernel = "cubic_spline";  // the kernel function W: "cubic_spline" (Eq. 3) or "wendland_c2"
+  std::string viscosity = "cleary";     // the viscous pair force: "cleary" (Eq. 6) or "morris"
 };
 struct ShearConfig {
   double shear_rate = 1000.0;

@@ -131,6 +131,14 @@ Ensemble<E, M>::Ensemble(const std::vector<Config>& configs, Boundary boundary, 
       grid_ = grid;
       skin_ = effective_neighbor_skin(m.config);
       half_ = half;
+      kernel_ = m.config.fluid.kernel;
+      viscosity_ = m.config.fluid.viscosity;
+      with_model([](auto) {});  // a name this build does not have: std::invalid_argument
+    } else if (m.config.fluid.kernel != kernel_ || m.config.fluid.viscosity != viscosity_) {
+      throw std::invalid_argument(fmt::format(
+          "Ensemble: member {} has fluid.kernel = \"{}\" and fluid.viscosity = \"{}\", member 0 \"{}\" and \"{}\" "
+          "(members must agree in the pair model)",
+          k, m.config.fluid.kernel, m.config.fluid.viscosity, kernel_, viscosity_));
     } else if (n != n_ || nc != grid_.nc || effective_neighbor_skin(m.config) != skin_ || half != half_) {
       throw std::invalid_argument(fmt::format(
           "Ensemble: member {} has {} particles, {} cells per side, run.neighbor_skin = {} and a {} pair list; "
@@ -202,6 +210,12 @@ void Ensemble<E, M>::with_box(F&& f) const {
     f(PeriodicBox{0.0});
   else
     f(LeesEdwardsBox{0.0, 0.0, 0.0});
+}
+
+template <class E, class M>
+template <class F>
+void Ensemble<E, M>::with_model(F&& f) const {
+  with_pair_model(kernel_, viscosity_, f);
 }
 
 template <class E, class M>
@@ -438,7 +452,7 @@ void Ensemble<E, M>::exact_lists_and_density(const Batch<memory_space>& b, const
       if (timer_) timer_->filters += static_cast<std::int64_t>(refilter.size());
     }
     timed(exec_, timer_ ? &timer_->density : nullptr,
-          [&] { compute_density<Box>(exec_, b, f_, exact_, predict, density_scatter_); });
+          [&] { with_model([&](auto model) { compute_density<Box, typename decltype(model)::Kernel>(exec_, b, f_, exact_, predict, density_scatter_); }); });
   });
 }
 
@@ -453,7 +467,7 @@ void Ensemble<E, M>::prepare() {
   // Auto: from the size the pair lists have now that they are filled (the next density pass allocates it).
   exact_.keep_geometry = keep_pair_geometry(geometry_mode_, static_cast<double>(exact_.counts.extent(0)),
                                             exact_.capacity, exec_.concurrency(), is_host_backend<M>());
-  with_box([&](auto box) { compute_accelerations<decltype(box)>(exec_, b, f_, f_.v, exact_, false, force_scatter_); });
+  with_box([&](auto box) { with_model([&](auto model) { compute_accelerations<decltype(box), decltype(model)>(exec_, b, f_, f_.v, exact_, false, force_scatter_); }); });
   exec_.fence();
 }
 
@@ -477,8 +491,8 @@ void Ensemble<E, M>::step_members(const std::vector<int>& members) {
     if (step_in_one_launch_applies(b, members)) {
       StepLaunchStatus status = kStepListsDue;
       with_box([&](auto box) {
-        status = step_in_one_launch<decltype(box)>(exec_, b, f_, stored_, exact_, density_scatter_, force_scatter_,
-                                                   displacement_, displacement_filter_, step_scratch_);
+        with_model([&](auto model) { status = step_in_one_launch<decltype(box), decltype(model)>(exec_, b, f_, stored_, exact_, density_scatter_, force_scatter_,
+                                                   displacement_, displacement_filter_, step_scratch_); });
       });
       if (status == kStepDone) {
         // No stored list was due; the pair lists that were are filtered.
@@ -515,7 +529,7 @@ void Ensemble<E, M>::step_members(const std::vector<int>& members) {
   count_blocks(b, members);
   exact_lists_and_density(b, refilter, true);
   timed(exec_, timer_ ? &timer_->forces : nullptr, [&] {
-    with_box([&](auto box) { compute_accelerations<decltype(box)>(exec_, b, f_, f_.v_pred, exact_, true, force_scatter_); });
+    with_box([&](auto box) { with_model([&](auto model) { compute_accelerations<decltype(box), decltype(model)>(exec_, b, f_, f_.v_pred, exact_, true, force_scatter_); }); });
   });
   if (timer_) ++timer_->steps;
   exec_.fence();
@@ -607,8 +621,8 @@ void Ensemble<E, M>::resident_step(const Batch<memory_space>& b) {
     kick_drift_resident<Box>(exec_, b, table_, f_, cells_.fill, cells_.ncells, displacement_, displacement_filter_);
     rebuild_resident<Box>(exec_, b, table_, f_.x, cells_, stored_, f_.x_ref, resident_overflow_limit_);
     filter_resident<Box>(exec_, b, f_.x, f_.x_filter, stored_, exact_);
-    compute_density<Box>(exec_, b, f_, exact_, true, density_scatter_);
-    compute_accelerations<Box>(exec_, b, f_, f_.v_pred, exact_, true, force_scatter_);
+    with_model([&](auto model) { compute_density<Box, typename decltype(model)::Kernel>(exec_, b, f_, exact_, true, density_scatter_); });
+    with_model([&](auto model) { compute_accelerations<Box, decltype(model)>(exec_, b, f_, f_.v_pred, exact_, true, force_scatter_); });
   });
   ++resident_steps_;
 }
@@ -643,7 +657,7 @@ void Ensemble<E, M>::read_resident_table(const std::vector<std::int64_t>& target
   Batch<memory_space> ob = batch_of(overflow, sample_storage_);
   exact_lists_and_density(ob, overflow, true);
   with_box([&](auto box) {
-    compute_accelerations<decltype(box)>(exec_, ob, f_, f_.v_pred, exact_, true, force_scatter_);
+    with_model([&](auto model) { compute_accelerations<decltype(box), decltype(model)>(exec_, ob, f_, f_.v_pred, exact_, true, force_scatter_); });
   });
   if (exact_.capacity < stored_.capacity) detail::reserve_rows(exec_, exact_, size() * n_, stored_.capacity);
   write_resident_table(target);
@@ -653,7 +667,7 @@ template <class E, class M>
 std::vector<StateSums> Ensemble<E, M>::sums(const std::vector<int>& members) {
   write_member_table();
   const Batch<memory_space> b = batch_of(members, sample_storage_);
-  with_box([&](auto box) { reduce_states<decltype(box)>(exec_, b, f_, exact_, sums_); });
+  with_box([&](auto box) { with_model([&](auto model) { reduce_states<decltype(box), decltype(model)>(exec_, b, f_, exact_, sums_); }); });
   auto host = Kokkos::create_mirror_view_and_copy(Kokkos::HostSpace(), sums_);
   std::vector<StateSums> out;
   for (int k : members) out.push_back(host(k));
@@ -866,7 +880,7 @@ void Ensemble<E, M>::restore_member_state(int k, const MemberState& s) {
   m.reorders = s.reorders;
   write_member_table();
   Batch<memory_space> b = batch_of(one, task_storage_);
-  with_box([&](auto box) { compute_density<decltype(box)>(exec_, b, f_, exact_, false, density_scatter_); });
+  with_box([&](auto box) { with_model([&](auto model) { compute_density<decltype(box), typename decltype(model)::Kernel>(exec_, b, f_, exact_, false, density_scatter_); }); });
   exec_.fence();
 }
 
@@ -887,7 +901,7 @@ Snapshot Ensemble<E, M>::snapshot(int k) {
   const std::vector<double> a_keep = accelerations(k);
   write_member_table();
   const Batch<memory_space> b = batch_of({k}, sample_storage_);
-  with_box([&](auto box) { compute_accelerations<decltype(box)>(exec_, b, f_, f_.v, exact_, false, force_scatter_); });
+  with_box([&](auto box) { with_model([&](auto model) { compute_accelerations<decltype(box), decltype(model)>(exec_, b, f_, f_.v, exact_, false, force_scatter_); }); });
   Snapshot out;
   out.step = members_[k].step;
   out.time = time(k);

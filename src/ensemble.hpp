@@ -18,6 +18,7 @@
 #pragma once
 
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include <Kokkos_Core.hpp>
@@ -26,6 +27,7 @@
 #include "cell_list.hpp"
 #include "config.hpp"
 #include "device_emulation.hpp"
+#include "pair_model.hpp"
 #include "pair_scatter.hpp"
 #include "run_record.hpp"
 #include "step_launch.hpp"
@@ -233,6 +235,9 @@ class Ensemble {
   int next_row_blocks() const;
   template <class F>
   void with_box(F&& f) const;
+  // f(PairModel<K, V>{}) for the members' fluid.kernel and fluid.viscosity (kernels/pair_model.hpp).
+  template <class F>
+  void with_model(F&& f) const;
   void write_member_table();
   // Member k's record at its current step (the host-driven form: target = step, kPhaseInStep).
   MemberData record_of(int k) const;
@@ -271,6 +276,7 @@ class Ensemble {
   CellGrid grid_{};  // cells of the stored list (the same for every member)
   double skin_ = 0.0;  // in units of h
   bool half_ = false;  // half neighbour lists (run.pair_list, uses_half_list)
+  std::string kernel_, viscosity_;  // the members' fluid.kernel and fluid.viscosity
   int row_blocks_ = 0;  // set_row_blocks (0: automatic)
   int max_row_blocks_ = 1;  // the most row blocks a member can get (threads on hosts with half lists, else 1)
   PairGeometry geometry_mode_ = PairGeometry::Auto;

@@ -526,7 +526,7 @@ TYPED_TEST(EnsembleEngine, SampleStressEqualsADirectPairSum) {
   const std::vector<double> x = sim.positions(), v = sim.velocities(), rho = sim.densities(), P = sim.pressures();
   const sph::Derived& d = sim.derived();
   const sph::SPHParams params = sim.params();
-  const sph::PairConstants pc = sph::pair_constants(params);
+  const sph::PairConstants pc = sph::pair_constants<sph::DefaultPairModel>(params);
   const double L = d.L, delta = sim.offset(), jump = c.shear.shear_rate * L, cut = 2.0 * d.h;
   ASSERT_GT(delta, 0.0);
   const int n = static_cast<int>(rho.size());
@@ -541,7 +541,7 @@ TYPED_TEST(EnsembleEngine, SampleStressEqualsADirectPairSum) {
                            x[3 * i + 2] - x[3 * j + 2] - kx * delta - kz * L};
             if (r[0] * r[0] + r[1] * r[1] + r[2] * r[2] >= cut * cut) continue;
             double dv[3] = {v[3 * i] - v[3 * j], v[3 * i + 1] - v[3 * j + 1], v[3 * i + 2] - v[3 * j + 2] - kx * jump};
-            const sph::PairTerms t = sph::pair_terms(pc, r, dv, P[i] / (rho[i] * rho[i]), P[j] / (rho[j] * rho[j]),
+            const sph::PairTerms t = sph::pair_terms<sph::DefaultPairModel>(pc, r, dv, P[i] / (rho[i] * rho[i]), P[j] / (rho[j] * rho[j]),
                                                      1.0 / rho[i], 1.0 / rho[j]);
             for (int a = 0; a < 3; ++a)
               for (int b = 0; b < 3; ++b) {

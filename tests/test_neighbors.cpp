@@ -372,7 +372,7 @@ TYPED_TEST(Neighbors, ExactListKeepsPairGeometryHalfList) { expect_exact_list_wi
 // row sum, every scattered share and every kept pair-geometry entry, for the density and for the forces
 // (from kept and from recomputed geometry). Rows are taken in order on the host, so the scatter's order is
 // the same in both.
-template <class E>
+template <class E, class Model>
 void expect_two_pass_rows_equal_single_loop(const bool half) {
   using M = typename E::memory_space;
   using Box = sph::LeesEdwardsBox;
@@ -381,11 +381,11 @@ void expect_two_pass_rows_equal_single_loop(const bool half) {
   sph::NeighborList<M> pairs;
   pairs.keep_geometry = true;
   const sph::PairScatter<E> scatter = half ? sph::PairScatter<E>(c.exec, n, "d") : sph::PairScatter<E>();
-  sph::filter_and_density<Box>(c.exec, c.batch, c.f, c.stored, pairs, true, scatter);
+  sph::filter_and_density<Box, typename Model::Kernel>(c.exec, c.batch, c.f, c.stored, pairs, true, scatter);
   c.exec.fence();
   ASSERT_TRUE(pairs.has_geometry());
-  const double ih = 1.0 / c.h;
   const sph::RowRange all{0, n};  // one row block: every partner gets its share
+  using Kernel = typename Model::Kernel;
   // Density rows with the geometry stored into two separate lists.
   sph::NeighborList<M> list[2] = {pairs, pairs};
   std::vector<double> sums[2], shares[2];
@@ -393,9 +393,11 @@ void expect_two_pass_rows_equal_single_loop(const bool half) {
     list[pass].geometry = sph::RowGeometryView<M>("geometry", n, 5, pairs.capacity);
     shares[pass].assign(n, 0.0);
     const sph::ScatterRow<false> out{shares[pass].data()};
+    const sph::DensityPass<Kernel, Box, M, sph::KeepGeometry> density{c.f, list[pass], {c.f.x}, false};
     for (int g = 0; g < n; ++g)
-      sums[pass].push_back(pass == 0 ? sph::detail::density_row<false, true, false, true, Box>(c.box, ih, c.f.x, list[0], g, all, out, 0.0)
-                                     : sph::detail::density_row<true, true, false, true, Box>(c.box, ih, c.f.x, list[1], g, all, out, 0.0));
+      sums[pass].push_back(
+          pass == 0 ? density.template row<sph::HalfList, sph::BlockTest, sph::EntryLoop>(c.md, c.box, density.reads(), g, all, out)
+                    : density.template row<sph::HalfList, sph::BlockTest, sph::ChunkLoop>(c.md, c.box, density.reads(), g, all, out));
   }
   long entries = 0;
   for (int g = 0; g < n; ++g) {
@@ -406,24 +408,19 @@ void expect_two_pass_rows_equal_single_loop(const bool half) {
   }
   EXPECT_GT(entries, 10 * n / (half ? 2 : 1));
   EXPECT_GT(*std::max_element(sums[0].begin(), sums[0].end()), 0.0);
-  // Force rows, from the kept geometry (Cached) and recomputed, with the predicted velocities.
-  for (const bool cached : {true, false}) {
-    SCOPED_TRACE(cached ? "kept geometry" : "recomputed geometry");
-    std::vector<sph::detail::ForceSum> rows[2];
+  // Force rows, from the kept geometry and recomputed, with the predicted velocities.
+  auto force_rows = [&](auto geometry) {
+    using Pass = sph::ForcePass<Model, Box, M, decltype(geometry)>;
+    const Pass forces{c.f, pairs, {c.f.x, c.f.v_pred, c.f.p_over_rho2, c.f.inv_rho}, false};
+    std::vector<sph::ForceSum> rows[2];
     std::vector<double> fshares[2];
     for (int pass = 0; pass < 2; ++pass) {
       fshares[pass].assign(3 * n, 0.0);
       const sph::ScatterRow<false> out{fshares[pass].data()};
-      for (int g = 0; g < n; ++g) {
-        sph::detail::ForceSum s;
-        if (cached)
-          s = pass == 0 ? sph::detail::force_row<false, true, false, true, Box>(c.md, c.box, c.f, c.f.v_pred, pairs, g, all, out)
-                        : sph::detail::force_row<true, true, false, true, Box>(c.md, c.box, c.f, c.f.v_pred, pairs, g, all, out);
-        else
-          s = pass == 0 ? sph::detail::force_row<false, true, false, false, Box>(c.md, c.box, c.f, c.f.v_pred, pairs, g, all, out)
-                        : sph::detail::force_row<true, true, false, false, Box>(c.md, c.box, c.f, c.f.v_pred, pairs, g, all, out);
-        rows[pass].push_back(s);
-      }
+      for (int g = 0; g < n; ++g)
+        rows[pass].push_back(
+            pass == 0 ? forces.template row<sph::HalfList, sph::BlockTest, sph::EntryLoop>(c.md, c.box, forces.reads(), g, all, out)
+                      : forces.template row<sph::HalfList, sph::BlockTest, sph::ChunkLoop>(c.md, c.box, forces.reads(), g, all, out));
     }
     double largest = 0.0;
     for (int g = 0; g < n; ++g) {
@@ -434,6 +431,14 @@ void expect_two_pass_rows_equal_single_loop(const bool half) {
       largest = std::max(largest, std::fabs(rows[0][g].x));
     }
     EXPECT_GT(largest, 0.0);
+  };
+  {
+    SCOPED_TRACE("kept geometry");
+    force_rows(sph::ReadGeometry{});
+  }
+  {
+    SCOPED_TRACE("recomputed geometry");
+    force_rows(sph::ComputeGeometry{});
   }
 }
 
@@ -441,9 +446,25 @@ void expect_two_pass_rows_equal_single_loop(const bool half) {
 // from host code here, so GPU backends skip the test.
 template <class E>
 void two_pass_rows_test(const bool half) {
-  if constexpr (std::is_same<typename E::memory_space, Kokkos::HostSpace>::value)
-    expect_two_pass_rows_equal_single_loop<E>(half);
-  else
+  if constexpr (std::is_same<typename E::memory_space, Kokkos::HostSpace>::value) {
+    // Every kernel function and viscosity model of the registry (kernels/pair_model.hpp).
+    {
+      SCOPED_TRACE("cubic spline, Cleary");
+      expect_two_pass_rows_equal_single_loop<E, sph::PairModel<sph::CubicSpline, sph::ClearyViscosity>>(half);
+    }
+    {
+      SCOPED_TRACE("Wendland C2, Cleary");
+      expect_two_pass_rows_equal_single_loop<E, sph::PairModel<sph::WendlandC2, sph::ClearyViscosity>>(half);
+    }
+    {
+      SCOPED_TRACE("cubic spline, Morris");
+      expect_two_pass_rows_equal_single_loop<E, sph::PairModel<sph::CubicSpline, sph::MorrisViscosity>>(half);
+    }
+    {
+      SCOPED_TRACE("Wendland C2, Morris");
+      expect_two_pass_rows_equal_single_loop<E, sph::PairModel<sph::WendlandC2, sph::MorrisViscosity>>(half);
+    }
+  } else
     GTEST_SKIP() << "the two-pass pair rows are a host code path";
 }
 
