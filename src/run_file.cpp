@@ -337,6 +337,8 @@ RunFileWriter::RunFileWriter(const std::string& path, const RunHeader& header) :
   p.write_attribute("packing_max_steps", c.packing.max_steps);
   p.write_attribute("pre_strain", c.shear.pre_strain);
   p.write_attribute("packing_start", c.packing.start);
+  p.write_attribute("kernel", c.fluid.kernel);
+  p.write_attribute("viscosity", c.fluid.viscosity);
 
   const h5::Group dl = root.create_group("dimensionless");
   dl.write_attribute("Re", d.Re);

@@ -557,7 +557,7 @@ TEST(ConfigDocs, EveryKeyIsDocumented) {
   std::stringstream doc;
   doc << in.rdbuf();
   const std::vector<std::string> keys = sph::config_key_names();
-  EXPECT_EQ(keys.size(), 29u);
+  EXPECT_EQ(keys.size(), 31u);
   for (const std::string& key : keys) {
     const std::string section = key.substr(0, key.find('.')), name = key.substr(key.find('.') + 1);
     EXPECT_CONTAINS(doc.str(), "[" + section + "]");
