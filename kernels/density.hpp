@@ -106,15 +106,16 @@ int filter_pass(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const V
 // velocity shift) into the list, for the force pass of the same positions.
 template <class Kernel, class Box, class MemorySpace, class Geometry>
 struct DensityTerm {
-  static constexpr bool keep = std::is_same<Geometry, KeepGeometry>::value;
-  using Pair = PairValues<keep ? 6 : 1>;  // W_ij, then (kept) d, |d|, shift
+  static constexpr bool kKeep = std::is_same<Geometry, KeepGeometry>::value;
+  using Pair = PairValues<kKeep ? 6 : 1>;  // W_ij, then (kept) d, |d|, shift
   using Sum = double;
   using HostLoop = ChunkLoop;
   static constexpr bool scatters = true;
+  static constexpr int kKept = kKeep ? 5 : 0;
 
   const Box& box;
   double ih;
-  const VectorView<MemorySpace>& x;
+  VectorRead<MemorySpace> x;
   const RowGeometryView<MemorySpace>& geometry;
   int g;
   double xi[3];
@@ -126,7 +127,7 @@ struct DensityTerm {
     const double r = math::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
     Pair p;
     p.v[0] = Kernel::W_inv(r, ih);
-    if constexpr (keep) {
+    if constexpr (kKeep) {
       p.v[1] = d[0];
       p.v[2] = d[1];
       p.v[3] = d[2];
@@ -135,11 +136,13 @@ struct DensityTerm {
     }
     return p;
   }
-  KOKKOS_FORCEINLINE_FUNCTION void add(Sum& sum, const int q, const Pair& p, const double /*share*/) const {
+  KOKKOS_FORCEINLINE_FUNCTION void add(Sum& sum, const int /*q*/, const Pair& p, const double /*share*/) const {
     sum += p.v[0];
-    if constexpr (keep)
-      for (int c = 0; c < 5; ++c) geometry(g, c, q) = p.v[1 + c];
   }
+  KOKKOS_FORCEINLINE_FUNCTION void keep(const int q, const Pair& p) const {
+    for (int c = 0; c < 5; ++c) geometry(g, c, q) = p.v[1 + c];
+  }
+  KOKKOS_FORCEINLINE_FUNCTION double* kept_row(const int c) const { return &geometry(g, c, 0); }
   template <class Out>
   KOKKOS_FORCEINLINE_FUNCTION void scatter(const Out& out, const int j, const Pair& p) const {
     out.add(j, p.v[0]);
@@ -171,7 +174,7 @@ struct DensityPass {
   KOKKOS_FORCEINLINE_FUNCTION double row(const MemberData& md, const Box& box, const Reads& r, const int g,
                                          const RowRange& block, const Out& out) const {
     const double ih = 1.0 / md.params.h;
-    const Term term{box, ih, r.x, nl.geometry, g, {r.x(g, 0), r.x(g, 1), r.x(g, 2)}};
+    const Term term{box, ih, VectorRead<MemorySpace>(r.x), nl.geometry, g, {r.x(g, 0), r.x(g, 1), r.x(g, 2)}};
     double sum = List::half ? 0.0 : Kernel::W_inv(0.0, ih);
     for_each_pair<List, Blocks, Loop>(term, nl, g, block, out, sum);
     return sum;

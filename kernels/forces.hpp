@@ -55,14 +55,13 @@ struct ForceTerm {
   using Sum = ForceSum;
   using HostLoop = ChunkLoop;
   static constexpr bool scatters = true;
+  static constexpr int kKept = 0;
 
   const Box& box;
   const PairConstants& pc;
-  const VectorView<MemorySpace>& x;
-  const VectorView<MemorySpace>& vel;
-  const ScalarView<MemorySpace>& p_over_rho2;
-  const ScalarView<MemorySpace>& inv_rho;
-  const RowGeometryView<MemorySpace>& geometry;
+  VectorRead<MemorySpace> x, vel;
+  ScalarRead<MemorySpace> p_over_rho2, inv_rho;
+  RowGeometryRead<MemorySpace> geometry;
   int g;
   double xi[3], vi[3];
   double pr_i, ir_i;
@@ -146,11 +145,11 @@ struct ForcePass {
     const PairConstants pc = pair_constants<Model>(md.params);
     const Term term{box,
                     pc,
-                    r.x,
-                    r.vel,
-                    r.p_over_rho2,
-                    r.inv_rho,
-                    nl.geometry,
+                    VectorRead<MemorySpace>(r.x),
+                    VectorRead<MemorySpace>(r.vel),
+                    ScalarRead<MemorySpace>(r.p_over_rho2),
+                    ScalarRead<MemorySpace>(r.inv_rho),
+                    RowGeometryRead<MemorySpace>(nl.geometry, g),
                     g,
                     {r.x(g, 0), r.x(g, 1), r.x(g, 2)},
                     {r.vel(g, 0), r.vel(g, 1), r.vel(g, 2)},

@@ -10,6 +10,10 @@
 //   using HostLoop = ChunkLoop or LaneLoop;  how a host backend with vector units visits a row
 //   static constexpr bool scatters;   whether a half list's row adds the partner's share to it (Pair's
 //                                     scatter) or the partner's share is no one's (a sum over pairs)
+//   static constexpr int kKept;       how many of a pair's last values the term keeps per entry (the density
+//                                     pass's pair geometry; 0: none), with
+//                                     void keep(q, const Pair&) const (EntryLoop) and
+//                                     double* kept_row(c) const, entry 0 of kept value c of the row (ChunkLoop)
 //   Pair pair(q, j) const;            the pair of entry q (partner j)
 //   void add(Sum&, q, const Pair&, double share) const;      the row's part of it: share = 1 when the row
 //                                     holds the pair alone, 1/2 when the partner's row holds it too
@@ -98,6 +102,7 @@ KOKKOS_FORCEINLINE_FUNCTION void for_each_pair(const Term& term, const NeighborL
       const int j = nl.neighbor(g, q);
       const auto p = term.pair(q, j);
       const bool alone = List::half && (!Blocks::test || block.contains(j));
+      if constexpr (Term::kKept > 0) term.keep(q, p);
       term.add(sum, q, p, alone ? 1.0 : 0.5);
       if constexpr (List::half && Term::scatters)
         if (alone) term.scatter(out, j, p);
@@ -114,6 +119,13 @@ KOKKOS_FORCEINLINE_FUNCTION void for_each_pair(const Term& term, const NeighborL
         const Pair p = term.pair(q0 + u, nb[q0 + u]);
         for (int c = 0; c < N; ++c) buffer[c][u] = p.v[c];
       }
+      // The values the term keeps per entry (the last kKept of a pair), copied whole vectors at a time.
+      if constexpr (Term::kKept > 0)
+        for (int c = 0; c < Term::kKept; ++c) {
+          double* const kept = term.kept_row(c) + q0;
+          const double* const values = buffer[N - Term::kKept + c];
+          for (int u = 0; u < mv; ++u) kept[u] = values[u];
+        }
       for (int u = 0; u < m; ++u) {
         Pair p;
         for (int c = 0; c < N; ++c) p.v[c] = buffer[c][u];

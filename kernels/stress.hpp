@@ -57,20 +57,22 @@ struct StressTerm {
   using Sum = StateSums;
   using HostLoop = LaneLoop;
   static constexpr bool scatters = false;
+  static constexpr int kKept = 0;
   static constexpr int kLaneSums = 19;  // sigma^pot, sigma^diss, dissipation
 
   const Box& box;
   const PairConstants& pc;
-  const Fields<MemorySpace>& f;
+  VectorRead<MemorySpace> x, v;
+  ScalarRead<MemorySpace> p_over_rho2, inv_rho;
   double xi[3], vi[3];
   double pr_i, ir_i;
 
   KOKKOS_FORCEINLINE_FUNCTION Pair pair(const int /*q*/, const int j) const {
     Pair p;
-    double dv[3] = {vi[0] - f.v(j, 0), vi[1] - f.v(j, 1), vi[2] - f.v(j, 2)};
-    for (int a = 0; a < 3; ++a) p.d[a] = xi[a] - f.x(j, a);
+    double dv[3] = {vi[0] - v(j, 0), vi[1] - v(j, 1), vi[2] - v(j, 2)};
+    for (int a = 0; a < 3; ++a) p.d[a] = xi[a] - x(j, a);
     box.minimum_image(p.d, dv);
-    const PairTerms t = pair_terms<Model>(pc, p.d, dv, pr_i, f.p_over_rho2(j), ir_i, f.inv_rho(j));
+    const PairTerms t = pair_terms<Model>(pc, p.d, dv, pr_i, p_over_rho2(j), ir_i, inv_rho(j));
     const double* const e = Model::Viscosity::along(p.d, dv);
     for (int a = 0; a < 3; ++a) {
       p.f_pot[a] = t.pot * p.d[a];
@@ -125,7 +127,10 @@ KOKKOS_INLINE_FUNCTION void add_particle_sums(const MemberData& md, const Box& b
   using Term = StressTerm<Model, Box, MemorySpace>;
   const Term term{box,
                   pc,
-                  f,
+                  VectorRead<MemorySpace>(f.x),
+                  VectorRead<MemorySpace>(f.v),
+                  ScalarRead<MemorySpace>(f.p_over_rho2),
+                  ScalarRead<MemorySpace>(f.inv_rho),
                   {f.x(g, 0), f.x(g, 1), f.x(g, 2)},
                   {f.v(g, 0), f.v(g, 1), f.v(g, 2)},
                   f.p_over_rho2(g),

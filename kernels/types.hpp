@@ -3,6 +3,7 @@
 // consecutive particles are consecutive in memory for each component and GPU loads coalesce).
 #pragma once
 
+#include <cstddef>
 #include <type_traits>
 
 #include <Kokkos_Core.hpp>
@@ -23,6 +24,55 @@ template <class M> using CountView = Kokkos::View<int*, M>;
 // A pair list's rows (particle x entry) and its kept pair geometry (particle x component x entry).
 template <class M> using RowsView = Kokkos::View<int**, FieldLayout<M>, M>;
 template <class M> using RowGeometryView = Kokkos::View<double***, FieldLayout<M>, M>;
+
+// Particle fields as the pair terms read them (kernels/pair_loop.hpp): in the host's own memory through the
+// data pointer (LayoutRight: component a of particle j at 3 j + a; entry q of component c of row g's kept
+// geometry at c stride + q of the row), elsewhere through the View. The host's vectorised pair loops measured
+// 1.6x slower in the force pass, 1.15x in the density pass, through the Views' accessors (Kokkos 3.4, GCC 12).
+template <class M>
+inline constexpr bool kHostMemory = std::is_same<M, Kokkos::HostSpace>::value;
+
+template <class M>
+struct VectorRead {
+  const VectorView<M>& view;
+  const double* p;
+  KOKKOS_INLINE_FUNCTION explicit VectorRead(const VectorView<M>& v) : view(v), p(v.data()) {}
+  KOKKOS_FORCEINLINE_FUNCTION double operator()(const int j, const int a) const {
+    if constexpr (kHostMemory<M>)
+      return p[3 * j + a];
+    else
+      return view(j, a);
+  }
+};
+template <class M>
+struct ScalarRead {
+  const ScalarView<M>& view;
+  const double* p;
+  KOKKOS_INLINE_FUNCTION explicit ScalarRead(const ScalarView<M>& v) : view(v), p(v.data()) {}
+  KOKKOS_FORCEINLINE_FUNCTION double operator()(const int j) const {
+    if constexpr (kHostMemory<M>)
+      return p[j];
+    else
+      return view(j);
+  }
+};
+// Row g of a pair list's kept geometry (NeighborList::geometry; empty when none is kept).
+template <class M>
+struct RowGeometryRead {
+  const RowGeometryView<M>& view;
+  const double* row;
+  int stride;
+  KOKKOS_INLINE_FUNCTION RowGeometryRead(const RowGeometryView<M>& v, const int g)
+      : view(v),
+        row(v.data() ? v.data() + static_cast<std::size_t>(g) * v.stride(0) : nullptr),
+        stride(static_cast<int>(v.stride(1))) {}
+  KOKKOS_FORCEINLINE_FUNCTION double operator()(const int g, const int c, const int q) const {
+    if constexpr (kHostMemory<M>)
+      return row[c * stride + q];
+    else
+      return view(g, c, q);
+  }
+};
 
 // A 3x3 tensor as plain data, usable inside kernels and reducers (row-major: t[3*a + b] = T_ab).
 struct Tensor3 {

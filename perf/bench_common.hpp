@@ -26,6 +26,7 @@
 #include "cell_list.hpp"
 #include "config.hpp"
 #include "pair_geometry.hpp"
+#include "engine_environment.hpp"
 #include "simulation.hpp"
 #include "sph_params.hpp"
 #include "text_util.hpp"
@@ -73,7 +74,7 @@ inline std::int64_t offset_step(const sph::Config& c, const sph::Derived& d) {
 // A Simulation of config c in the sheared benchmark state (perturbed with `seed`), prepared (lists, density
 // and accelerations computed).
 inline sph::Simulation<Exec> sheared_simulation(const sph::Config& c, std::uint64_t seed = kSeed) {
-  sph::Simulation<Exec> sim(c, sph::Boundary::LeesEdwards);
+  sph::Simulation<Exec> sim(c, sph::Boundary::LeesEdwards, Exec(), sph::engine_options_from_environment());
   sim.perturb(kPerturbation, seed);
   sim.set_streaming_velocity();
   sim.set_step(offset_step(c, sim.derived()));

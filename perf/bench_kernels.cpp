@@ -121,7 +121,7 @@ KernelState& state_for(int n_particles) {
   // would decide (src/ensemble.hpp, keep_pair_geometry; SPHSHEAR_PAIR_GEOMETRY applies).
   sph::filter_and_density<Box>(exec, s->batch, s->f, s->stored, s->list, false, sph::PairScatter<Exec>());
   exec.fence();
-  const sph::PairGeometry mode = sph::pair_geometry_from_environment();
+  const sph::PairGeometry mode = sph::engine_options_from_environment().pair_geometry;
   s->list.keep_geometry =
       sph::keep_pair_geometry(mode, s->n, s->list.capacity, exec.concurrency(), kHostExec);
   s->stored_half.half = true;

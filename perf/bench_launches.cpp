@@ -80,7 +80,8 @@ int main(int argc, char** argv) {
   try {
     const Options o = parse(args.argc(), args.argv());
     const sph::Config c = sphbench::bench_config(o.n_per_side);
-    sph::Ensemble<sphbench::Exec> ens(std::vector<sph::Config>(o.members, c));
+    sph::Ensemble<sphbench::Exec> ens(std::vector<sph::Config>(o.members, c), sph::Boundary::LeesEdwards,
+                                      sphbench::Exec(), sph::engine_options_from_environment());
     for (int k = 0; k < o.members; ++k) {
       sph::Simulation<sphbench::Exec> one = sphbench::sheared_simulation(c, sphbench::kSeed + k);
       ens.set_state(k, one.positions(), one.velocities());

@@ -344,7 +344,8 @@ EnsembleResult run_ensemble(int members, double skin, const Options& opt) {
   r.skin = skin;
   const int n_per_side = 10;
   const sph::Config config = bench_config(n_per_side, skin, opt.pair_lists.front());
-  sph::Ensemble<Exec> ens(std::vector<sph::Config>(members, config), sph::Boundary::LeesEdwards);
+  sph::Ensemble<Exec> ens(std::vector<sph::Config>(members, config), sph::Boundary::LeesEdwards, Exec(),
+                          sph::engine_options_from_environment());
   for (int k = 0; k < members; ++k) {
     sph::Simulation<Exec> sim = sheared_simulation(config, kSeed + static_cast<std::uint64_t>(k));
     ens.set_state(k, sim.positions(), sim.velocities());

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <chrono>
-#include <cstdlib>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -17,41 +16,6 @@
 #include "reorder.hpp"
 
 namespace sph {
-
-PairGeometry pair_geometry_from_environment() {
-  const char* value = std::getenv("SPHSHEAR_PAIR_GEOMETRY");
-  if (!value || std::string(value).empty() || std::string(value) == "auto") return PairGeometry::Auto;
-  if (std::string(value) == "keep") return PairGeometry::Keep;
-  if (std::string(value) == "recompute") return PairGeometry::Recompute;
-  throw std::invalid_argument(fmt::format(
-      "SPHSHEAR_PAIR_GEOMETRY = '{}' is not allowed: use auto, keep or recompute (or leave it unset)", value));
-}
-
-int row_blocks_from_environment() {
-  const char* value = std::getenv("SPHSHEAR_ROW_BLOCKS");
-  if (!value || std::string(value).empty() || std::string(value) == "auto") return 0;
-  const std::string text(value);
-  std::size_t used = 0;
-  long blocks = -1;
-  try {
-    blocks = std::stol(text, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used != text.size() || blocks < 1 || blocks > 4096)
-    throw std::invalid_argument(fmt::format(
-        "SPHSHEAR_ROW_BLOCKS = '{}' is not allowed: use auto or a whole number of row blocks from 1 to 4096 "
-        "(or leave it unset)", text));
-  return static_cast<int>(blocks);
-}
-
-bool one_launch_from_environment() {
-  const char* value = std::getenv("SPHSHEAR_STEP_LAUNCHES");
-  if (!value || std::string(value).empty() || std::string(value) == "auto") return true;
-  if (std::string(value) == "split") return false;
-  throw std::invalid_argument(fmt::format(
-      "SPHSHEAR_STEP_LAUNCHES = '{}' is not allowed: use auto or split (or leave it unset)", value));
-}
 
 Tensor to_tensor(const Tensor3& t, double inv_volume) {
   Tensor out;
@@ -104,7 +68,8 @@ void timed(const E& exec, double* slot, F&& f) {
 }  // namespace
 
 template <class E, class M>
-Ensemble<E, M>::Ensemble(const std::vector<Config>& configs, Boundary boundary, const E& exec)
+Ensemble<E, M>::Ensemble(const std::vector<Config>& configs, Boundary boundary, const E& exec,
+                         const EngineOptions& options)
     : boundary_(boundary), exec_(exec) {
   if (configs.empty()) throw std::invalid_argument("Ensemble: no members");
   for (std::size_t k = 0; k < configs.size(); ++k) {
@@ -170,16 +135,9 @@ Ensemble<E, M>::Ensemble(const std::vector<Config>& configs, Boundary boundary, 
   filter_storage_ = IndexView<memory_space>("sph::filter_tasks", K);
   sums_ = Kokkos::View<StateSums*, memory_space>("sph::state_sums", K);
   stored_.half = half_;
-  geometry_mode_ = pair_geometry_from_environment();
-  if (const char* every = std::getenv("SPHSHEAR_CHECK_EVERY"); every && *every) {
-    char* end = nullptr;
-    const long steps = std::strtol(every, &end, 10);
-    if (*end != '\0' || steps < 1 || steps > 1000000)
-      throw std::invalid_argument(fmt::format("SPHSHEAR_CHECK_EVERY = '{}' is not allowed: use a whole number of "
-                                              "steps from 1 to 1000000 (or leave it unset)", every));
-    check_every_ = static_cast<int>(steps);
-  }
-  one_launch_ = one_launch_from_environment();
+  geometry_mode_ = options.pair_geometry;
+  set_check_every(options.check_every);
+  one_launch_ = options.one_launch;
   step_scratch_.items = Kokkos::View<double* [3], Kokkos::HostSpace>("sph::step_items", exec_.concurrency());
   step_scratch_.status = Kokkos::View<int*, Kokkos::HostSpace>("sph::step_status", 1);
   exact_.keep_geometry = geometry_mode_ == PairGeometry::Keep;  // Auto decides in prepare()
@@ -189,10 +147,14 @@ Ensemble<E, M>::Ensemble(const std::vector<Config>& configs, Boundary boundary, 
     // Row blocks need the launches by blocks: host backends with a copy of the sums per thread.
     if (!density_scatter_.atomic) max_row_blocks_ = std::min(exec_.concurrency(), n_);
   }
-  if (const int blocks = row_blocks_from_environment(); blocks > 1 && half_ && !density_scatter_.atomic) {
+  if (options.row_blocks < 0 || options.row_blocks > 4096)
+    throw std::invalid_argument(fmt::format("EngineOptions: {} row blocks is not allowed (0: automatic, or 1 to 4096)",
+                                            options.row_blocks));
+  // Fixed row blocks apply to half lists on host backends (full lists and atomic scatters have none).
+  if (const int blocks = options.row_blocks; blocks >= 1 && half_ && !density_scatter_.atomic) {
     if (blocks > n_)
-      throw std::invalid_argument(fmt::format("SPHSHEAR_ROW_BLOCKS = {} is more row blocks than the {} particles "
-                                              "of a member", blocks, n_));
+      throw std::invalid_argument(fmt::format("{} row blocks are more than the {} particles of a member", blocks,
+                                              n_));
     set_row_blocks(blocks);
   }
 

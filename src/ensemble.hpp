@@ -55,16 +55,17 @@ Tensor to_tensor(const Tensor3& t, double inv_volume);
 // on 2 CPU cores (the git history of docs/performance.md): keeping it is faster up to about 8000 rows of
 // 44 entries per thread (14 MB: ensembles of 8 members of N = 1000 on one thread, 16 on two), recomputing
 // beyond (1.17x for 16 members on one thread, 2x for N = 125 000).
-// The environment variable SPHSHEAR_PAIR_GEOMETRY = auto | keep | recompute chooses (default auto).
 enum class PairGeometry { Auto, Keep, Recompute };
-PairGeometry pair_geometry_from_environment();  // throws std::invalid_argument for another value
-// SPHSHEAR_ROW_BLOCKS: unset, empty or "auto" (0: automatic), or a whole number of row blocks >= 1
-// (Ensemble::set_row_blocks); throws std::invalid_argument for another value.
-int row_blocks_from_environment();
-// SPHSHEAR_STEP_LAUNCHES: unset, empty or "auto" (true: a step in one launch where it applies,
-// Ensemble::set_one_launch), or "split" (false: a launch per phase); throws std::invalid_argument for another
-// value.
-bool one_launch_from_environment();
+
+// How the engine runs its steps: settings of speed that leave the results' bits as they are (row blocks: the
+// bits are then those of that many blocks on any thread count), chosen by the program that builds the engine
+// (sphshear reads them from the environment: src/engine_environment.hpp, docs/input.md).
+struct EngineOptions {
+  PairGeometry pair_geometry = PairGeometry::Auto;  // whether the pair lists keep the pair geometry
+  int row_blocks = 0;      // row blocks of each member's half lists (0: automatic; set_row_blocks)
+  bool one_launch = true;  // host backends: the whole step in one launch where it applies (set_one_launch)
+  int check_every = 16;    // device-resident steps between two looks of the host (set_check_every)
+};
 constexpr double kGeometryBytesPerThread = 16.0 * 1024 * 1024;
 
 // The pair skin of the pair list filtered from a stored list of skin `skin` (both in units of h): the pair
@@ -99,7 +100,7 @@ class Ensemble {
   // h_over_s and run.neighbor_skin equal); throws std::invalid_argument otherwise. Particles start on the
   // lattice at rest.
   explicit Ensemble(const std::vector<Config>& configs, Boundary boundary = Boundary::LeesEdwards,
-                    const ExecutionSpace& exec = ExecutionSpace());
+                    const ExecutionSpace& exec = ExecutionSpace(), const EngineOptions& options = EngineOptions());
 
   int size() const { return static_cast<int>(members_.size()); }
   int particles_per_member() const { return n_; }
@@ -168,7 +169,7 @@ class Ensemble {
   // resident steps reorder at the host's look, which moves the round-off).
   void advance(const std::vector<std::int64_t>& target);
   bool resident_steps_apply() const;
-  // The most steps between two looks of the host in advance() (default 16, or SPHSHEAR_CHECK_EVERY).
+  // The most steps between two looks of the host in advance() (EngineOptions::check_every).
   void set_check_every(int steps);
   int check_every() const { return check_every_; }
   // Device-resident steps (each advancing every member of the batch that steps) and the host's looks so far.
@@ -181,7 +182,7 @@ class Ensemble {
   void set_step_timer(StepTimer* timer) { timer_ = timer; }
   // Whether a step may run as one launch where that applies (kernels/step_launch.hpp: host backends with half
   // lists by row blocks, at most one block per thread, and a skin). The same bits either way. Default: true,
-  // unless SPHSHEAR_STEP_LAUNCHES = split.
+  // unless EngineOptions::one_launch is false.
   void set_one_launch(bool on) { one_launch_ = on; }
   bool one_launch() const { return one_launch_; }
   // Steps that ran whole in one launch so far (every member of the batch at once counts one).

@@ -21,6 +21,7 @@
 #include "analysis.hpp"
 #include "calibrate.hpp"
 #include "config.hpp"
+#include "engine_environment.hpp"
 #include "file_safety.hpp"
 #include "kokkos_args.hpp"
 #include "openmp_wait.hpp"
@@ -137,6 +138,7 @@ int cmd_run(const std::string& file, const std::vector<std::string>& overrides, 
   options.progress = progress == "none" ? sph::ProgressMode::None
                      : progress == "lines" ? sph::ProgressMode::Lines
                                            : sph::ProgressMode::Auto;
+  options.engine = sph::engine_options_from_environment();
   const sph::RunSummary summary = sph::run_case_default(config, options);
   std::cout << (json ? sph::run_summary_json(summary).dump() : sph::format_results_table(summary));
   return 0;
@@ -172,6 +174,7 @@ int cmd_ensemble(const std::vector<std::string>& files, const std::vector<std::s
   options.progress = progress == "none" ? sph::ProgressMode::None
                      : progress == "lines" ? sph::ProgressMode::Lines
                                            : sph::ProgressMode::Auto;
+  options.engine = sph::engine_options_from_environment();
   std::vector<sph::MemberOutcome> out;
   try {
     out = sph::run_ensemble_default(configs, options);
@@ -285,6 +288,7 @@ int cmd_predict(const sph::PredictInput& in, double h_over_s, const std::string&
 constexpr const char* kCalibrationHeader = "# sphshear calibrate:";
 
 int cmd_calibrate(sph::CalibrateOptions options, const std::string& out_file, const std::string& progress) {
+  options.run.engine = sph::engine_options_from_environment();
   options.run.progress = progress == "none" ? sph::ProgressMode::None
                          : progress == "lines" ? sph::ProgressMode::Lines
                                                : sph::ProgressMode::Auto;

@@ -617,7 +617,7 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
   };
   if (valid.empty()) return collect();
 
-  Ensemble<E> ens(valid, Boundary::LeesEdwards, exec);
+  Ensemble<E> ens(valid, Boundary::LeesEdwards, exec, options.engine);
   const int K = ens.size();
   for (int m = 0; m < K; ++m) ens.set_state(m, x0[m], v0[m]);
   x0.clear();
@@ -940,7 +940,7 @@ RunSummary run_case(const Config& config, const RunOptions& options) {
   const Derived d = derive(config);
   // Step limit: refuse long runs unless allowed, with an estimate from a short timing of this very case.
   if (d.n_steps > config.run.step_limit && !(options.allow_long || config.run.allow_long)) {
-    Simulation<E> sim(config, Boundary::LeesEdwards, E());
+    Simulation<E> sim(config, Boundary::LeesEdwards, E(), options.engine);
     sim.set_streaming_velocity();
     sim.prepare();
     const auto t0 = Clock::now();

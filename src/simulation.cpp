@@ -40,8 +40,8 @@ constexpr double kPackingLargestHoverS = 1.1;   // largest h/s measured to pack 
 }  // namespace
 
 template <class E>
-Simulation<E>::Simulation(const Config& config, Boundary boundary, const E& exec)
-    : ens_(std::vector<Config>{config}, boundary, exec) {}
+Simulation<E>::Simulation(const Config& config, Boundary boundary, const E& exec, const EngineOptions& options)
+    : ens_(std::vector<Config>{config}, boundary, exec, options) {}
 
 template <class E>
 void Simulation<E>::set_lattice() {

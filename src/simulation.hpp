@@ -26,7 +26,7 @@ class Simulation {
   using memory_space = typename ExecutionSpace::memory_space;
 
   explicit Simulation(const Config& config, Boundary boundary = Boundary::LeesEdwards,
-                      const ExecutionSpace& exec = ExecutionSpace());
+                      const ExecutionSpace& exec = ExecutionSpace(), const EngineOptions& options = EngineOptions());
 
   const Config& config() const { return ens_.config(0); }
   const Derived& derived() const { return ens_.derived(0); }

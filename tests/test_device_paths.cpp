@@ -30,7 +30,6 @@ namespace {
 using Host = sph::Ensemble<Kokkos::Serial>;
 using Device = sph::Ensemble<Kokkos::Serial, sph::EmulatedDeviceSpace>;
 using sph::test::max_abs_diff;
-using sph::test::ScopedEnv;
 
 static_assert(std::is_same<Device::memory_space, sph::EmulatedDeviceSpace>::value, "the emulated engine's space");
 static_assert(std::is_same<decltype(std::declval<Device>().fields().x)::array_layout, Kokkos::LayoutLeft>::value,
@@ -67,8 +66,8 @@ void set_start(Engine& e, const sph::Config& c, int k) {
 }
 
 template <class Engine>
-Engine started(const std::vector<sph::Config>& configs) {
-  Engine e(configs);
+Engine started(const std::vector<sph::Config>& configs, const sph::EngineOptions& options = sph::EngineOptions()) {
+  Engine e(configs, sph::Boundary::LeesEdwards, typename Engine::execution_space(), options);
   for (int k = 0; k < e.size(); ++k) set_start(e, configs[k], k);
   e.prepare();
   return e;
@@ -108,8 +107,11 @@ struct Comparison {
 // Both engines from the same start for `steps` steps; the state compared every 10 steps.
 template <class DeviceEngine = Device>
 Comparison compare_engines(const std::vector<sph::Config>& configs, int steps) {
-  Host host = started<Host>(configs);
-  DeviceEngine device = started<DeviceEngine>(configs);
+  // The pair geometry recomputed on both sides, as on devices.
+  sph::EngineOptions recompute;
+  recompute.pair_geometry = sph::PairGeometry::Recompute;
+  Host host = started<Host>(configs, recompute);
+  DeviceEngine device = started<DeviceEngine>(configs, recompute);
   Comparison c;
   for (int s = 0; s <= steps; ++s) {
     if (s > 0) {
@@ -162,7 +164,6 @@ void expect_same_bits(const Comparison& c) {
 // density row of the device loop fails this; so does a device kick that forgets the filter's displacement,
 // or a device stress loop with a weight of 0.4999 for 0.5: all three tried.)
 TEST(DevicePaths, FullListsGiveTheHostsBits) {
-  const ScopedEnv geometry("SPHSHEAR_PAIR_GEOMETRY", "recompute");
   const Comparison c = compare_engines(members(1, "full"), 120);
   EXPECT_GE(c.builds, 3) << "the run should cross rebuilds of the stored list";
   EXPECT_GE(c.filters, 3) << "the run should cross filters of the pair list";
@@ -173,7 +174,6 @@ TEST(DevicePaths, FullListsGiveTheHostsBits) {
 // Half lists: the devices' atomic scatter against the host's copy of the sums (on Serial both add in the
 // same order).
 TEST(DevicePaths, AtomicHalfListsGiveTheHostsBits) {
-  const ScopedEnv geometry("SPHSHEAR_PAIR_GEOMETRY", "recompute");
   const Comparison c = compare_engines(members(1, "half"), 120);
   EXPECT_GE(c.builds, 3);
   expect_same_bits(c);
@@ -183,16 +183,14 @@ TEST(DevicePaths, AtomicHalfListsGiveTheHostsBits) {
 // Three members, each with its own time step, shear rate and offset: the batched launches, and the team
 // reductions of a sample, on the device paths.
 TEST(DevicePaths, ThreeMembersGiveTheHostsBits) {
-  const ScopedEnv geometry("SPHSHEAR_PAIR_GEOMETRY", "recompute");
   const Comparison c = compare_engines(members(3, "full"), 60);
   expect_same_bits(c);
   EXPECT_LT(c.sums, 1e-12);
 }
 
-// Left to itself (run.pair_list = "auto", SPHSHEAR_PAIR_GEOMETRY unset) the emulated device takes the devices'
+// Left to itself (run.pair_list = "auto", EngineOptions::pair_geometry = Auto) the emulated device takes the devices'
 // choices: full lists, pair vectors recomputed in the force pass; the host keeps the geometry at this size.
 TEST(DevicePaths, TheEmulatedDeviceChoosesAsADevice) {
-  const ScopedEnv geometry("SPHSHEAR_PAIR_GEOMETRY", "auto");
   const std::vector<sph::Config> configs = members(1, "auto");
   Device device = started<Device>(configs);
   Host host = started<Host>(configs);
@@ -210,7 +208,6 @@ using DeviceOpenMP = sph::Ensemble<Kokkos::OpenMP, sph::EmulatedDeviceSpaceOpenM
 
 // Full lists: each row is summed by one thread in entry order, whatever the threads, so the host's bits.
 TEST(DevicePathsOpenMP, FullListsGiveTheHostsBits) {
-  const ScopedEnv geometry("SPHSHEAR_PAIR_GEOMETRY", "recompute");
   const Comparison c = compare_engines<DeviceOpenMP>(members(1, "full"), 120);
   expect_same_bits(c);
   EXPECT_LT(c.sums, 1e-12);
@@ -222,7 +219,6 @@ TEST(DevicePathsOpenMP, FullListsGiveTheHostsBits) {
 // positions, velocities and densities, 1e-9 in accelerations (differences of large terms), after 120 steps
 // (seen on 2 threads: 2e-16, 5e-16, 8e-16 and 4e-13).
 TEST(DevicePathsOpenMP, AtomicHalfListsMatchTheHost) {
-  const ScopedEnv geometry("SPHSHEAR_PAIR_GEOMETRY", "recompute");
   const Comparison c = compare_engines<DeviceOpenMP>(members(1, "half"), 120);
   std::printf("emulated device, %d threads, half lists: relative differences x %.3g v %.3g rho %.3g a %.3g "
               "(snapshot %.3g) sums %.3g\n",

@@ -21,6 +21,7 @@
 #include "backends.hpp"
 #include "cell_list.hpp"
 #include "config.hpp"
+#include "engine_environment.hpp"
 #include "ensemble.hpp"
 #include "pair_scatter.hpp"
 #include "run.hpp"
@@ -52,8 +53,8 @@ std::vector<sph::Config> three_members() {
 
 // A perturbed lattice with the streaming velocity, prepared.
 template <class E>
-sph::Simulation<E> start(const sph::Config& c, unsigned seed) {
-  sph::Simulation<E> sim(c);
+sph::Simulation<E> start(const sph::Config& c, unsigned seed, const sph::EngineOptions& options = sph::EngineOptions()) {
+  sph::Simulation<E> sim(c, sph::Boundary::LeesEdwards, E(), options);
   sim.perturb(0.2, seed);
   sim.set_streaming_velocity();
   sim.prepare();
@@ -182,10 +183,11 @@ TEST(RowBlocks, SameBitsOnAnyThreadCount) {
   // mirror too, PairScatter::mirrors).
   for (const char* geometry : {"keep", "recompute"})
   for (const int blocks : {2, 3}) {
-    ScopedEnv env("SPHSHEAR_PAIR_GEOMETRY", geometry);
+    sph::EngineOptions options;
+    options.pair_geometry = std::string(geometry) == "keep" ? sph::PairGeometry::Keep : sph::PairGeometry::Recompute;
     SCOPED_TRACE(::testing::Message() << blocks << " row blocks, pair geometry " << geometry);
-    sph::Simulation<Kokkos::Serial> serial = start<Kokkos::Serial>(c, 31);
-    sph::Simulation<Kokkos::OpenMP> openmp = start<Kokkos::OpenMP>(c, 31);
+    sph::Simulation<Kokkos::Serial> serial = start<Kokkos::Serial>(c, 31, options);
+    sph::Simulation<Kokkos::OpenMP> openmp = start<Kokkos::OpenMP>(c, 31, options);
     serial.set_row_blocks(blocks);
     openmp.set_row_blocks(blocks);
     serial.prepare();
@@ -313,19 +315,19 @@ TYPED_TEST(EnsembleEngine, HalfListEqualsFullList) {
 }
 
 
-// Kept pair geometry (SPHSHEAR_PAIR_GEOMETRY = keep) against recomputed (recompute), for both list kinds:
-// the same bits after 100 steps with rebuilds; auto keeps it for a small cell on the host; other values are
-// refused with the variable's name.
+// Kept pair geometry (EngineOptions::pair_geometry = Keep) against recomputed (Recompute), for both list
+// kinds: the same bits after 100 steps with rebuilds.
 template <class E>
 void expect_kept_geometry_equals_recomputed(const std::string& pair_list) {
   sph::Config c = three_members()[1];
   c.run.pair_list = pair_list;
   std::vector<double> x[2], v[2], rho[2];
   std::int64_t builds[2] = {0, 0};
-  const char* modes[2] = {"keep", "recompute"};
+  const sph::PairGeometry modes[2] = {sph::PairGeometry::Keep, sph::PairGeometry::Recompute};
   for (int m = 0; m < 2; ++m) {
-    const ScopedEnv env("SPHSHEAR_PAIR_GEOMETRY", modes[m]);
-    sph::Simulation<E> sim = start<E>(c, 11);
+    sph::EngineOptions options;
+    options.pair_geometry = modes[m];
+    sph::Simulation<E> sim = start<E>(c, 11, options);
     EXPECT_EQ(sim.keeps_pair_geometry(), m == 0);
     for (int step = 0; step < 100; ++step) sim.step();
     x[m] = sim.positions();
@@ -344,21 +346,9 @@ void expect_kept_geometry_equals_recomputed(const std::string& pair_list) {
 TYPED_TEST(EnsembleEngine, KeptPairGeometryEqualsRecomputedHalfList) { expect_kept_geometry_equals_recomputed<TypeParam>("half"); }
 TYPED_TEST(EnsembleEngine, KeptPairGeometryEqualsRecomputedFullList) { expect_kept_geometry_equals_recomputed<TypeParam>("full"); }
 
-TYPED_TEST(EnsembleEngine, PairGeometryFromTheEnvironment) {
-  const sph::Config c = sph::default_config();
-  {
-    const ScopedEnv env("SPHSHEAR_PAIR_GEOMETRY", "auto");
-    const bool host = std::is_same<typename TypeParam::memory_space, Kokkos::HostSpace>::value;
-    EXPECT_EQ(start<TypeParam>(c, 3).keeps_pair_geometry(), host);  // 1000 particles: about 1 MB of geometry
-  }
-  const ScopedEnv env("SPHSHEAR_PAIR_GEOMETRY", "sometimes");
-  try {
-    sph::Simulation<TypeParam> sim(c);
-    ADD_FAILURE() << "SPHSHEAR_PAIR_GEOMETRY = sometimes was accepted";
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("SPHSHEAR_PAIR_GEOMETRY"), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find("recompute"), std::string::npos) << e.what();
-  }
+TYPED_TEST(EnsembleEngine, PairGeometryAutoKeepsItForASmallCellOnTheHost) {
+  const bool host = std::is_same<typename TypeParam::memory_space, Kokkos::HostSpace>::value;
+  EXPECT_EQ(start<TypeParam>(sph::default_config(), 3).keeps_pair_geometry(), host);  // 1000 particles: about 1 MB
 }
 
 // A step in one launch (kernels/step_launch.hpp: host backends, half lists by row blocks, at most one block
@@ -430,23 +420,54 @@ TYPED_TEST(EnsembleEngine, StepInOneLaunchEqualsALaunchPerPhaseTwoMembers) { exp
 // Three members on two threads take two blocks each: more blocks than threads, so a launch per phase.
 TYPED_TEST(EnsembleEngine, StepInOneLaunchEqualsALaunchPerPhaseThreeMembers) { expect_one_launch_equals_split<TypeParam>(3); }
 
-TYPED_TEST(EnsembleEngine, StepLaunchesFromTheEnvironment) {
+TYPED_TEST(EnsembleEngine, StepLaunchesFromTheOptions) {
   const sph::Config c = sph::default_config();
+  sph::EngineOptions split;
+  split.one_launch = false;
+  EXPECT_FALSE(sph::Simulation<TypeParam>(c, sph::Boundary::LeesEdwards, TypeParam(), split).ensemble().one_launch());
+  EXPECT_TRUE(sph::Simulation<TypeParam>(c).ensemble().one_launch());
+}
+
+// The programs' reading of the engine options from the environment (src/engine_environment.hpp): each
+// variable's values, and another value refused with the variable's name and what is allowed.
+TEST(EngineEnvironment, OptionsFromTheEnvironment) {
   {
-    const ScopedEnv env("SPHSHEAR_STEP_LAUNCHES", "split");
-    EXPECT_FALSE(sph::Simulation<TypeParam>(c).ensemble().one_launch());
+    const sph::EngineOptions o = sph::engine_options_from_environment();
+    EXPECT_EQ(o.pair_geometry, sph::PairGeometry::Auto);
+    EXPECT_EQ(o.row_blocks, 0);
+    EXPECT_TRUE(o.one_launch);
+    EXPECT_EQ(o.check_every, 16);
   }
   {
-    const ScopedEnv env("SPHSHEAR_STEP_LAUNCHES", "auto");
-    EXPECT_TRUE(sph::Simulation<TypeParam>(c).ensemble().one_launch());
+    const ScopedEnv a("SPHSHEAR_PAIR_GEOMETRY", "recompute"), b("SPHSHEAR_ROW_BLOCKS", "3"),
+        c("SPHSHEAR_STEP_LAUNCHES", "split"), d("SPHSHEAR_CHECK_EVERY", "5");
+    const sph::EngineOptions o = sph::engine_options_from_environment();
+    EXPECT_EQ(o.pair_geometry, sph::PairGeometry::Recompute);
+    EXPECT_EQ(o.row_blocks, 3);
+    EXPECT_FALSE(o.one_launch);
+    EXPECT_EQ(o.check_every, 5);
   }
-  const ScopedEnv env("SPHSHEAR_STEP_LAUNCHES", "one");
-  try {
-    sph::Simulation<TypeParam> sim(c);
-    ADD_FAILURE() << "SPHSHEAR_STEP_LAUNCHES = one was accepted";
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("SPHSHEAR_STEP_LAUNCHES = 'one'"), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find("auto or split"), std::string::npos) << e.what();
+  {
+    const ScopedEnv a("SPHSHEAR_PAIR_GEOMETRY", "keep"), b("SPHSHEAR_ROW_BLOCKS", "auto"),
+        c("SPHSHEAR_STEP_LAUNCHES", "auto");
+    const sph::EngineOptions o = sph::engine_options_from_environment();
+    EXPECT_EQ(o.pair_geometry, sph::PairGeometry::Keep);
+    EXPECT_EQ(o.row_blocks, 0);
+    EXPECT_TRUE(o.one_launch);
+  }
+  const std::pair<const char*, const char*> bad[] = {{"SPHSHEAR_PAIR_GEOMETRY", "sometimes"},
+                                                     {"SPHSHEAR_ROW_BLOCKS", "0"},
+                                                     {"SPHSHEAR_ROW_BLOCKS", "2x"},
+                                                     {"SPHSHEAR_STEP_LAUNCHES", "one"},
+                                                     {"SPHSHEAR_CHECK_EVERY", "1000001"}};
+  for (const auto& [name, value] : bad) {
+    const ScopedEnv env(name, value);
+    try {
+      sph::engine_options_from_environment();
+      ADD_FAILURE() << name << " = " << value << " was accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(std::string(name) + " = '" + value + "'"), std::string::npos) << e.what();
+    }
   }
 }
 
