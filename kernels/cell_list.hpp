@@ -139,7 +139,7 @@ void build_cell_list(const ExecutionSpace& exec, const Batch<MemorySpace>& batch
   // A small batch on the host: the calling thread bins it in one pass in index order, so each cell comes out
   // sorted. That saves the six launches below and their atomics: on 2 threads at N = 1000 they took 43-69 us
   // per rebuild (docs/performance.md). The cell list is the same, entry for entry.
-  if constexpr (std::is_same<MemorySpace, Kokkos::HostSpace>::value) {
+  if constexpr (kHostMemory<MemorySpace>) {
     if (b.work() <= kHostSerialBinning) {
       exec.fence();  // the positions of the launches before
       for (int c = 0; c < all_cells; ++c) fill(c) = 0;

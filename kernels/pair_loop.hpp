@@ -252,7 +252,7 @@ template <class Box, class Pass, class ExecutionSpace, class MemorySpace>
 void run_pair_pass(const ExecutionSpace& exec, const Batch<MemorySpace>& b, const Pass& pass,
                    const PairScatter<ExecutionSpace>& sc, const bool half, const char* label,
                    const char* pairs_label, const char* members_label) {
-  if constexpr (std::is_same<MemorySpace, Kokkos::HostSpace>::value) {
+  if constexpr (kHostMemory<MemorySpace>) {
     if (half && sc.member_items(exec, b.block_items, b.blocked)) {
       const Batch<MemorySpace> batch = b;
       const int per_member = b.max_blocks;

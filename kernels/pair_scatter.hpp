@@ -24,6 +24,8 @@
 
 #include <Kokkos_Core.hpp>
 
+#include "backend.hpp"
+
 namespace sph {
 
 // One work item's view of the sums: its thread's copy (Atomic = false) or the single shared copy, updated
@@ -95,7 +97,7 @@ struct PairScatter {
   template <class Label>  // a string literal or a string object: whatever Kokkos::View takes as a label
   PairScatter(const ExecutionSpace& exec, int entries, const Label& label, const bool copies_allowed = true)
       : token(exec) {
-    const bool host = std::is_same<memory_space, Kokkos::HostSpace>::value;
+    const bool host = kHostMemory<memory_space>;
     atomic = !host || !copies_allowed || token.size() > kMaxCopies;
     n_copies = atomic ? 1 : token.size();
     copies = Kokkos::View<double**, Kokkos::LayoutRight, memory_space>(label, n_copies, entries);

@@ -15,6 +15,8 @@
 
 #include <Kokkos_Core.hpp>
 
+#include "backend.hpp"
+
 namespace sph {
 
 // Whether the host compiler targets vector units with gathers and masked selects (AVX2 or wider: the
@@ -28,7 +30,7 @@ inline constexpr bool kHostVectorUnits = false;
 
 // Whether the pair loops of this memory space run in two passes per chunk.
 template <class MemorySpace>
-inline constexpr bool kTwoPassRows = kHostVectorUnits && std::is_same<MemorySpace, Kokkos::HostSpace>::value;
+inline constexpr bool kTwoPassRows = kHostVectorUnits && kHostMemory<MemorySpace>;
 
 // Entries per chunk: the local arrays of a chunk (at most 4 x 32 doubles) stay in L1, and most rows of a
 // pair list (15-60 entries) take one or two chunks.

@@ -155,17 +155,10 @@ struct StressLaunchBounds {
   using type = Kokkos::LaunchBounds<>;
 };
 #ifdef KOKKOS_ENABLE_HIP
-#if KOKKOS_VERSION >= 40000
 template <>
-struct StressLaunchBounds<Kokkos::HIP> {
+struct StressLaunchBounds<HipExecutionSpace> {
   using type = Kokkos::LaunchBounds<512, 1>;
 };
-#else
-template <>
-struct StressLaunchBounds<Kokkos::Experimental::HIP> {
-  using type = Kokkos::LaunchBounds<512, 1>;
-};
-#endif
 #endif
 
 // Sums of each task member's state (x, v, rho, P of the same time) into out(k); the pair forces are

@@ -8,6 +8,8 @@
 
 #include <Kokkos_Core.hpp>
 
+#include "backend.hpp"
+
 namespace sph {
 
 // The layout of the engine's Views of more than one index in memory space M: LayoutRight in the host's own
@@ -15,7 +17,7 @@ namespace sph {
 // src/device_emulation.hpp, so that it runs the devices' layout).
 template <class M>
 using FieldLayout =
-    std::conditional_t<std::is_same<M, Kokkos::HostSpace>::value, Kokkos::LayoutRight, Kokkos::LayoutLeft>;
+    std::conditional_t<kHostMemory<M>, Kokkos::LayoutRight, Kokkos::LayoutLeft>;
 
 template <class M> using ScalarView = Kokkos::View<double*, M>;
 template <class M> using VectorView = Kokkos::View<double* [3], FieldLayout<M>, M>;
@@ -29,9 +31,6 @@ template <class M> using RowGeometryView = Kokkos::View<double***, FieldLayout<M
 // data pointer (LayoutRight: component a of particle j at 3 j + a; entry q of component c of row g's kept
 // geometry at c stride + q of the row), elsewhere through the View. The host's vectorised pair loops measured
 // 1.6x slower in the force pass, 1.15x in the density pass, through the Views' accessors (Kokkos 3.4, GCC 12).
-template <class M>
-inline constexpr bool kHostMemory = std::is_same<M, Kokkos::HostSpace>::value;
-
 template <class M>
 struct VectorRead {
   const VectorView<M>& view;

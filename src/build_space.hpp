@@ -4,6 +4,7 @@
 
 #include <Kokkos_Core.hpp>
 
+#include "backend.hpp"
 #include "sphshear_config.hpp"  // SPHSHEAR_BACKEND_*
 
 namespace sph {
@@ -11,11 +12,7 @@ namespace sph {
 #if defined(SPHSHEAR_BACKEND_CUDA)
 using BuildExecutionSpace = Kokkos::Cuda;
 #elif defined(SPHSHEAR_BACKEND_HIP)
-#if KOKKOS_VERSION >= 40000
-using BuildExecutionSpace = Kokkos::HIP;
-#else
-using BuildExecutionSpace = Kokkos::Experimental::HIP;
-#endif
+using BuildExecutionSpace = HipExecutionSpace;
 #elif defined(SPHSHEAR_BACKEND_SERIAL)
 using BuildExecutionSpace = Kokkos::Serial;
 #else

@@ -48,7 +48,7 @@ using Clock = std::chrono::steady_clock;
 // device of the tests (src/device_emulation.hpp), takes the device paths.
 template <class M>
 constexpr bool is_host_backend() {
-  return std::is_same<M, Kokkos::HostSpace>::value;
+  return kHostMemory<M>;
 }
 
 // Times one phase of a step into `slot` when a timer is set (fenced), runs it plainly otherwise.
@@ -385,7 +385,7 @@ void Ensemble<E, M>::lists_due(const std::vector<int>& members, std::vector<int>
 // blocks (a change takes a rebuild first).
 template <class E, class M>
 bool Ensemble<E, M>::step_in_one_launch_applies(const Batch<memory_space>& b, const std::vector<int>& members) const {
-  if constexpr (std::is_same<memory_space, Kokkos::HostSpace>::value) {
+  if constexpr (kHostMemory<memory_space>) {
     if (!one_launch_ || timer_ || skin_ == 0.0) return false;
     const int blocks = next_row_blocks();
     for (int k : members)
@@ -445,7 +445,7 @@ void Ensemble<E, M>::step_members(const std::vector<int>& members) {
   write_member_table();  // offsets at the new time, for the remap and the pair geometry
   Batch<memory_space> b = batch_of(members, task_storage_);
   bool kicked = false;
-  if constexpr (std::is_same<memory_space, Kokkos::HostSpace>::value) {
+  if constexpr (kHostMemory<memory_space>) {
     // The kept pair geometry gets its room before the density pass of the launch fills it (as
     // compute_density does; prepare() decides to keep it after its own density pass).
     if (exact_.keep_geometry && !exact_.has_geometry() && exact_.capacity > 0)
@@ -925,26 +925,13 @@ std::vector<std::vector<int>> Ensemble<E, M>::current_neighbor_sets(int k) const
   return out;
 }
 
-#ifdef KOKKOS_ENABLE_SERIAL
-template class Ensemble<Kokkos::Serial>;
-#endif
+#define SPHSHEAR_ENSEMBLE(E) template class Ensemble<E>;
+SPHSHEAR_FOR_EACH_EXECUTION_SPACE(SPHSHEAR_ENSEMBLE)
+#undef SPHSHEAR_ENSEMBLE
 #ifdef SPHSHEAR_HAS_DEVICE_EMULATION
 template class Ensemble<Kokkos::Serial, EmulatedDeviceSpace>;
 #ifdef KOKKOS_ENABLE_OPENMP
 template class Ensemble<Kokkos::OpenMP, EmulatedDeviceSpaceOpenMP>;
-#endif
-#endif
-#ifdef KOKKOS_ENABLE_OPENMP
-template class Ensemble<Kokkos::OpenMP>;
-#endif
-#ifdef KOKKOS_ENABLE_CUDA
-template class Ensemble<Kokkos::Cuda>;
-#endif
-#ifdef KOKKOS_ENABLE_HIP
-#if KOKKOS_VERSION >= 40000
-template class Ensemble<Kokkos::HIP>;
-#else
-template class Ensemble<Kokkos::Experimental::HIP>;
 #endif
 #endif
 

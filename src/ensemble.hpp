@@ -304,26 +304,13 @@ class Ensemble {
   PairScatter<ExecutionSpace> density_scatter_, force_scatter_;  // with half lists
 };
 
-#ifdef KOKKOS_ENABLE_SERIAL
-extern template class Ensemble<Kokkos::Serial>;
-#endif
+#define SPHSHEAR_ENSEMBLE(E) extern template class Ensemble<E>;
+SPHSHEAR_FOR_EACH_EXECUTION_SPACE(SPHSHEAR_ENSEMBLE)
+#undef SPHSHEAR_ENSEMBLE
 #ifdef SPHSHEAR_HAS_DEVICE_EMULATION
 extern template class Ensemble<Kokkos::Serial, EmulatedDeviceSpace>;
 #ifdef KOKKOS_ENABLE_OPENMP
 extern template class Ensemble<Kokkos::OpenMP, EmulatedDeviceSpaceOpenMP>;
-#endif
-#endif
-#ifdef KOKKOS_ENABLE_OPENMP
-extern template class Ensemble<Kokkos::OpenMP>;
-#endif
-#ifdef KOKKOS_ENABLE_CUDA
-extern template class Ensemble<Kokkos::Cuda>;
-#endif
-#ifdef KOKKOS_ENABLE_HIP
-#if KOKKOS_VERSION >= 40000
-extern template class Ensemble<Kokkos::HIP>;
-#else
-extern template class Ensemble<Kokkos::Experimental::HIP>;
 #endif
 #endif
 

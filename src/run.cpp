@@ -1098,26 +1098,10 @@ std::vector<MemberOutcome> run_ensemble_default(const std::vector<Config>& confi
 
 std::string default_execution_space_description() { return describe_space(BuildExecutionSpace()); }
 
-#ifdef KOKKOS_ENABLE_SERIAL
-template RunSummary run_case<Kokkos::Serial>(const Config&, const RunOptions&);
-template std::vector<MemberOutcome> run_ensemble<Kokkos::Serial>(const std::vector<Config>&, const RunOptions&);
-#endif
-#ifdef KOKKOS_ENABLE_OPENMP
-template RunSummary run_case<Kokkos::OpenMP>(const Config&, const RunOptions&);
-template std::vector<MemberOutcome> run_ensemble<Kokkos::OpenMP>(const std::vector<Config>&, const RunOptions&);
-#endif
-#ifdef KOKKOS_ENABLE_CUDA
-template RunSummary run_case<Kokkos::Cuda>(const Config&, const RunOptions&);
-template std::vector<MemberOutcome> run_ensemble<Kokkos::Cuda>(const std::vector<Config>&, const RunOptions&);
-#endif
-#ifdef KOKKOS_ENABLE_HIP
-#if KOKKOS_VERSION >= 40000
-template RunSummary run_case<Kokkos::HIP>(const Config&, const RunOptions&);
-template std::vector<MemberOutcome> run_ensemble<Kokkos::HIP>(const std::vector<Config>&, const RunOptions&);
-#else
-template RunSummary run_case<Kokkos::Experimental::HIP>(const Config&, const RunOptions&);
-template std::vector<MemberOutcome> run_ensemble<Kokkos::Experimental::HIP>(const std::vector<Config>&, const RunOptions&);
-#endif
-#endif
+#define SPHSHEAR_RUN(E)                                                 \
+  template RunSummary run_case<E>(const Config&, const RunOptions&); \
+  template std::vector<MemberOutcome> run_ensemble<E>(const std::vector<Config>&, const RunOptions&);
+SPHSHEAR_FOR_EACH_EXECUTION_SPACE(SPHSHEAR_RUN)
+#undef SPHSHEAR_RUN
 
 }  // namespace sph

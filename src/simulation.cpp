@@ -193,21 +193,8 @@ PackingOutcome Simulation<E>::pack() {
   return out;
 }
 
-#ifdef KOKKOS_ENABLE_SERIAL
-template class Simulation<Kokkos::Serial>;
-#endif
-#ifdef KOKKOS_ENABLE_OPENMP
-template class Simulation<Kokkos::OpenMP>;
-#endif
-#ifdef KOKKOS_ENABLE_CUDA
-template class Simulation<Kokkos::Cuda>;
-#endif
-#ifdef KOKKOS_ENABLE_HIP
-#if KOKKOS_VERSION >= 40000
-template class Simulation<Kokkos::HIP>;
-#else
-template class Simulation<Kokkos::Experimental::HIP>;
-#endif
-#endif
+#define SPHSHEAR_SIMULATION(E) template class Simulation<E>;
+SPHSHEAR_FOR_EACH_EXECUTION_SPACE(SPHSHEAR_SIMULATION)
+#undef SPHSHEAR_SIMULATION
 
 }  // namespace sph

@@ -107,21 +107,8 @@ struct PackingInterrupted : std::runtime_error {
 };
 
 // The execution spaces this build instantiates Simulation for.
-#ifdef KOKKOS_ENABLE_SERIAL
-extern template class Simulation<Kokkos::Serial>;
-#endif
-#ifdef KOKKOS_ENABLE_OPENMP
-extern template class Simulation<Kokkos::OpenMP>;
-#endif
-#ifdef KOKKOS_ENABLE_CUDA
-extern template class Simulation<Kokkos::Cuda>;
-#endif
-#ifdef KOKKOS_ENABLE_HIP
-#if KOKKOS_VERSION >= 40000
-extern template class Simulation<Kokkos::HIP>;
-#else
-extern template class Simulation<Kokkos::Experimental::HIP>;
-#endif
-#endif
+#define SPHSHEAR_SIMULATION(E) extern template class Simulation<E>;
+SPHSHEAR_FOR_EACH_EXECUTION_SPACE(SPHSHEAR_SIMULATION)
+#undef SPHSHEAR_SIMULATION
 
 }  // namespace sph

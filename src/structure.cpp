@@ -47,27 +47,10 @@ StructureSample measure_structure(const std::vector<double>& positions, double L
   return measure_structure<BuildExecutionSpace>(positions, L, lees_edwards_offset, s, h, opt);
 }
 
-#ifdef KOKKOS_ENABLE_SERIAL
-template StructureSample measure_structure<Kokkos::Serial>(const std::vector<double>&, double, double, double, double,
-                                                const StructureOptions&, const Kokkos::Serial&);
-#endif
-#ifdef KOKKOS_ENABLE_OPENMP
-template StructureSample measure_structure<Kokkos::OpenMP>(const std::vector<double>&, double, double, double, double,
-                                                const StructureOptions&, const Kokkos::OpenMP&);
-#endif
-#ifdef KOKKOS_ENABLE_CUDA
-template StructureSample measure_structure<Kokkos::Cuda>(const std::vector<double>&, double, double, double, double,
-                                                const StructureOptions&, const Kokkos::Cuda&);
-#endif
-#ifdef KOKKOS_ENABLE_HIP
-#if KOKKOS_VERSION >= 40000
-template StructureSample measure_structure<Kokkos::HIP>(const std::vector<double>&, double, double, double, double,
-                                                const StructureOptions&, const Kokkos::HIP&);
-#else
-template StructureSample measure_structure<Kokkos::Experimental::HIP>(const std::vector<double>&, double, double,
-                                                                     double, double, const StructureOptions&,
-                                                                     const Kokkos::Experimental::HIP&);
-#endif
-#endif
+#define SPHSHEAR_STRUCTURE(E)                                                                                   \
+  template StructureSample measure_structure<E>(const std::vector<double>&, double, double, double, double, \
+                                                const StructureOptions&, const E&);
+SPHSHEAR_FOR_EACH_EXECUTION_SPACE(SPHSHEAR_STRUCTURE)
+#undef SPHSHEAR_STRUCTURE
 
 }  // namespace sph

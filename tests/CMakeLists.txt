@@ -15,7 +15,7 @@ if(SPHSHEAR_HAS_MPI AND MPIEXEC_EXECUTABLE)
 endif()
 
 # The suite runs once with one thread (every backend: Serial, OpenMP, ...) and once more with two threads
-# (only the tests of threaded backends). Tests labelled "long" are the longer physics checks: they are
+# (only the tests of threaded backends, selected by their type parameter: --backend, tests/main.cpp). Tests labelled "long" are the longer physics checks: they are
 # excluded from the default label set and run with `ctest -L long`.
 # GOMP_SPINCOUNT: a waiting OpenMP thread spins 1000 times before it sleeps, not libgomp's 300 000, so that the
 # suite keeps its pace when other work shares the cores (the sweep tests' processes slowed 10x beside one busy
@@ -41,7 +41,7 @@ else()
   set_tests_properties(unit.threads1 PROPERTIES LABELS "unit" ENVIRONMENT "${_env}" TIMEOUT 900)
 endif()
 add_test(NAME unit.threads2
-  COMMAND sphshear_tests --kokkos-threads=2 --gtest_filter=*OpenMP*:-LongPhysics.*)
+  COMMAND sphshear_tests --kokkos-threads=2 --backend=OpenMP --gtest_filter=-LongPhysics.*)
 add_test(NAME long.threads2
   COMMAND sphshear_tests --kokkos-threads=2 --gtest_filter=LongPhysics.*)
 set_tests_properties(unit.threads2 PROPERTIES LABELS "unit" ENVIRONMENT "${_env}" TIMEOUT 900)

@@ -1,5 +1,7 @@
-// The execution spaces every backend-parametrised test runs on, with readable names (.../Serial.Test,
-// .../OpenMP.Test) so ctest can select the threaded backends by name.
+// The execution spaces the backend-parametrised tests run on. A test that exercises an execution space is a
+// typed test over one of these lists, so that its backend is its type parameter: the suite's second run
+// (tests/CMakeLists.txt) selects the tests of the threaded backends by that parameter (tests/main.cpp,
+// --backend), not by their names.
 #pragma once
 
 #include <string>
@@ -7,8 +9,11 @@
 #include <Kokkos_Core.hpp>
 #include <gtest/gtest.h>
 
+#include "backend.hpp"
+
 namespace sph::test {
 
+// Every execution space of the build.
 using Backends = ::testing::Types<
 #ifdef KOKKOS_ENABLE_OPENMP
     Kokkos::OpenMP,
@@ -16,7 +21,16 @@ using Backends = ::testing::Types<
 #ifdef KOKKOS_ENABLE_CUDA
     Kokkos::Cuda,
 #endif
+#ifdef KOKKOS_ENABLE_HIP
+    sph::HipExecutionSpace,
+#endif
     Kokkos::Serial>;
+
+#ifdef KOKKOS_ENABLE_OPENMP
+// The threaded host backends: tests of what depends on the thread count (row blocks, member items, the
+// emulated device on threads).
+using ThreadedBackends = ::testing::Types<Kokkos::OpenMP>;
+#endif
 
 struct BackendName {
   template <class T>

@@ -17,6 +17,8 @@
 
 #include <gtest/gtest.h>
 
+#include "backends.hpp"
+
 #include "config.hpp"
 #include "device_emulation.hpp"
 #include "ensemble.hpp"
@@ -204,10 +206,13 @@ TEST(DevicePaths, TheEmulatedDeviceChoosesAsADevice) {
 
 #ifdef KOKKOS_ENABLE_OPENMP
 // The emulated device on OpenMP's threads (two in the suite's second run), against the host engine on Serial.
+template <class E>
+class DevicePathsThreaded : public ::testing::Test {};
+TYPED_TEST_SUITE(DevicePathsThreaded, sph::test::ThreadedBackends, sph::test::BackendName);
 using DeviceOpenMP = sph::Ensemble<Kokkos::OpenMP, sph::EmulatedDeviceSpaceOpenMP>;
 
 // Full lists: each row is summed by one thread in entry order, whatever the threads, so the host's bits.
-TEST(DevicePathsOpenMP, FullListsGiveTheHostsBits) {
+TYPED_TEST(DevicePathsThreaded, FullListsGiveTheHostsBits) {
   const Comparison c = compare_engines<DeviceOpenMP>(members(1, "full"), 120);
   expect_same_bits(c);
   EXPECT_LT(c.sums, 1e-12);
@@ -218,7 +223,7 @@ TEST(DevicePathsOpenMP, FullListsGiveTheHostsBits) {
 // is not atomic) would change a density by a whole kernel value, about 1e-2 of it. Bounds: 1e-12 relative in
 // positions, velocities and densities, 1e-9 in accelerations (differences of large terms), after 120 steps
 // (seen on 2 threads: 2e-16, 5e-16, 8e-16 and 4e-13).
-TEST(DevicePathsOpenMP, AtomicHalfListsMatchTheHost) {
+TYPED_TEST(DevicePathsThreaded, AtomicHalfListsMatchTheHost) {
   const Comparison c = compare_engines<DeviceOpenMP>(members(1, "half"), 120);
   std::printf("emulated device, %d threads, half lists: relative differences x %.3g v %.3g rho %.3g a %.3g "
               "(snapshot %.3g) sums %.3g\n",

@@ -241,8 +241,13 @@ TYPED_TEST(Dynamics, DimensionalSimilarity) {
   }
 }
 
-TEST(Backends, SerialAndOpenMPAgreeAndRunsRepeat) {
 #ifdef KOKKOS_ENABLE_OPENMP
+// A threaded backend against Serial, and against itself run again (runs repeat bit for bit).
+template <class E>
+class ThreadedDynamics : public ::testing::Test {};
+TYPED_TEST_SUITE(ThreadedDynamics, sph::test::ThreadedBackends, sph::test::BackendName);
+
+TYPED_TEST(ThreadedDynamics, AgreesWithSerialAndRunsRepeat) {
   sph::Config c = sph::default_config();
   auto run = [&](auto exec) {
     using E = decltype(exec);
@@ -256,8 +261,8 @@ TEST(Backends, SerialAndOpenMPAgreeAndRunsRepeat) {
     out.insert(out.end(), v.begin(), v.end());
     return out;
   };
-  const std::vector<double> serial = run(Kokkos::Serial()), openmp = run(Kokkos::OpenMP()),
-                            openmp2 = run(Kokkos::OpenMP());
+  const std::vector<double> serial = run(Kokkos::Serial()), openmp = run(TypeParam()),
+                            openmp2 = run(TypeParam());
   const double L = sph::derive(c).L, vscale = c.shear.shear_rate * sph::derive(c).L;
   const std::size_t half = serial.size() / 2;
   for (std::size_t i = 0; i < serial.size(); ++i) {
@@ -265,9 +270,7 @@ TEST(Backends, SerialAndOpenMPAgreeAndRunsRepeat) {
     ASSERT_NEAR(serial[i], openmp[i], 1e-12 * scale) << i;
     ASSERT_EQ(openmp[i], openmp2[i]) << i;
   }
-#else
-  GTEST_SKIP() << "no OpenMP backend in this build";
-#endif
 }
+#endif
 
 }  // namespace

@@ -126,20 +126,25 @@ TYPED_TEST(EnsembleEngine, MembersEqualTheSameRunsAloneHalfList) { expect_member
 using sph::test::ScopedEnv;
 
 #if defined(KOKKOS_ENABLE_OPENMP) && defined(KOKKOS_ENABLE_SERIAL)
+// Tests of a threaded backend (its results against the same runs on Serial, on however many threads).
+template <class E>
+class ThreadedEngine : public ::testing::Test {};
+TYPED_TEST_SUITE(ThreadedEngine, sph::test::ThreadedBackends, sph::test::BackendName);
+
 // An ensemble whose half-list launches take a member per work item (PairScatter::member_items: here 4
 // members, then 2 once two have finished, on however many threads) gives each member the same bits as the
 // same run alone on one thread: the Serial backend, in the same process.
-TEST(EnsembleMemberItems, OpenMPMembersEqualRunsAloneOnSerial) {
+TYPED_TEST(ThreadedEngine, MemberItemsEqualRunsAloneOnSerial) {
   std::vector<sph::Config> configs = three_members();
   configs.push_back(configs[0]);
   configs[3].shear.shear_rate = 2000.0;
   for (auto& c : configs) c.run.pair_list = "half";
-  const int threads = Kokkos::OpenMP().concurrency();
-  const bool items = sph::PairScatter<Kokkos::OpenMP>::members_keep_threads_busy(threads, 4) &&
-                     sph::PairScatter<Kokkos::OpenMP>::members_keep_threads_busy(threads, 2);
+  const int threads = TypeParam().concurrency();
+  const bool items = sph::PairScatter<TypeParam>::members_keep_threads_busy(threads, 4) &&
+                     sph::PairScatter<TypeParam>::members_keep_threads_busy(threads, 2);
   if (!items) GTEST_SKIP() << "4 and 2 members on " << threads << " threads take the launches by rows";
   std::vector<sph::Simulation<Kokkos::Serial>> alone;
-  sph::Ensemble<Kokkos::OpenMP> ens(configs);
+  sph::Ensemble<TypeParam> ens(configs);
   for (int k = 0; k < 4; ++k) {
     alone.push_back(start<Kokkos::Serial>(configs[k], 20 + k));
     ens.set_state(k, alone[k].positions(), alone[k].velocities());
@@ -172,7 +177,7 @@ TEST(EnsembleMemberItems, OpenMPMembersEqualRunsAloneOnSerial) {
 // index order, so a run with S blocks gives the same bits on any thread count: OpenMP (however many threads)
 // against Serial, for S = 2 and 3, through rebuilds and filters. S blocks differ from the classic half list
 // (one block) at round-off only: a pair of two blocks is computed in both rows, with the same terms.
-TEST(RowBlocks, SameBitsOnAnyThreadCount) {
+TYPED_TEST(ThreadedEngine, RowBlocksGiveTheSameBitsOnAnyThreadCount) {
   sph::Config c = three_members()[0];
   c.run.pair_list = "half";
   const sph::Derived d = sph::derive(c);
@@ -187,7 +192,7 @@ TEST(RowBlocks, SameBitsOnAnyThreadCount) {
     options.pair_geometry = std::string(geometry) == "keep" ? sph::PairGeometry::Keep : sph::PairGeometry::Recompute;
     SCOPED_TRACE(::testing::Message() << blocks << " row blocks, pair geometry " << geometry);
     sph::Simulation<Kokkos::Serial> serial = start<Kokkos::Serial>(c, 31, options);
-    sph::Simulation<Kokkos::OpenMP> openmp = start<Kokkos::OpenMP>(c, 31, options);
+    sph::Simulation<TypeParam> openmp = start<TypeParam>(c, 31, options);
     serial.set_row_blocks(blocks);
     openmp.set_row_blocks(blocks);
     serial.prepare();
@@ -237,12 +242,12 @@ TEST(RowBlocks, SameBitsOnAnyThreadCount) {
 // In an ensemble the blocks follow the active members (Ensemble::next_row_blocks): two members on two
 // threads take one block each; once one has finished, the other is rebuilt with two blocks at its next
 // step. Its results are the same bits as a Serial run that switches to two blocks at the same step.
-TEST(RowBlocks, FollowTheActiveMembers) {
-  if (Kokkos::OpenMP().concurrency() != 2) GTEST_SKIP() << "written for 2 threads";
+TYPED_TEST(ThreadedEngine, RowBlocksFollowTheActiveMembers) {
+  if (TypeParam().concurrency() != 2) GTEST_SKIP() << "written for 2 threads";
   std::vector<sph::Config> configs = three_members();
   configs.resize(2);
   for (auto& c : configs) c.run.pair_list = "half";
-  sph::Ensemble<Kokkos::OpenMP> ens(configs);
+  sph::Ensemble<TypeParam> ens(configs);
   sph::Simulation<Kokkos::Serial> alone = start<Kokkos::Serial>(configs[0], 5);
   sph::Simulation<Kokkos::Serial> other = start<Kokkos::Serial>(configs[1], 6);
   ens.set_state(0, alone.positions(), alone.velocities());
@@ -267,7 +272,7 @@ TEST(RowBlocks, FollowTheActiveMembers) {
   EXPECT_EQ(max_abs_diff(ens.densities(0), alone.densities()), 0.0);
 }
 
-TEST(RowBlocks, BadValuesAreRefused) {
+TEST(RowBlockOptions, BadValuesAreRefused) {
   sph::Config c = three_members()[0];
   c.run.pair_list = "half";
   sph::Simulation<Kokkos::Serial> sim(c);
