@@ -12,8 +12,8 @@ set_property(CACHE SPHSHEAR_BACKEND PROPERTY STRINGS OpenMP Serial Cuda HIP)
 option(SPHSHEAR_ENABLE_TESTS "Build the GoogleTest suite" ON)
 option(SPHSHEAR_ENABLE_BENCHMARKS "Build the benchmarks in perf/" ON)
 option(SPHSHEAR_SANITIZE "Build with address and undefined-behaviour sanitizers" OFF)
-# MPI for sweeps over ranks (`mpirun -np R sphshear sweep FILE`, src/sweep_comm.hpp): AUTO uses an MPI that
-# CMake finds, ON requires one, OFF builds without.
+# MPI for sweeps over ranks (`mpirun -np R sphshear sweep FILE`, src/study/sweep_comm.hpp): AUTO uses an MPI
+# that CMake finds, ON requires one, OFF builds without.
 set(SPHSHEAR_ENABLE_MPI "AUTO" CACHE STRING "MPI for sweeps over ranks: AUTO, ON or OFF")
 set_property(CACHE SPHSHEAR_ENABLE_MPI PROPERTY STRINGS AUTO ON OFF)
 # Instruction set of the host code (gcc/clang -march). "native", the default on host backends, is the
@@ -116,7 +116,7 @@ endif()
 file(READ ${CMAKE_CURRENT_SOURCE_DIR}/inputs/default.toml SPHSHEAR_DEFAULT_TOML)
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/inputs/default.toml)
 configure_file(cmake/sphshear_config.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/sphshear_config.hpp @ONLY)
-# A header of its own (only src/predict.cpp includes it), so new reference laws rebuild one file.
+# A header of its own (only src/study/predict.cpp includes it), so new reference laws rebuild one file.
 file(READ ${CMAKE_CURRENT_SOURCE_DIR}/inputs/reference-laws.toml SPHSHEAR_REFERENCE_LAWS_TOML)
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/inputs/reference-laws.toml)
 configure_file(cmake/sphshear_reference_laws.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/sphshear_reference_laws.hpp
@@ -138,7 +138,8 @@ add_custom_target(sphshear_git ALL
 
 # ---- Kernels (header-only) ------------------------------------------------------------------------
 # Installed, with the library's headers and the generated ones, into one directory (include/sphshear, see
-# "Install" below): the headers include each other by plain name.
+# "Install" below). kernels/ is its own include root: its headers include each other, and are included from
+# src/, by plain name ("types.hpp").
 include(GNUInstallDirs)
 set(SPHSHEAR_INSTALL_INCLUDEDIR ${CMAKE_INSTALL_INCLUDEDIR}/sphshear)
 add_library(sphshear_kernels INTERFACE)
@@ -150,9 +151,13 @@ target_include_directories(sphshear_kernels INTERFACE
   $<INSTALL_INTERFACE:${SPHSHEAR_INSTALL_INCLUDEDIR}>)
 target_link_libraries(sphshear_kernels INTERFACE Kokkos::kokkos)
 
-# ---- Library: everything in src/ but main.cpp -----------------------------------------------------
-file(GLOB SPHSHEAR_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
-list(FILTER SPHSHEAR_SOURCES EXCLUDE REGEX ".*/main\\.cpp$")
+# ---- Library: everything in src/ but src/app/main.cpp ---------------------------------------------
+# src/ is in layers, one folder each, that include only downward: app/ (the command line), study/ (sweeps, calibration, analysis, prediction, fits), laws/
+# (the scaling laws), engine/ (the time stepping, the run driver and what it uses) and io/ (files, input,
+# text), with kernels/ beneath engine/. src/ is the include root of the library's headers: they are
+# included by their path below it ("io/config.hpp").
+file(GLOB_RECURSE SPHSHEAR_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+list(FILTER SPHSHEAR_SOURCES EXCLUDE REGEX ".*/src/app/main\\.cpp$")
 add_library(sphshear_core STATIC ${SPHSHEAR_SOURCES})
 add_library(sphshear::core ALIAS sphshear_core)
 set_target_properties(sphshear_core PROPERTIES EXPORT_NAME core)
@@ -160,7 +165,7 @@ target_include_directories(sphshear_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/src>
   $<INSTALL_INTERFACE:${SPHSHEAR_INSTALL_INCLUDEDIR}>)
 # The private dependencies are link-only ones of the installed static library: sphshearConfig.cmake finds
-# them again (cmake/sphshearConfig.cmake.in). CLI11 is the executable's alone (src/main.cpp).
+# them again (cmake/sphshearConfig.cmake.in). CLI11 is the executable's alone (src/app/main.cpp).
 target_link_libraries(sphshear_core
   PUBLIC sphshear_kernels Kokkos::kokkos Kokkos::kokkoskernels fmt::fmt
   PRIVATE sphshear_options tomlplusplus::tomlplusplus hdf5::hdf5)
@@ -182,8 +187,9 @@ if(NOT _sphshear_mpi STREQUAL "OFF")
   endif()
   if(MPI_C_FOUND)
     set(SPHSHEAR_HAS_MPI ON)
-    # Only src/sweep_comm.cpp calls MPI (its C interface: the C++ bindings that some mpi.h pull in are left out).
-    set_source_files_properties(src/sweep_comm.cpp PROPERTIES COMPILE_DEFINITIONS
+    # Only src/study/sweep_comm.cpp calls MPI (its C interface: the C++ bindings that some mpi.h pull in are left
+    # out).
+    set_source_files_properties(src/study/sweep_comm.cpp PROPERTIES COMPILE_DEFINITIONS
       "SPHSHEAR_HAS_MPI=1;OMPI_SKIP_MPICXX=1;MPICH_SKIP_MPICXX=1")
     target_link_libraries(sphshear_core PRIVATE MPI::MPI_C)
     message(STATUS "sphshear: MPI ${MPI_C_VERSION} (${MPIEXEC_EXECUTABLE}) for sweeps over ranks")
@@ -196,16 +202,16 @@ endif()
 # below include no Kokkos header, directly or not, so they go to the host compiler alone (the wrapper's
 # --host-only). A Kokkos include added to one of them shows up in the CUDA compile check
 # (scripts/gpu-compile-check.sh).
-set(SPHSHEAR_HOST_ONLY_SOURCES src/analysis.cpp src/averaging.cpp src/config.cpp src/h5io.cpp src/predict.cpp
-    src/run_file.cpp src/sweep_spec.cpp src/checkpoint.cpp src/file_safety.cpp src/sweep_comm.cpp src/xdmf.cpp
-    src/provenance.cpp)
+set(SPHSHEAR_HOST_ONLY_SOURCES src/study/analysis.cpp src/study/predict.cpp src/study/sweep_spec.cpp
+    src/study/sweep_comm.cpp src/engine/averaging.cpp src/engine/checkpoint.cpp src/io/config.cpp src/io/h5io.cpp
+    src/io/run_file.cpp src/io/file_safety.cpp src/io/xdmf.cpp src/io/provenance.cpp)
 if(CMAKE_CXX_COMPILER MATCHES "nvcc_wrapper$")
   set_source_files_properties(${SPHSHEAR_HOST_ONLY_SOURCES} PROPERTIES COMPILE_OPTIONS "--host-only")
 endif()
 
-# The emulated device of the tests (src/device_emulation.hpp): two more instantiations of the engine, on
-# Serial and (where enabled) OpenMP, that run the devices' code paths on the host. Built with the tests of a
-# host backend.
+# The emulated device of the tests (src/engine/device_emulation.hpp): two more instantiations of the engine,
+# on Serial and (where enabled) OpenMP, that run the devices' code paths on the host. Built with the tests of
+# a host backend.
 if(SPHSHEAR_ENABLE_TESTS AND (SPHSHEAR_BACKEND STREQUAL "OpenMP" OR SPHSHEAR_BACKEND STREQUAL "Serial"))
   set(_sphshear_emulation_default ON)
 else()
@@ -217,14 +223,15 @@ if(SPHSHEAR_DEVICE_EMULATION)
   target_compile_definitions(sphshear_core PUBLIC SPHSHEAR_DEVICE_EMULATION=1)
 endif()
 
-add_executable(sphshear src/main.cpp)
+add_executable(sphshear src/app/main.cpp)
 target_link_libraries(sphshear PRIVATE sphshear_core sphshear_options CLI11::CLI11)
 
 # ---- Install: `cmake --install BUILD --prefix P` -------------------------------------------------------
-# P/bin/sphshear; P/lib/libsphshear_core.a; P/include/sphshear/ the headers of src/ (but h5io.hpp, which
-# needs HDF5's), kernels/ and BUILD/generated/; P/share/sphshear/ inputs/, docs/ and scripts/; and the CMake
-# package P/lib/cmake/sphshear (find_package(sphshear) gives sphshear::core, README "Installing and using
-# sphshear from CMake").
+# P/bin/sphshear; P/lib/libsphshear_core.a; P/include/sphshear/ the headers of src/ in their folders (all
+# but io/h5io.hpp, which needs HDF5's: io/config.hpp, engine/run.hpp, ...) with those of kernels/ and
+# BUILD/generated/ beside the folders (types.hpp, sphshear_config.hpp); P/share/sphshear/ inputs/, docs/ and
+# scripts/; and the CMake package P/lib/cmake/sphshear (find_package(sphshear) gives sphshear::core, README
+# "Installing and using sphshear from CMake").
 include(CMakePackageConfigHelpers)
 set(SPHSHEAR_INSTALL_BINDIR ${CMAKE_INSTALL_BINDIR})
 set(SPHSHEAR_INSTALL_DATADIR ${CMAKE_INSTALL_DATADIR}/sphshear)
@@ -236,10 +243,10 @@ set_target_properties(sphshear_options PROPERTIES EXPORT_NAME options)
 install(TARGETS sphshear_core sphshear_kernels sphshear_options EXPORT sphshearTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
-file(GLOB SPHSHEAR_PUBLIC_HEADERS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.hpp)
-list(FILTER SPHSHEAR_PUBLIC_HEADERS EXCLUDE REGEX ".*/h5io\\.hpp$")
+install(DIRECTORY src/ DESTINATION ${SPHSHEAR_INSTALL_INCLUDEDIR}
+  FILES_MATCHING PATTERN "*.hpp" PATTERN "h5io.hpp" EXCLUDE)
 file(GLOB SPHSHEAR_KERNEL_HEADERS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/kernels/*.hpp)
-install(FILES ${SPHSHEAR_PUBLIC_HEADERS} ${SPHSHEAR_KERNEL_HEADERS}
+install(FILES ${SPHSHEAR_KERNEL_HEADERS}
   ${CMAKE_CURRENT_BINARY_DIR}/generated/sphshear_config.hpp
   ${CMAKE_CURRENT_BINARY_DIR}/generated/sphshear_reference_laws.hpp
   ${SPHSHEAR_GIT_HEADER}

@@ -9,9 +9,9 @@
 
 #include <unistd.h>
 
-#include "config.hpp"
-#include "predict.hpp"
-#include "sweep.hpp"
+#include "io/config.hpp"
+#include "study/predict.hpp"
+#include "study/sweep.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);

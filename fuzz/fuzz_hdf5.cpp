@@ -10,10 +10,10 @@
 
 #include <unistd.h>
 
-#include "analysis.hpp"
-#include "checkpoint.hpp"
-#include "predict.hpp"
-#include "run_file.hpp"
+#include "study/analysis.hpp"
+#include "engine/checkpoint.hpp"
+#include "study/predict.hpp"
+#include "io/run_file.hpp"
 
 namespace {
 

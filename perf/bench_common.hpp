@@ -24,11 +24,11 @@
 #include <Kokkos_Core.hpp>
 
 #include "cell_list.hpp"
-#include "config.hpp"
+#include "io/config.hpp"
 #include "pair_geometry.hpp"
-#include "simulation.hpp"
+#include "engine/simulation.hpp"
 #include "sph_params.hpp"
-#include "text_util.hpp"
+#include "io/text_util.hpp"
 #include "types.hpp"
 
 namespace sphbench {

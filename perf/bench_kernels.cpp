@@ -1,6 +1,6 @@
 // Per-kernel benchmarks (Google Benchmark) of the operators of one step, plus the stress reduction of a
 // sample, on the sheared benchmark state of bench_common.hpp at N = 1e3, 1.25e5 and 1e6 particles. Each
-// kernel runs as step() launches it (src/ensemble.hpp): on a batch of one member (kernels/batch.hpp), made
+// kernel runs as step() launches it (src/engine/ensemble.hpp): on a batch of one member (kernels/batch.hpp), made
 // once outside the timing.
 //
 //   cell_list        build_cell_list of range (2 + skin) h, skin = run.neighbor_skin of the default input (0.3)
@@ -10,7 +10,7 @@
 //                    the density; Tait pressure, P/rho^2 and 1/rho (no predictor)
 //   forces           compute_accelerations (pressure + Cleary viscous pair forces; no kick), from the exact
 //                    list's kept geometry where the engine would keep it (host backends, small N: see
-//                    keep_pair_geometry in src/ensemble.hpp; SPHSHEAR_PAIR_GEOMETRY overrides)
+//                    keep_pair_geometry in src/engine/ensemble.hpp; SPHSHEAR_PAIR_GEOMETRY overrides)
 //   forces_recompute the same, always computing the pair vectors from the positions (as on GPUs)
 //   stress           reduce_states (the per-sample stress and energy sums; not part of step())
 //   kick_drift       kick_drift: half kick, drift and Lees–Edwards remap
@@ -37,13 +37,13 @@
 #include <benchmark/benchmark.h>
 #include <Kokkos_Core.hpp>
 
-#include "kokkos_args.hpp"
+#include "app/kokkos_args.hpp"
 #include "bench_common.hpp"
-#include "openmp_wait.hpp"
+#include "engine/openmp_wait.hpp"
 #include "density.hpp"
 #include "forces.hpp"
 #include "integrate.hpp"
-#include "simulation.hpp"
+#include "engine/simulation.hpp"
 #include "stress.hpp"
 
 namespace sphbench {
@@ -118,7 +118,7 @@ KernelState& state_for(int n_particles) {
   sph::build_cell_list(exec, s->batch, 1, s->grid, s->f.x, s->cells);
   sph::build_neighbor_list<Box>(exec, s->batch, s->f.x, s->cells, s->stored, s->f.x_ref);
   // rho, P, P/rho^2, 1/rho and the exact list; then the exact lists keep the pair geometry as the engine
-  // would decide (src/ensemble.hpp, keep_pair_geometry; SPHSHEAR_PAIR_GEOMETRY applies).
+  // would decide (src/engine/ensemble.hpp, keep_pair_geometry; SPHSHEAR_PAIR_GEOMETRY applies).
   sph::filter_and_density<Box>(exec, s->batch, s->f, s->stored, s->list, false, sph::PairScatter<Exec>());
   exec.fence();
   const sph::PairGeometry mode = sph::pair_geometry_from_environment();

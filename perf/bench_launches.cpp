@@ -18,10 +18,10 @@
 
 #include <Kokkos_Core.hpp>
 
-#include "kokkos_args.hpp"
+#include "app/kokkos_args.hpp"
 #include "bench_common.hpp"
-#include "openmp_wait.hpp"
-#include "ensemble.hpp"
+#include "engine/openmp_wait.hpp"
+#include "engine/ensemble.hpp"
 
 namespace {
 

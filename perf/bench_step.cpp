@@ -7,7 +7,7 @@
 // step.
 //
 // The shares come from a second timed loop of the same step() with a StepTimer set
-// (Simulation::set_step_timer, src/ensemble.hpp): step() then fences and times each of its phases
+// (Simulation::set_step_timer, src/engine/ensemble.hpp): step() then fences and times each of its phases
 // (kick_drift, displacement, rebuild, filter, density with the predictor, forces with the final kick). No
 // copy of the kernel sequence is needed. With a timer the phases run as separate launches: where the first
 // loop's step() runs in one launch (CPUs, kernels/step_launch.hpp), the phase loop's `fenced` time includes
@@ -40,20 +40,20 @@
 
 #include <Kokkos_Core.hpp>
 
-#include "kokkos_args.hpp"
+#include "app/kokkos_args.hpp"
 #include "bench_common.hpp"
-#include "openmp_wait.hpp"
+#include "engine/openmp_wait.hpp"
 #include "cell_list.hpp"
-#include "ensemble.hpp"
+#include "engine/ensemble.hpp"
 #include "pair_geometry.hpp"
-#include "simulation.hpp"
+#include "engine/simulation.hpp"
 
 namespace sphbench {
 
 // The steps between a run's samples (output.sample_every's default): the stretch of a device-resident advance.
 constexpr int kRunStretch = 10;
 
-// Seconds spent in each phase of Simulation::step() (src/ensemble.hpp, StepTimer), per step. The phases are
+// Seconds spent in each phase of Simulation::step() (src/engine/ensemble.hpp, StepTimer), per step. The phases are
 // those StepTimer has: kick_drift, displacement (the rebuild test), rebuild (cell list + stored list),
 // filter (the exact list from the stored one), density (with the predictor) and forces (with the final
 // kick). The filter phase is taken only if StepTimer has one: an engine that fuses the filter into the

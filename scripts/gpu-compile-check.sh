@@ -16,7 +16,7 @@
 # (`scripts/setup.sh --kokkos-source DIR --backend BACKEND`): CUDA for sm_90 (HOPPER90) with the machine's
 # nvcc, HIP for gfx90a (AMD_GFX90A) with hipcc, into build/cuda-compile-kokkos4 and build/hip-compile-kokkos4.
 #   --backend    which to check (default all: HIP, and CUDA where nvcc is installed)
-#   --resources  then compiles src/ensemble.cpp (the engine's kernels) once more per backend with the
+#   --resources  then compiles src/engine/ensemble.cpp (the engine's kernels) once more per backend with the
 #                compiler's resource report and prints, per kernel, the most registers, stack (scratch)
 #                bytes and spills of its instantiations, and for HIP the least occupancy (about a minute)
 # Exit status: 0 if everything compiled and linked, 1 if not, 2 for bad arguments or a missing compiler.
@@ -109,7 +109,7 @@ for b in $backends; do compile "$b" || failed="$failed $b"; done
 if [ -n "$failed" ]; then say "FAILED:$failed"; exit 1; fi
 [ "$resources" = 1 ] || exit 0
 
-# resources BACKEND: src/ensemble.cpp (the engine's kernels) compiled once more with the compiler's resource
+# resources BACKEND: src/engine/ensemble.cpp (the engine's kernels) compiled once more with the compiler's resource
 # report (nvcc --resource-usage; clang's kernel-resource-usage remarks for HIP), the object to a scratch
 # file, and a table of the largest figures over each kernel's instantiations.
 resources() {
@@ -122,7 +122,7 @@ resources() {
     hip)  case "$cmd" in *hipcc*) ;; *) say "error: no hipcc command for $obj in $bdir"; return 1 ;; esac
           cmd=$(printf '%s' "$cmd" | sed -e 's#hipcc #hipcc -Rpass-analysis=kernel-resource-usage #') ;;
   esac
-  say "$b: compiling src/ensemble.cpp with the resource report (log: $bdir/resources.log)"
+  say "$b: compiling src/engine/ensemble.cpp with the resource report (log: $bdir/resources.log)"
   (cd "$bdir" && eval "$cmd") >"$bdir/resources.log" 2>&1 || { tail -n 20 "$bdir/resources.log" >&2; say "FAILED: $b: the resource build"; return 1; }
   rm -f "$bdir/resources.o"
   local target="CUDA sm_75"
@@ -165,9 +165,9 @@ for e, name in zip(entries, names):
     m = re.search(r"sph::(?:detail::)?(\w+)[<(]", name)
     kernels[m.group(1) if m else "(Kokkos internal)"].append(e[1:])
 if backend == "cuda":
-    print(f"{'kernel (' + target + ', src/ensemble.cpp)':40s} {'instances':>9s} {'registers':>9s} {'stack B':>8s} {'spill B':>8s}")
+    print(f"{'kernel (' + target + ', src/engine/ensemble.cpp)':40s} {'instances':>9s} {'registers':>9s} {'stack B':>8s} {'spill B':>8s}")
 else:
-    print(f"{'kernel (' + target + ', src/ensemble.cpp)':40s} {'instances':>9s} {'VGPRs':>9s} {'scratch B':>9s} {'VGPRs spilled':>13s} {'SGPRs spilled':>13s} {'waves/SIMD':>10s}")
+    print(f"{'kernel (' + target + ', src/engine/ensemble.cpp)':40s} {'instances':>9s} {'VGPRs':>9s} {'scratch B':>9s} {'VGPRs spilled':>13s} {'SGPRs spilled':>13s} {'waves/SIMD':>10s}")
 for name, v in sorted(kernels.items(), key=lambda kv: -max(x[0] for x in kv[1])):
     if backend == "cuda":
         row = f"{name:40s} {len(v):9d} {max(x[0] for x in v):9d} {max(x[1] for x in v):8d} {max(x[2] for x in v):8d}"

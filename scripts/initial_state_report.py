@@ -5,8 +5,8 @@ file has none (`sphshear structure FILE --write`), and writes docs/initial-state
 (docs/figures/initial-state-*.png, which the report shows, and the same figures as PDF and SVG beside them).
 Every number in the report comes from the run files: averages and their
 block-averaging standard errors over windows of strain from /timeseries (the same estimator as
-src/averaging.cpp), the drift between the halves of a window, the mean over seeds with the standard error of
-src/averaging.cpp's mean_over_seeds, and the structure (layer order, Q6) of /structure.
+src/engine/averaging.cpp), the drift between the halves of a window, the mean over seeds with the standard error of
+src/engine/averaging.cpp's mean_over_seeds, and the structure (layer order, Q6) of /structure.
 """
 import datetime
 import math
@@ -18,12 +18,12 @@ import numpy as np
 import initial_state_study as study
 import sphshear_io
 
-DRIFT_LIMIT = 4.0      # kDriftLimit (src/run_record.hpp)
-LAYERED_ORDER = 0.5    # kLayeredOrder (src/run_record.hpp)
+DRIFT_LIMIT = 4.0      # kDriftLimit (src/io/run_record.hpp)
+LAYERED_ORDER = 0.5    # kLayeredOrder (src/io/run_record.hpp)
 XI_TARGET = 0.005      # the paper's calibration: S_diss within 0.5 % of Sigma_shear
 
 
-# ---- Estimators (as src/averaging.cpp) -----------------------------------------------------------------
+# ---- Estimators (as src/engine/averaging.cpp) -----------------------------------------------------------------
 
 def block_average(x):
     x = np.asarray(x, dtype=float)

@@ -34,7 +34,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import sphshear_io  # noqa: E402  (scripts/sphshear_io.py)
 
 MAX_POINTS = 4000   # above this many samples, draw means of consecutive samples
-DRIFT_LIMIT = 4.0   # kDriftLimit (src/run_record.hpp, docs/physics.md §8)
+DRIFT_LIMIT = 4.0   # kDriftLimit (src/io/run_record.hpp, docs/physics.md §8)
 
 # (series key, /results name, label of the normalised quantity, label in Pa when the scale is 0, scale)
 PANELS = [

@@ -47,7 +47,7 @@ add_test(NAME long.threads2
 set_tests_properties(unit.threads2 PROPERTIES LABELS "unit" ENVIRONMENT "${_env}" TIMEOUT 900)
 set_tests_properties(long.threads2 PROPERTIES LABELS "long" ENVIRONMENT "${_env}" TIMEOUT 3600)
 
-# ---- The XDMF sidecar (src/xdmf.hpp) read by meshio and by ParaView --------------------------------------
+# ---- The XDMF sidecar (src/io/xdmf.hpp) read by meshio and by ParaView -----------------------------------
 # Each makes a small run of its own. They report "skipped" (exit 77) where python3-meshio, or ParaView's
 # pvpython with xvfb-run (Debian: python3-paraview, xvfb), is not installed.
 add_test(NAME python.xdmf_meshio

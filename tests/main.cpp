@@ -2,7 +2,7 @@
 #include <Kokkos_Core.hpp>
 #include <gtest/gtest.h>
 
-#include "kokkos_args.hpp"
+#include "app/kokkos_args.hpp"
 
 int main(int argc, char* argv[]) {
   sph::KokkosArguments args(argc, argv);  // --kokkos-threads=N or --kokkos-num-threads=N, on any Kokkos

@@ -6,8 +6,8 @@
 
 #include <gtest/gtest.h>
 
-#include "analysis.hpp"
-#include "predict.hpp"
+#include "study/analysis.hpp"
+#include "study/predict.hpp"
 
 namespace sph::test {
 void expect_same_laws_and_predictions(const ScalingLaws& a, const ScalingLaws& b, const PredictInput& in);

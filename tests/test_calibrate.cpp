@@ -10,10 +10,10 @@
 
 #include <gtest/gtest.h>
 
-#include "calibrate.hpp"
-#include "run.hpp"
-#include "run_file.hpp"
-#include "fits.hpp"
+#include "study/calibrate.hpp"
+#include "engine/run.hpp"
+#include "io/run_file.hpp"
+#include "study/fits.hpp"
 
 namespace {
 

@@ -18,12 +18,12 @@
 #include <unistd.h>
 
 #include "backends.hpp"
-#include "checkpoint.hpp"
-#include "config.hpp"
-#include "ensemble.hpp"
-#include "run.hpp"
-#include "run_file.hpp"
-#include "simulation.hpp"
+#include "engine/checkpoint.hpp"
+#include "io/config.hpp"
+#include "engine/ensemble.hpp"
+#include "engine/run.hpp"
+#include "io/run_file.hpp"
+#include "engine/simulation.hpp"
 
 namespace {
 
@@ -143,7 +143,7 @@ TYPED_TEST(Checkpoint, ResumedMembersContinueBitwiseReordered) {
 }
 
 #ifdef SPHSHEAR_HAS_DEVICE_EMULATION
-// The device paths (full lists, the devices' layout: src/device_emulation.hpp), on the host.
+// The device paths (full lists, the devices' layout: src/engine/device_emulation.hpp), on the host.
 TEST(CheckpointDevicePaths, ResumedMembersContinueBitwise) {
   // run.reorder = "auto" reorders on a device: the order in memory carries over too.
   expect_resume_bitwise<sph::Ensemble<Kokkos::Serial, sph::EmulatedDeviceSpace>>("auto", 1000, long_stop_steps(),

@@ -16,10 +16,10 @@
 
 #include <gtest/gtest.h>
 
-#include "config.hpp"
-#include "file_safety.hpp"
-#include "h5io.hpp"
-#include "run_file.hpp"
+#include "io/config.hpp"
+#include "io/file_safety.hpp"
+#include "io/h5io.hpp"
+#include "io/run_file.hpp"
 
 namespace fs = std::filesystem;
 

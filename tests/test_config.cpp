@@ -1,4 +1,4 @@
-// Tests of the input module (src/config.hpp): parsing, validation, overrides, TOML round trip, derived values.
+// Tests of the input module (src/io/config.hpp): parsing, validation, overrides, TOML round trip, derived values.
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -11,7 +11,7 @@
 
 #include <gtest/gtest.h>
 
-#include "config.hpp"
+#include "io/config.hpp"
 
 namespace {
 

@@ -1,4 +1,4 @@
-// The engine's device paths, run on the host through the emulated device (src/device_emulation.hpp):
+// The engine's device paths, run on the host through the emulated device (src/engine/device_emulation.hpp):
 // Ensemble<Serial, EmulatedDeviceSpace> keeps its fields and lists in the devices' layout (LayoutLeft) and takes
 // the paths that a CUDA or HIP build takes (full lists, or half lists with the atomic scatter; the pair
 // vectors recomputed in the force pass; the single pair loops; the device branch of the kick; no step in one
@@ -17,11 +17,11 @@
 
 #include <gtest/gtest.h>
 
-#include "config.hpp"
-#include "device_emulation.hpp"
-#include "ensemble.hpp"
+#include "io/config.hpp"
+#include "engine/device_emulation.hpp"
+#include "engine/ensemble.hpp"
 #include "test_util.hpp"
-#include "simulation.hpp"
+#include "engine/simulation.hpp"
 
 #ifdef SPHSHEAR_HAS_DEVICE_EMULATION
 

@@ -9,8 +9,8 @@
 #include <gtest/gtest.h>
 
 #include "backends.hpp"
-#include "config.hpp"
-#include "simulation.hpp"
+#include "io/config.hpp"
+#include "engine/simulation.hpp"
 
 namespace {
 

@@ -20,13 +20,13 @@
 
 #include "backends.hpp"
 #include "cell_list.hpp"
-#include "config.hpp"
-#include "ensemble.hpp"
+#include "io/config.hpp"
+#include "engine/ensemble.hpp"
 #include "pair_scatter.hpp"
-#include "run.hpp"
-#include "run_file.hpp"
+#include "engine/run.hpp"
+#include "io/run_file.hpp"
 #include "test_util.hpp"
-#include "simulation.hpp"
+#include "engine/simulation.hpp"
 
 namespace fs = std::filesystem;
 

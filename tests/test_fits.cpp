@@ -1,4 +1,4 @@
-// Tests of the fitting library (src/fits.hpp): the chi-square p-value, the Levenberg–Marquardt solver (values,
+// Tests of the fitting library (src/study/fits.hpp): the chi-square p-value, the Levenberg–Marquardt solver (values,
 // covariance, goodness of fit, bad input), the fits of the paper's Eqs. 16–19 on synthetic data with known
 // parameters and noise, and the S_diss threshold on a constructed data set.
 #include <algorithm>
@@ -12,7 +12,7 @@
 
 #include <gtest/gtest.h>
 
-#include "fits.hpp"
+#include "study/fits.hpp"
 
 namespace {
 

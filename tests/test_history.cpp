@@ -13,15 +13,15 @@
 #include <Kokkos_Core.hpp>
 #include <gtest/gtest.h>
 
-#include "analysis.hpp"
-#include "averaging.hpp"
-#include "config.hpp"
-#include "h5io.hpp"
-#include "run.hpp"
-#include "run_file.hpp"
-#include "simulation.hpp"
+#include "study/analysis.hpp"
+#include "engine/averaging.hpp"
+#include "io/config.hpp"
+#include "io/h5io.hpp"
+#include "engine/run.hpp"
+#include "io/run_file.hpp"
+#include "engine/simulation.hpp"
 #include "sphshear_config.hpp"
-#include "sweep.hpp"
+#include "study/sweep.hpp"
 
 namespace fs = std::filesystem;
 

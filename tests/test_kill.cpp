@@ -22,8 +22,8 @@
 
 #include <gtest/gtest.h>
 
-#include "checkpoint.hpp"
-#include "run_file.hpp"
+#include "engine/checkpoint.hpp"
+#include "io/run_file.hpp"
 
 extern char** environ;
 

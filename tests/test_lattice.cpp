@@ -7,10 +7,10 @@
 
 #include "backends.hpp"
 #include "cell_list.hpp"
-#include "config.hpp"
+#include "io/config.hpp"
 #include "packing.hpp"
 #include "pair_geometry.hpp"
-#include "simulation.hpp"
+#include "engine/simulation.hpp"
 
 namespace {
 

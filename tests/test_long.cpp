@@ -4,8 +4,8 @@
 
 #include <gtest/gtest.h>
 
-#include "config.hpp"
-#include "run.hpp"
+#include "io/config.hpp"
+#include "engine/run.hpp"
 
 namespace {
 

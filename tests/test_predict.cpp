@@ -15,12 +15,12 @@
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
-#include "analysis.hpp"
-#include "config.hpp"
-#include "h5io.hpp"
-#include "number_format.hpp"
-#include "predict.hpp"
-#include "toml_text.hpp"
+#include "study/analysis.hpp"
+#include "io/config.hpp"
+#include "io/h5io.hpp"
+#include "io/number_format.hpp"
+#include "study/predict.hpp"
+#include "io/toml_text.hpp"
 
 namespace {
 

@@ -9,10 +9,10 @@
 
 #include <gtest/gtest.h>
 
-#include "config.hpp"
-#include "device_emulation.hpp"
-#include "ensemble.hpp"
-#include "simulation.hpp"
+#include "io/config.hpp"
+#include "engine/device_emulation.hpp"
+#include "engine/ensemble.hpp"
+#include "engine/simulation.hpp"
 
 namespace {
 

@@ -1,7 +1,7 @@
-// The device-resident step (Ensemble::advance) on the emulated device (src/device_emulation.hpp): the same bits
+// The device-resident step (Ensemble::advance) on the emulated device (src/engine/device_emulation.hpp): the same bits
 // as the host-driven step() in a loop, for full and half lists and members that differ in every parameter;
 // the host's completion of a step whose stored list overflowed; and, through Kokkos' tool callbacks
-// (src/kernel_events.hpp), the launches, copies and fences of a step: 9 launches with full lists and 11 with
+// (src/engine/kernel_events.hpp), the launches, copies and fences of a step: 9 launches with full lists and 11 with
 // half lists, no copy and no fence between the host's looks, which cost one copy and one fence each (fences
 // counted on Kokkos 4; Kokkos 3.4 reports none of an instance).
 #include <algorithm>
@@ -12,11 +12,11 @@
 
 #include <gtest/gtest.h>
 
-#include "config.hpp"
-#include "device_emulation.hpp"
-#include "ensemble.hpp"
-#include "kernel_events.hpp"
-#include "simulation.hpp"
+#include "io/config.hpp"
+#include "engine/device_emulation.hpp"
+#include "engine/ensemble.hpp"
+#include "engine/kernel_events.hpp"
+#include "engine/simulation.hpp"
 
 #ifdef SPHSHEAR_HAS_DEVICE_EMULATION
 

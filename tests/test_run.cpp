@@ -7,9 +7,9 @@
 
 #include <gtest/gtest.h>
 
-#include "config.hpp"
-#include "run.hpp"
-#include "run_file.hpp"
+#include "io/config.hpp"
+#include "engine/run.hpp"
+#include "io/run_file.hpp"
 
 namespace {
 

@@ -15,14 +15,14 @@
 #include <string>
 #include <vector>
 
-#include "config.hpp"
-#include "h5io.hpp"
-#include "run_file.hpp"
-#include "run_record.hpp"
-#include "file_safety.hpp"
-#include "number_format.hpp"
-#include "provenance.hpp"
-#include "xdmf.hpp"
+#include "io/config.hpp"
+#include "io/h5io.hpp"
+#include "io/run_file.hpp"
+#include "io/run_record.hpp"
+#include "io/file_safety.hpp"
+#include "io/number_format.hpp"
+#include "io/provenance.hpp"
+#include "io/xdmf.hpp"
 
 namespace {
 
@@ -834,7 +834,7 @@ TEST(RunFile, RootAttributesRecordTheProvenance) {
   EXPECT_GE(f.read_attribute_string("finished_utc"), f.read_attribute_string("started_utc"));
 }
 
-// Tables round a value to the second significant digit of its standard error (src/number_format.hpp).
+// Tables round a value to the second significant digit of its standard error (src/io/number_format.hpp).
 TEST(NumberFormat, ValuesAreRoundedToTheirErrors) {
   EXPECT_EQ(with_error(0.054089, 0.00073), "0.05409 ± 0.00073");
   EXPECT_EQ(with_error(1.02831, 0.0002), "1.02831 ± 0.00020");  // the error's zero is a digit too

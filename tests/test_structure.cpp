@@ -1,4 +1,4 @@
-// The structure measurement (kernels/structure_measure.hpp, src/structure.hpp; docs/physics.md §11): Y_6m
+// The structure measurement (kernels/structure_measure.hpp, src/engine/structure.hpp; docs/physics.md §11): Y_6m
 // against std::sph_legendre; the simple cubic lattice (shell counts of g(r), q6 = Q6 = 1/(2 sqrt 2),
 // coordination 6, layers); random positions in Lees–Edwards boxes against an all-pairs, all-images host
 // reference; the ideal gas's g(r) = 1; the Lees–Edwards wrap of positions outside the box.
@@ -13,10 +13,10 @@
 #include <gtest/gtest.h>
 
 #include "backends.hpp"
-#include "device_emulation.hpp"
+#include "engine/device_emulation.hpp"
 #include "pair_geometry.hpp"
-#include "structure.hpp"
-#include "structure_compute.hpp"
+#include "engine/structure.hpp"
+#include "engine/structure_compute.hpp"
 
 namespace {
 
@@ -329,7 +329,7 @@ TYPED_TEST(Structure, PositionsOutsideTheBoxAreWrapped) {
 }
 
 #ifdef SPHSHEAR_HAS_DEVICE_EMULATION
-// The kernels on the emulated device (src/device_emulation.hpp: the devices' LayoutLeft) equal those on the
+// The kernels on the emulated device (src/engine/device_emulation.hpp: the devices' LayoutLeft) equal those on the
 // host, given the same positions in the box.
 template <class Space>
 sph::StructureSample on_space(const std::vector<double>& xs, const sph::LeesEdwardsBox& box, double s, double h) {

@@ -14,11 +14,11 @@
 #include <Kokkos_Core.hpp>
 #include <gtest/gtest.h>
 
-#include "h5io.hpp"
-#include "openmp_wait.hpp"
-#include "run_file.hpp"
+#include "io/h5io.hpp"
+#include "engine/openmp_wait.hpp"
+#include "io/run_file.hpp"
 #include "sphshear_config.hpp"
-#include "sweep.hpp"
+#include "study/sweep.hpp"
 #include "test_util.hpp"
 
 namespace fs = std::filesystem;

@@ -15,10 +15,10 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
-#include "h5io.hpp"
-#include "run_file.hpp"
-#include "sweep.hpp"
-#include "sweep_comm.hpp"
+#include "io/h5io.hpp"
+#include "io/run_file.hpp"
+#include "study/sweep.hpp"
+#include "study/sweep_comm.hpp"
 
 namespace fs = std::filesystem;
 

@@ -20,11 +20,11 @@
 
 #include <Kokkos_Core.hpp>
 
-#include "build_space.hpp"
-#include "config.hpp"
-#include "kokkos_args.hpp"
-#include "run.hpp"
-#include "simulation.hpp"
+#include "engine/build_space.hpp"
+#include "io/config.hpp"
+#include "app/kokkos_args.hpp"
+#include "engine/run.hpp"
+#include "engine/simulation.hpp"
 #include "sphshear_config.hpp"
 #include "sphshear_git.hpp"
 

@@ -30,7 +30,7 @@ endfunction()
 file(REMOVE_RECURSE "${PREFIX}" "${DOWNSTREAM_BUILD}")
 run_step("cmake --install" "${CMAKE_COMMAND}" --install "${BUILD_DIR}" --prefix "${PREFIX}")
 foreach(f bin/sphshear lib/cmake/sphshear/sphshearConfig.cmake lib/cmake/sphshear/sphshearConfigVersion.cmake
-          include/sphshear/simulation.hpp include/sphshear/types.hpp include/sphshear/sphshear_config.hpp
+          include/sphshear/engine/simulation.hpp include/sphshear/types.hpp include/sphshear/sphshear_config.hpp
           include/sphshear/sphshear_git.hpp share/sphshear/inputs/default.toml)
   if(NOT EXISTS "${PREFIX}/${f}")
     message(FATAL_ERROR "install.downstream: ${PREFIX}/${f} was not installed")
