@@ -10,7 +10,7 @@
 #include <unistd.h>
 
 #include "io/config.hpp"
-#include "study/predict.hpp"
+#include "laws/scaling_laws.hpp"
 #include "study/sweep.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {

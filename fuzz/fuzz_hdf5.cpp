@@ -12,7 +12,7 @@
 
 #include "study/analysis.hpp"
 #include "engine/checkpoint.hpp"
-#include "study/predict.hpp"
+#include "laws/scaling_laws.hpp"
 #include "io/run_file.hpp"
 
 namespace {

@@ -1,4 +1,4 @@
-// The TOML form of the scaling laws (predict.hpp): a bit-exact round trip, the embedded reference laws, the
+// The TOML form of the scaling laws (laws/scaling_laws.hpp): a bit-exact round trip, the embedded reference laws, the
 // rejection of unknown keys, and predictions that do not depend on which form the laws were read from. Then the
 // errors of the predicted values: the covariances through both files, the first-order propagation against
 // analytic derivatives and against Monte Carlo sampling of the parameters, and the fallback for older files.

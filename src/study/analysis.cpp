@@ -6,7 +6,6 @@
 #include <map>
 #include <sstream>
 #include <stdexcept>
-#include <tuple>
 
 #include <unistd.h>
 
@@ -17,11 +16,20 @@
 #include "io/file_safety.hpp"
 #include "io/h5io.hpp"
 #include "io/number_format.hpp"
-#include "study/predict.hpp"
 #include "io/provenance.hpp"
+#include "laws/laws.hpp"
 #include "sphshear_config.hpp"
 
 namespace sph {
+
+namespace {
+
+using laws::Law;
+
+// "Eq. 16"
+const char* label(Law law) { return laws::info(law).label.c_str(); }
+
+}  // namespace
 
 Analysis analyze_sweep_points(const SweepPoints& points, Arrangement branch) {
   Analysis a = analyze_points(points.classes);
@@ -86,19 +94,96 @@ Analysis analyze_points(const std::vector<AnalysisPoint>& points) {
       fit.reset();
     }
   };
-  attempt("Eq. 16", [&] { a.eq16 = fit::fit_eq16_pressure_density(rho, rho_e, p, p_e); });
-  attempt("Eq. 17", [&] { a.eq17 = fit::fit_eq17_kinetic_stress(rei, rei_e, kin, kin_e); });
-  attempt("Eq. 18", [&] { a.eq18 = fit::fit_eq18_potential_stress(J, J_e, pot, pot_e); });
-  attempt("Eq. 19", [&] { a.eq19 = fit::fit_eq19_pressure(x19, p, p_e); });
-  keep("Eq. 16", a.eq16);
-  keep("Eq. 17", a.eq17);
-  keep("Eq. 18", a.eq18);
-  keep("Eq. 19", a.eq19);
+  attempt(label(Law::eq16), [&] { a.eq16 = fit::fit_eq16_pressure_density(rho, rho_e, p, p_e); });
+  attempt(label(Law::eq17), [&] { a.eq17 = fit::fit_eq17_kinetic_stress(rei, rei_e, kin, kin_e); });
+  attempt(label(Law::eq18), [&] { a.eq18 = fit::fit_eq18_potential_stress(J, J_e, pot, pot_e); });
+  attempt(label(Law::eq19), [&] { a.eq19 = fit::fit_eq19_pressure(x19, p, p_e); });
+  keep(label(Law::eq16), a.eq16);
+  keep(label(Law::eq17), a.eq17);
+  keep(label(Law::eq18), a.eq18);
+  keep(label(Law::eq19), a.eq19);
   a.threshold = fit::dissipative_threshold(p, diss, diss_e);
   return a;
 }
 
 namespace {
+
+// One law of an analysis: its fit, and its parameters in the order of laws::parameter_names (fit = nullptr: the
+// law was not fitted).
+struct FittedLaw {
+  const fit::FitResult* fit = nullptr;
+  int n_used = 0, n_skipped = 0;
+  std::vector<const fit::FitParameter*> parameters;
+};
+FittedLaw fitted_law(const Analysis& a, Law law) {
+  FittedLaw f;
+  auto take = [&](const auto& eq, std::vector<const fit::FitParameter*> parameters) {
+    f.fit = &eq.fit;
+    f.n_used = eq.n_used;
+    f.n_skipped = eq.n_skipped;
+    f.parameters = std::move(parameters);
+  };
+  switch (law) {
+    case Law::eq16:
+      if (a.eq16) take(*a.eq16, {&a.eq16->k});
+      break;
+    case Law::eq17:
+      if (a.eq17) take(*a.eq17, {&a.eq17->a, &a.eq17->b});
+      break;
+    case Law::eq18:
+      if (a.eq18) take(*a.eq18, {&a.eq18->mu_s, &a.eq18->I0});
+      break;
+    case Law::eq19:
+      if (a.eq19) take(*a.eq19, {&a.eq19->beta_inert, &a.eq19->beta_int, &a.eq19->m_int, &a.eq19->x_c});
+      break;
+  }
+  return f;
+}
+
+// The fit statistics of a law and the scaled covariance of the parameters predict uses, picked from the fit's
+// covariance by name (a fit with more parameters, e.g. Eq. 16 with an intercept, gives the marginal block).
+LawFitInfo fit_info(const fit::FitResult& r, int n_used, const char* law) {
+  LawFitInfo info;
+  info.n_points = n_used;
+  info.dof = r.dof;
+  info.chi2 = r.chi2;
+  info.p_value = r.p_value;
+  const std::vector<std::string>& names = law_covariance_parameters(law);
+  std::vector<std::size_t> at;
+  for (const std::string& name : names) {
+    const auto it = std::find(r.names.begin(), r.names.end(), name);
+    if (it == r.names.end()) return info;  // not a fit of this law's parameters: no covariance
+    at.push_back(static_cast<std::size_t>(it - r.names.begin()));
+  }
+  const std::size_t m = r.names.size();
+  if (r.covariance_scaled.size() != m * m) return info;
+  for (const std::size_t i : at)
+    for (const std::size_t j : at) info.covariance.push_back(r.covariance_scaled[i * m + j]);
+  return info;
+}
+
+// The analysis note of an absent law ("Eq. 17: fit did not converge (...); left out" -> "fit did not ...").
+std::string absent_note(const Analysis& a, const std::string& law) {
+  const std::string prefix = law + ": ";
+  for (const std::string& n : a.notes)
+    if (n.rfind(prefix, 0) == 0) return n.substr(prefix.size());
+  return "not fitted";
+}
+
+// A law for a cell of a Markdown table, where "|" ends the cell: |X| is written abs(X) (a lone "|" as "\|").
+std::string markdown_cell(const std::string& text) {
+  std::string out;
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    const std::size_t close = text[i] == '|' ? text.find('|', i + 1) : std::string::npos;
+    if (close == std::string::npos) {
+      out += text[i] == '|' ? std::string("\\|") : std::string(1, text[i]);
+      continue;
+    }
+    out += "abs(" + text.substr(i + 1, close - i - 1) + ")";
+    i = close;
+  }
+  return out;
+}
 
 void write_fit_attrs(const h5::Group& g, const fit::FitResult& r, int n_points) {
   g.write_attribute("chi2", r.chi2);
@@ -133,6 +218,37 @@ std::string gof(const fit::FitResult& r) {
 
 }  // namespace
 
+ScalingLaws scaling_laws_from_analysis(const Analysis& a, const std::string& source) {
+  ScalingLaws L;
+  L.source = source;
+  for (const ScalingLawFields& law : scaling_law_fields()) {
+    const laws::LawInfo& about = laws::info(law.law);
+    const FittedLaw f = fitted_law(a, law.law);
+    L.*law.present = f.fit != nullptr;
+    if (!f.fit) {
+      (L.*law.fit).note = absent_note(a, about.label);
+      continue;
+    }
+    for (std::size_t j = 0; j < f.parameters.size(); ++j) {
+      L.*law.value[j] = f.parameters[j]->value;
+      L.*law.stderr_[j] = f.parameters[j]->stderr_;
+    }
+    L.*law.fit = fit_info(*f.fit, f.n_used, about.key.c_str());
+  }
+  L.threshold = a.threshold.threshold;
+  L.threshold_lower = a.threshold.lower;
+  L.threshold_upper = a.threshold.upper;
+  L.threshold_status = fit::to_string(a.threshold.status);
+  std::vector<double> x19, p, d;
+  for (const AnalysisPoint& q : a.points) {
+    x19.push_back(q.x19);
+    p.push_back(q.P_norm);
+    d.push_back(q.diss_dev);
+  }
+  set_measured_points(L, x19, p, d);
+  return L;
+}
+
 std::string format_analysis_report(const Analysis& a, const std::string& source) {
   std::ostringstream out;
   out << "# Scaling laws of the implicit viscosities: fitted values\n\n";
@@ -140,21 +256,16 @@ std::string format_analysis_report(const Analysis& a, const std::string& source)
                      "sqrt(chi2/dof) (docs/analysis.md).\n\n",
                      source, a.points.size());
   out << "| law | fitted | paper | goodness of fit |\n|---|---|---|---|\n";
-  if (a.eq16)
-    out << fmt::format("| Eq. 16, P_tot/Sigma_stiff = k (rho/rho0 - 1) | k = {} | k = 1 | {} ({} points) |\n",
-                       pm(a.eq16->k), gof(a.eq16->fit), a.eq16->n_used);
-  if (a.eq17)
-    out << fmt::format("| Eq. 17, abs(S_kin)/Sigma_shear = a (Re/I)^b | a = {}, b = {} | b ~ 2 | {} ({} points) |\n",
-                       pm(a.eq17->a), pm(a.eq17->b), gof(a.eq17->fit), a.eq17->n_used);
-  if (a.eq18)
-    out << fmt::format("| Eq. 18, S_pot/P_tot = mu_s + (1 - mu_s)/(I0/J + 1) | mu_s = {}, I0 = {} | constant below "
-                       "J ~ 1e-3, rising above | {} ({} points) |\n",
-                       pm(a.eq18->mu_s), pm(a.eq18->I0), gof(a.eq18->fit), a.eq18->n_used);
-  if (a.eq19)
-    out << fmt::format("| Eq. 19, P_tot/Sigma_stiff vs x = Ma/Re^(1/2) | beta_inert = {}, beta_int = {}, m_int = {}, "
-                       "x_c = {} | m_int ~ 2/3, x_c ~ 3e-3 | {} ({} points) |\n",
-                       pm(a.eq19->beta_inert), pm(a.eq19->beta_int), pm(a.eq19->m_int), pm(a.eq19->x_c),
-                       gof(a.eq19->fit), a.eq19->n_used);
+  for (const laws::LawInfo& law : laws::all()) {
+    const FittedLaw f = fitted_law(a, law.law);
+    if (!f.fit) continue;
+    const std::vector<std::string> names = laws::parameter_names(law);
+    std::string values;
+    for (std::size_t j = 0; j < names.size(); ++j)
+      values += fmt::format("{}{} = {}", j ? ", " : "", names[j], pm(*f.parameters[j]));
+    out << fmt::format("| {}, {} | {} | {} | {} ({} points) |\n", law.label, markdown_cell(laws::statement(law)),
+                       values, law.paper, gof(*f.fit), f.n_used);
+  }
   out << fmt::format("| S_diss within 0.5 % of Sigma_shear below P_tot/Sigma_stiff | {} ({}; bracket {:.3g} .. {:.3g}) "
                      "| ~1e-3 | {} points |\n",
                      std::isfinite(a.threshold.threshold) ? fmt::format("{:.3g}", a.threshold.threshold) : "-",
@@ -200,7 +311,7 @@ std::string format_analysis_report(const Analysis& a, const std::string& source)
 void write_analysis(const Analysis& a, const std::string& prefix, const std::string& source,
                     const std::string& laws_source_in) {
   const std::string laws_source = laws_source_in.empty() ? "analysis of " + source : laws_source_in;
-  const ScalingLaws laws = scaling_laws_from_analysis(a, laws_source);
+  const ScalingLaws fitted = scaling_laws_from_analysis(a, laws_source);
   // Every output is checked before any is written: an earlier analysis is replaced, anything else (the sweep
   // file itself, a file of another kind) is refused. Each is written beside its place and renamed into it.
   check_output(prefix + ".h5", "--out", true, "sphshear-analysis/1", {source});
@@ -273,39 +384,18 @@ void write_analysis(const Analysis& a, const std::string& prefix, const std::str
     }
     h5::Group fits = f.create_group("fits");
     // Why a law is absent (the analysis note), for `sphshear predict`.
-    for (const auto& [law, info, present] : {std::make_tuple("eq16", &laws.eq16_fit, laws.has_eq16),
-                                             std::make_tuple("eq17", &laws.eq17_fit, laws.has_eq17),
-                                             std::make_tuple("eq18", &laws.eq18_fit, laws.has_eq18),
-                                             std::make_tuple("eq19", &laws.eq19_fit, laws.has_eq19)})
-      if (!present) fits.write_attribute(std::string("note_") + law, info->note);
-    if (a.eq16) {
-      h5::Group e = fits.create_group("eq16");
-      write_param(e, "k", a.eq16->k);
-      write_fit_attrs(e, a.eq16->fit, a.eq16->n_used);
-      write_covariance(e, "eq16", laws.eq16_fit);
-    }
-    if (a.eq17) {
-      h5::Group e = fits.create_group("eq17");
-      write_param(e, "a", a.eq17->a);
-      write_param(e, "b", a.eq17->b);
-      write_fit_attrs(e, a.eq17->fit, a.eq17->n_used);
-      write_covariance(e, "eq17", laws.eq17_fit);
-    }
-    if (a.eq18) {
-      h5::Group e = fits.create_group("eq18");
-      write_param(e, "mu_s", a.eq18->mu_s);
-      write_param(e, "I0", a.eq18->I0);
-      write_fit_attrs(e, a.eq18->fit, a.eq18->n_used);
-      write_covariance(e, "eq18", laws.eq18_fit);
-    }
-    if (a.eq19) {
-      h5::Group e = fits.create_group("eq19");
-      write_param(e, "beta_inert", a.eq19->beta_inert);
-      write_param(e, "beta_int", a.eq19->beta_int);
-      write_param(e, "m_int", a.eq19->m_int);
-      write_param(e, "x_c", a.eq19->x_c);
-      write_fit_attrs(e, a.eq19->fit, a.eq19->n_used);
-      write_covariance(e, "eq19", laws.eq19_fit);
+    for (const ScalingLawFields& law : scaling_law_fields())
+      if (!(fitted.*law.present)) fits.write_attribute("note_" + laws::info(law.law).key, (fitted.*law.fit).note);
+    // Each fitted law: its parameters, the goodness of its fit and its covariance.
+    for (const ScalingLawFields& law : scaling_law_fields()) {
+      const FittedLaw f = fitted_law(a, law.law);
+      if (!f.fit) continue;
+      const laws::LawInfo& about = laws::info(law.law);
+      h5::Group e = fits.create_group(about.key);
+      const std::vector<std::string> names = laws::parameter_names(about);
+      for (std::size_t j = 0; j < names.size(); ++j) write_param(e, names[j], *f.parameters[j]);
+      write_fit_attrs(e, *f.fit, f.n_used);
+      write_covariance(e, about.key.c_str(), fitted.*law.fit);
     }
     h5::Group t = fits.create_group("threshold");
     t.write_attribute("value", a.threshold.threshold);
@@ -334,7 +424,7 @@ void write_analysis(const Analysis& a, const std::string& prefix, const std::str
     write_text_atomically(prefix + ".csv", csv.str());
   }
   write_text_atomically(prefix + ".md", format_analysis_report(a, source));
-  write_text_atomically(prefix + ".laws.toml", scaling_laws_to_toml(laws));
+  write_text_atomically(prefix + ".laws.toml", scaling_laws_to_toml(fitted));
 }
 
 Json analysis_json(const Analysis& a, const std::string& source) {
@@ -346,28 +436,15 @@ Json analysis_json(const Analysis& a, const std::string& source) {
     law.set("n_points", n_used).set("n_skipped", n_skipped);
     return law;
   };
-  Json laws = Json::object();
-  if (a.eq16)
-    laws.set("eq16", goodness(Json::object().set("law", "P_tot/Sigma_stiff = k (rho/rho0 - 1)")
-                                  .set("k", parameter(a.eq16->k)),
-                              a.eq16->fit, a.eq16->n_used, a.eq16->n_skipped));
-  if (a.eq17)
-    laws.set("eq17", goodness(Json::object().set("law", "|S_kin/Sigma_shear| = a (Re/I)^b")
-                                  .set("a", parameter(a.eq17->a)).set("b", parameter(a.eq17->b)),
-                              a.eq17->fit, a.eq17->n_used, a.eq17->n_skipped));
-  if (a.eq18)
-    laws.set("eq18", goodness(Json::object().set("law", "S_pot/P_tot = mu_s + (1 - mu_s)/(I0/J + 1), J = (Ma/I)^2")
-                                  .set("mu_s", parameter(a.eq18->mu_s)).set("I0", parameter(a.eq18->I0)),
-                              a.eq18->fit, a.eq18->n_used, a.eq18->n_skipped));
-  if (a.eq19)
-    laws.set("eq19", goodness(Json::object()
-                                  .set("law", "P_tot/Sigma_stiff = ((beta_inert x^2)^-1 + (beta_int x^m_int)^-1)^-1, "
-                                              "x = Ma/Re^(1/2)")
-                                  .set("beta_inert", parameter(a.eq19->beta_inert))
-                                  .set("beta_int", parameter(a.eq19->beta_int))
-                                  .set("m_int", parameter(a.eq19->m_int))
-                                  .set("x_c", parameter(a.eq19->x_c)),
-                              a.eq19->fit, a.eq19->n_used, a.eq19->n_skipped));
+  Json by_law = Json::object();
+  for (const laws::LawInfo& law : laws::all()) {
+    const FittedLaw f = fitted_law(a, law.law);
+    if (!f.fit) continue;
+    Json entry = Json::object().set("law", laws::statement(law));
+    const std::vector<std::string> names = laws::parameter_names(law);
+    for (std::size_t j = 0; j < names.size(); ++j) entry.set(names[j], parameter(*f.parameters[j]));
+    by_law.set(law.key, goodness(entry, *f.fit, f.n_used, f.n_skipped));
+  }
   Json j = Json::object();
   j.set("schema", "sphshear-analysis-summary/1");
   j.set("source", source);
@@ -375,7 +452,7 @@ Json analysis_json(const Analysis& a, const std::string& source) {
   j.set("classes", static_cast<long long>(a.points.size()));
   j.set("seed_points", static_cast<long long>(a.seed_points.size()));
   j.set("classes_on_two_branches", static_cast<long long>(a.branches.size()));
-  j.set("laws", laws);
+  j.set("laws", by_law);
   j.set("dissipative_threshold", Json::object()
                                      .set("P_tot_over_Sigma_stiff", a.threshold.threshold)
                                      .set("lower", a.threshold.lower)

@@ -1,7 +1,7 @@
 // `sphshear analyze SWEEP.h5`: per-class quantities of the paper's figures with propagated standard
-// errors, the fits of Eqs. 16–19 and of the S_diss threshold (fits.hpp), and the table (CSV, HDF5) and a
-// Markdown report that sets each fitted value beside the paper's statement. docs/analysis.md has the
-// definitions.
+// errors, the fits of the scaling laws, Eqs. 16–19 (laws/laws.hpp), and of the S_diss threshold (fits.hpp),
+// the fitted laws (laws/scaling_laws.hpp), and the table (CSV, HDF5) and a Markdown report that sets each
+// fitted value beside the paper's statement. docs/analysis.md has the definitions.
 #pragma once
 
 #include <cmath>
@@ -11,7 +11,7 @@
 #include <vector>
 
 #include "io/json.hpp"
-
+#include "laws/scaling_laws.hpp"
 #include "study/fits.hpp"
 
 namespace sph {
@@ -79,8 +79,12 @@ Analysis analyze_points(const std::vector<AnalysisPoint>& points);
 // The analysis of a sweep's points: the fits on the classes, with the seeds and the branch splits kept.
 Analysis analyze_sweep_points(const SweepPoints& points, Arrangement branch = Arrangement::Unknown);
 
+// The laws of an analysis in memory (what write_analysis stores as PREFIX.laws.toml): the fitted ones with their
+// parameters, fit statistics and covariance, the absent ones with the note that says why.
+ScalingLaws scaling_laws_from_analysis(const Analysis& analysis, const std::string& source);
+
 // Writes PREFIX.h5 (the layout of docs/analysis.md, read by scripts/plot_figures.py), PREFIX.csv, PREFIX.md and
-// PREFIX.laws.toml (the fitted laws in the TOML form of predict.hpp, read by `sphshear predict --fits`).
+// PREFIX.laws.toml (the fitted laws in the TOML form of laws/scaling_laws.hpp, read by `sphshear predict --fits`).
 // `source` names the sweep file; `laws_source` describes where the laws come from (sweep, tier, dates,
 // code version: see describe_sweep) and goes into the laws file and the HDF5 attribute laws_source (default:
 // "analysis of SOURCE").

@@ -21,6 +21,8 @@
 #include <KokkosBatched_Trsv_Serial_Impl.hpp>
 #include <KokkosBatched_Util.hpp>
 
+#include "laws/laws.hpp"
+
 namespace sph::fit {
 
 namespace {
@@ -597,14 +599,17 @@ Eq16Fit fit_eq16_pressure_density(const std::vector<double>& density_deviation,
   const int n_par = options.intercept ? 2 : 1;
   Points pts = usable_points("fit_eq16_pressure_density", density_deviation, density_deviation_err, pressure,
                              pressure_err, Need::any, Need::any, n_par);
-  Model model;
-  model.f = [](double x, const std::vector<double>& p) { return p[0] * x + (p.size() > 1 ? p[1] : 0.0); };
+  Model model;  // Eq. 16, parameters (k) or (k, intercept)
+  model.f = [](double x, const std::vector<double>& p) {
+    return laws::eq16_pressure(x, p[0], p.size() > 1 ? p[1] : 0.0);
+  };
   model.gradient = [](double x, const std::vector<double>& p, std::vector<double>& g) {
     g[0] = x;
     if (p.size() > 1) g[1] = 1.0;
   };
   model.dfdx = [](double, const std::vector<double>& p) { return p[0]; };
-  std::vector<Parameter> params{Parameter::free("k", 1.0)};
+  const std::vector<std::string>& names = laws::info(laws::Law::eq16).parameters;
+  std::vector<Parameter> params{Parameter::free(names[0], 1.0)};
   if (options.intercept) params.push_back(Parameter::free("intercept", 0.0));
 
   Eq16Fit out;
@@ -635,15 +640,15 @@ Eq17Fit fit_eq17_kinetic_stress(const std::vector<double>& re_over_i, const std:
   const double b0 = sxx > 0.0 ? sxy / sxx : 0.0;
   const double a0 = std::exp(my - b0 * mx);
 
-  Model model;  // log|y| = log a + b log x, parameters (a, b)
-  model.f = [](double lx, const std::vector<double>& p) { return std::log(p[0]) + p[1] * lx; };
+  Model model;  // Eq. 17 in logarithms, log|y| = log a + b log x, parameters (a, b)
+  model.f = [](double lx, const std::vector<double>& p) { return laws::eq17_log_kinetic_stress(lx, p[0], p[1]); };
   model.gradient = [](double lx, const std::vector<double>& p, std::vector<double>& g) {
-    g[0] = 1.0 / p[0];
-    g[1] = lx;
+    laws::eq17_log_kinetic_stress_gradient(lx, p[0], g[0], g[1]);
   };
-  model.dfdx = [](double, const std::vector<double>& p) { return p[1]; };
-  const std::vector<Parameter> params{Parameter::positive("a", std::isfinite(a0) && a0 > 0.0 ? a0 : 1.0),
-                                      Parameter::free("b", b0)};
+  model.dfdx = [](double, const std::vector<double>& p) { return laws::eq17_log_kinetic_stress_slope(p[1]); };
+  const std::vector<std::string>& names = laws::info(laws::Law::eq17).parameters;
+  const std::vector<Parameter> params{Parameter::positive(names[0], std::isfinite(a0) && a0 > 0.0 ? a0 : 1.0),
+                                      Parameter::free(names[1], b0)};
   Eq17Fit out;
   out.fit = fit_effective_variance(model, pts.x, pts.sx, pts.y, pts.sy, params, options, 50, 1e-10,
                                    &out.outer_iterations);
@@ -686,18 +691,14 @@ Eq18Fit fit_eq18_potential_stress(const std::vector<double>& J, const std::vecto
     }
   }
 
-  Model model;  // y = mu_s + (1 - mu_s) J/(I0 + J), the same as mu_s + (1 - mu_s)/(I0/J + 1)
-  model.f = [](double j, const std::vector<double>& p) { return p[0] + (1.0 - p[0]) * j / (p[1] + j); };
+  Model model;  // Eq. 18 as y = mu_s + (1 - mu_s) J/(I0 + J), the same as mu_s + (1 - mu_s)/(I0/J + 1)
+  model.f = [](double j, const std::vector<double>& p) { return laws::eq18_potential_ratio_fitted(j, p[0], p[1]); };
   model.gradient = [](double j, const std::vector<double>& p, std::vector<double>& g) {
-    const double den = p[1] + j;
-    g[0] = 1.0 - j / den;
-    g[1] = -(1.0 - p[0]) * j / (den * den);
+    laws::eq18_potential_ratio_gradient(j, p[0], p[1], g[0], g[1]);
   };
-  model.dfdx = [](double j, const std::vector<double>& p) {
-    const double den = p[1] + j;
-    return (1.0 - p[0]) * p[1] / (den * den);
-  };
-  const std::vector<Parameter> params{Parameter::free("mu_s", best_mu), Parameter::positive("I0", best_i0)};
+  model.dfdx = [](double j, const std::vector<double>& p) { return laws::eq18_potential_ratio_slope(j, p[0], p[1]); };
+  const std::vector<std::string>& names = laws::info(laws::Law::eq18).parameters;
+  const std::vector<Parameter> params{Parameter::free(names[0], best_mu), Parameter::positive(names[1], best_i0)};
   Eq18Fit out;
   out.fit = fit_effective_variance(model, pts.x, pts.sx, pts.y, pts.sy, params, options, 50, 1e-10,
                                    &out.outer_iterations);
@@ -713,16 +714,6 @@ Eq19Fit fit_eq19_pressure(const std::vector<double>& x, const std::vector<double
   Points pts = usable_points("fit_eq19_pressure", x, {}, pressure, pressure_err, Need::positive, Need::positive, 3);
   to_log(pts, true);
   const std::size_t n = pts.x.size();
-
-  // log y = -log(exp(u) + exp(v)) with u = -(log beta_inert + 2 log x), v = -(log beta_int + m log x).
-  auto log_model = [](double lx, double lbi, double lbt, double m, double& wu, double& wv) {
-    const double u = -(lbi + 2.0 * lx), v = -(lbt + m * lx);
-    const double hi = std::max(u, v);
-    const double lse = hi + std::log1p(std::exp(-std::fabs(u - v)));
-    wu = std::exp(u - lse);  // share of the x^2 (inertial) branch in 1/y
-    wv = std::exp(v - lse);
-    return -lse;
-  };
 
   // Start: beta_inert from the smallest x (where the x^2 branch dominates), and for m on a grid beta_int from
   // the largest x; keep the m with the smallest chi2.
@@ -741,7 +732,7 @@ Eq19Fit fit_eq19_pressure(const std::vector<double>& x, const std::vector<double
     lbt /= static_cast<double>(k);
     double c2 = 0.0, wu, wv;
     for (std::size_t i = 0; i < n; ++i) {
-      const double r = (pts.y[i] - log_model(pts.x[i], lbi0, lbt, m, wu, wv)) / pts.sy[i];
+      const double r = (pts.y[i] - laws::eq19_log_pressure(pts.x[i], lbi0, lbt, m, wu, wv)) / pts.sy[i];
       c2 += r * r;
     }
     if (c2 < best_chi2) {
@@ -751,21 +742,18 @@ Eq19Fit fit_eq19_pressure(const std::vector<double>& x, const std::vector<double
     }
   }
 
-  Model model;  // parameters (beta_inert, beta_int, m_int), in log y over log x
-  model.f = [log_model](double lx, const std::vector<double>& p) {
+  Model model;  // Eq. 19 in logarithms, log y over log x, parameters (beta_inert, beta_int, m_int)
+  model.f = [](double lx, const std::vector<double>& p) {
     double wu, wv;
-    return log_model(lx, std::log(p[0]), std::log(p[1]), p[2], wu, wv);
+    return laws::eq19_log_pressure(lx, std::log(p[0]), std::log(p[1]), p[2], wu, wv);
   };
-  model.gradient = [log_model](double lx, const std::vector<double>& p, std::vector<double>& g) {
-    double wu, wv;
-    log_model(lx, std::log(p[0]), std::log(p[1]), p[2], wu, wv);
-    g[0] = wu / p[0];
-    g[1] = wv / p[1];
-    g[2] = wv * lx;
+  model.gradient = [](double lx, const std::vector<double>& p, std::vector<double>& g) {
+    laws::eq19_log_pressure_gradient(lx, p[0], p[1], p[2], g[0], g[1], g[2]);
   };
-  const std::vector<Parameter> params{Parameter::positive("beta_inert", std::exp(lbi0)),
-                                      Parameter::positive("beta_int", std::exp(best_lbt)),
-                                      Parameter::free("m_int", best_m)};
+  const std::vector<std::string>& names = laws::info(laws::Law::eq19).parameters;
+  const std::vector<Parameter> params{Parameter::positive(names[0], std::exp(lbi0)),
+                                      Parameter::positive(names[1], std::exp(best_lbt)),
+                                      Parameter::free(names[2], best_m)};
   Eq19Fit out;
   out.fit = levenberg_marquardt(model, pts.x, pts.y, pts.sy, params, options);
   out.beta_inert = param(out.fit, 0);
@@ -775,7 +763,7 @@ Eq19Fit fit_eq19_pressure(const std::vector<double>& x, const std::vector<double
   // Crossover x_c = (beta_int/beta_inert)^(1/(2 - m)); linear propagation of the covariance.
   const double bi = out.fit.values[0], bt = out.fit.values[1], m = out.fit.values[2];
   const double lratio = std::log(bt / bi);
-  const double xc = std::exp(lratio / (2.0 - m));
+  const double xc = laws::eq19_crossover(bi, bt, m);
   const double grad[3] = {-xc / (bi * (2.0 - m)), xc / (bt * (2.0 - m)), xc * lratio / ((2.0 - m) * (2.0 - m))};
   double var = 0.0, var_scaled = 0.0;
   for (int i = 0; i < 3; ++i)

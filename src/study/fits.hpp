@@ -1,6 +1,7 @@
 // Weighted nonlinear least squares (Levenberg–Marquardt) with parameter covariance and goodness of fit, and
-// the fits of the paper's scaling laws (Eqs. 16–19) and of the S_diss pressure threshold. docs/analysis.md
-// describes the models, the uncertainties and the definitions for users.
+// the fits of the paper's scaling laws (Eqs. 16–19, laws/laws.hpp, in the forms declared there) and of the
+// S_diss pressure threshold. docs/analysis.md describes the models, the uncertainties and the definitions for
+// users.
 //
 // Everything here runs on the host. The dense linear algebra (normal matrix, damped solves, covariance) uses
 // Kokkos Kernels' KokkosBatched serial kernels on unmanaged host Views (no Kokkos allocation or dispatch),
@@ -210,7 +211,7 @@ DissipativeThreshold dissipative_threshold(const std::vector<double>& pressure, 
                                            const std::vector<double>& s_diss_err,
                                            const ThresholdOptions& options = {});
 
-// Inline, so that the readers of analysis and laws files (predict.cpp) need no Kokkos Kernels.
+// Inline, so that naming a status needs no Kokkos Kernels (fits.cpp).
 inline const char* to_string(ThresholdStatus status) {
   switch (status) {
     case ThresholdStatus::bracketed: return "bracketed";
