@@ -1,533 +1,49 @@
 #include "study/sweep.hpp"
 
+// The driver of a sweep (study/sweep.hpp): from the plan (sweep_plan.hpp) to the jobs, the runs reused from an
+// earlier start, the share of each MPI rank, the children that run the rest (sweep_engine.hpp) and the sweep
+// file (sweep_file.hpp), with the progress line and the similarity checks.
+#include "study/sweep.hpp"
+
 #include <algorithm>
-#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <csignal>
-#include <cstring>
-#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <memory>
-#include <sstream>
 #include <thread>
 
-#include <fcntl.h>
 #include <poll.h>
-#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <fmt/format.h>
 
-#include "engine/averaging.hpp"
-#include "io/file_safety.hpp"
-#include "io/h5io.hpp"
-#include "engine/openmp_wait.hpp"
-#include "io/provenance.hpp"
-#include "io/run_file.hpp"
 #include "engine/simulation.hpp"
+#include "io/file_safety.hpp"
+#include "io/run_file.hpp"
 #include "io/text_util.hpp"
-#include "sphshear_config.hpp"
+#include "study/sweep_engine.hpp"
+#include "study/sweep_file.hpp"
 
 namespace fs = std::filesystem;
 
 namespace sph {
 
-const char* const NormalisedResults::names[NormalisedResults::count] = {
-    "S_kin_over_Sigma_shear", "S_pot_over_Sigma_shear", "S_diss_over_Sigma_shear", "S_tot_over_Sigma_shear",
-    "P_tot_over_Sigma_stiff", "rho_over_rho0",          "P_eos_over_Sigma_stiff",  "I"};
-
-NormalisedResults normalise(const Results& r, const Derived& d, const Config& c) {
-  NormalisedResults n{};
-  const Estimate* e[NormalisedResults::count] = {&r.S_kin, &r.S_pot, &r.S_diss, &r.S_tot,
-                                                 &r.P_tot, &r.density_mean, &r.pressure_eos_mean, &r.I};
-  const double scale[NormalisedResults::count] = {d.Sigma_shear, d.Sigma_shear, d.Sigma_shear, d.Sigma_shear,
-                                                  d.Sigma_stiff, c.fluid.rho0,  d.Sigma_stiff, 1.0};
-  for (int k = 0; k < NormalisedResults::count; ++k) {
-    n.value[k] = e[k]->value / scale[k];
-    n.stderr_[k] = e[k]->stderr_ / scale[k];
-  }
-  return n;
-}
-
-// ---------------------------------------------------------------------------------------------------
-// Plan
-
-SweepPlan plan_sweep(const SweepSpec& spec, const std::string& tier_name, int seeds) {
-  SweepPlan plan;
-  plan.seeds = seeds > 0 ? seeds : static_cast<int>(spec.seeds);
-  if (plan.seeds < 1 || plan.seeds > 100)
-    throw ConfigError(fmt::format("seeds = {} is out of range (allowed: 1..100)", plan.seeds));
-  plan.tier = tier_name.empty() ? spec.default_tier : tier_name;
-  const auto tier = spec.tiers.find(plan.tier);
-  if (tier == spec.tiers.end()) {
-    std::string list;
-    for (const auto& t : spec.tiers) list += (list.empty() ? "" : ", ") + t.first;
-    throw ConfigError(fmt::format("unknown tier '{}' (tiers of this sweep: {})", plan.tier, list));
-  }
-  plan.step_cap = tier->second;
-  const std::size_t ns = spec.spacing.size(), ng = spec.shear_rate.size(), ne = spec.eta0.size(), nb = spec.B.size();
-  plan.grid_size = static_cast<int>(ns * ng * ne * nb);
-  for (std::size_t is = 0; is < ns; ++is)
-    for (std::size_t ig = 0; ig < ng; ++ig)
-      for (std::size_t ie = 0; ie < ne; ++ie)
-        for (std::size_t ib = 0; ib < nb; ++ib) {
-          SweepMember m;
-          m.index = static_cast<int>(((is * ng + ig) * ne + ie) * nb + ib);
-          m.spacing = spec.spacing[is];
-          m.shear_rate = spec.shear_rate[ig];
-          m.eta0 = spec.eta0[ie];
-          m.B = spec.B[ib];
-          m.config = spec.base;
-          m.config.particles.spacing = m.spacing;
-          m.config.shear.shear_rate = m.shear_rate;
-          m.config.fluid.eta0 = m.eta0;
-          m.config.fluid.B = m.B;
-          // Only the combinations kept by max_re_system are members, and only they must be valid cases.
-          const Derived d = derive(m.config);
-          m.Re = d.Re;
-          m.Ma = d.Ma;
-          m.Re_system = d.Re_system;
-          m.n_steps = d.n_steps;
-          if (!(m.Re_system <= spec.max_re_system * (1.0 + 1e-12))) continue;
-          validate(m.config);
-          plan.members.push_back(m);
-        }
-  // Classes of equal (Re, Ma), to 1e-9 relative.
-  auto same = [](double a, double b) { return std::fabs(a - b) <= 1e-9 * std::max(std::fabs(a), std::fabs(b)); };
-  for (std::size_t k = 0; k < plan.members.size(); ++k) {
-    SweepMember& m = plan.members[k];
-    for (SweepClass& c : plan.classes)
-      if (same(c.Re, m.Re) && same(c.Ma, m.Ma)) {
-        m.class_id = c.id;
-        c.members.push_back(static_cast<int>(k));
-        break;
-      }
-    if (m.class_id < 0) {
-      SweepClass c;
-      c.id = static_cast<int>(plan.classes.size());
-      c.Re = m.Re;
-      c.Ma = m.Ma;
-      c.n_steps = m.n_steps;
-      c.members.push_back(static_cast<int>(k));
-      c.representative = static_cast<int>(k);
-      m.class_id = c.id;
-      plan.classes.push_back(c);
-    }
-  }
-  // Order classes by cost (then Re, Ma) and renumber.
-  std::vector<SweepClass> ordered = plan.classes;
-  std::stable_sort(ordered.begin(), ordered.end(), [](const SweepClass& a, const SweepClass& b) {
-    if (a.n_steps != b.n_steps) return a.n_steps < b.n_steps;
-    if (a.Re != b.Re) return a.Re < b.Re;
-    return a.Ma < b.Ma;
-  });
-  for (std::size_t id = 0; id < ordered.size(); ++id) {
-    ordered[id].id = static_cast<int>(id);
-    for (int k : ordered[id].members) plan.members[k].class_id = static_cast<int>(id);
-  }
-  plan.classes = ordered;
-  for (const SweepClass& c : plan.classes) {
-    if (plan.step_cap > 0 && c.n_steps > plan.step_cap) continue;
-    plan.selected.push_back(c.id);
-    for (std::size_t k = 1; k < c.members.size() && static_cast<std::int64_t>(k) <= spec.similarity_checks; ++k)
-      plan.checks.push_back(c.members[k]);
-  }
-  return plan;
-}
-
-std::string format_plan(const SweepPlan& plan, double seconds_per_step, int jobs) {
-  std::ostringstream out;
-  std::int64_t steps = 0, longest = 0;
-  for (int id : plan.selected) {
-    steps += plan.seeds * plan.classes[id].n_steps;
-    longest = std::max(longest, plan.classes[id].n_steps);
-  }
-  for (int k : plan.checks) steps += plan.members[k].n_steps;
-  out << fmt::format("sweep plan: {} combinations, {} kept (Re_system limit), {} classes of equal (Re, Ma)\n",
-                     plan.grid_size, plan.members.size(), plan.classes.size());
-  out << fmt::format("tier '{}' (step cap {}): {} classes x {} seed{}, {} similarity checks, {} steps in all\n",
-                     plan.tier, plan.step_cap > 0 ? fmt::format("{}", plan.step_cap) : std::string("none"),
-                     plan.selected.size(), plan.seeds, plan.seeds == 1 ? "" : "s", plan.checks.size(), steps);
-  out << fmt::format("  {:>5} {:>12} {:>12} {:>12} {:>7} {:>9}\n", "class", "Re", "Ma", "n_steps", "members", "in tier");
-  for (const SweepClass& c : plan.classes) {
-    const bool in = std::find(plan.selected.begin(), plan.selected.end(), c.id) != plan.selected.end();
-    out << fmt::format("  {:>5} {:>12.4g} {:>12.4g} {:>12} {:>7} {:>9}\n", c.id, c.Re, c.Ma, c.n_steps,
-                       c.members.size(), in ? "yes" : "-");
-  }
-  const double serial = steps * seconds_per_step;
-  const double wall = std::max(serial / std::max(1, jobs), longest * seconds_per_step);
-  out << fmt::format("estimated time: {} with {} run{} at once ({:.0f} steps/s per run measured here)\n",
-                     format_duration(wall), jobs, jobs == 1 ? "" : "s",
-                     seconds_per_step > 0 ? 1.0 / seconds_per_step : 0.0);
-  return out.str();
-}
-
-// ---------------------------------------------------------------------------------------------------
-// Execution
+using sweep_detail::Child;
+using sweep_detail::complete_and_matching;
+using sweep_detail::drain;
+using sweep_detail::Job;
+using sweep_detail::plan_children;
+using sweep_detail::start_child;
+using sweep_detail::write_sweep_file;
 
 namespace {
 
 volatile std::sig_atomic_t g_sweep_signal = 0;
 extern "C" void on_sweep_signal(int sig) { g_sweep_signal = sig; }
-
-struct Job {
-  int member = 0;          // index into plan.members
-  bool check = false;      // a similarity check (not the class representative)
-  int seed_index = 0;      // 0 .. plan.seeds - 1: packing.seed = base seed + seed_index
-  std::string toml_path, run_path;
-  Config config;
-  std::int64_t steps_done = 0;  // while running
-  int status = 0;          // 0 pending, 1 running, 2 complete, 3 failed, 4 reused
-  std::string message;
-  Results results;
-};
-
-std::string read_input_toml(const std::string& path) {
-  try {
-    const h5::File f = h5::File::open(path);
-    return f.read_attribute_string("input_toml");
-  } catch (const std::exception&) {
-    return std::string();
-  }
-}
-
-// A run file is reused when it is complete and was made from the same input. The output file name is left
-// out of the comparison (it holds the output directory as typed, which may differ between starts).
-bool complete_and_matching(const Job& job) {
-  if (!fs::exists(job.run_path)) return false;
-  // In a child process: a damaged file of an earlier start must not hang or crash the sweep.
-  if (!validate_run_file_isolated(job.run_path, true).empty()) return false;
-  try {
-    Config stored = parse_config(read_input_toml(job.run_path), job.run_path);
-    stored.output.file = job.config.output.file;
-    return to_toml(stored) == to_toml(job.config);
-  } catch (const std::exception&) {
-    return false;
-  }
-}
-
-// A child process of the sphshear binary: `run` of one member (process engine) or `ensemble` of several.
-struct Child {
-  std::vector<std::size_t> jobs;  // indices into the sweep's jobs; member k of an ensemble is jobs[k]
-  pid_t pid = -1;
-  int err_fd = -1;
-  std::string err_buffer, last_lines;
-  bool running = false;
-};
-
-}  // namespace
-
-std::vector<std::string> child_environment() {
-  // The children's threads are unpinned (OMP_PROC_BIND=false), since several runs may share the cores. And
-  // unless the user chose how OpenMP threads wait, a waiting thread spins 1000 times before it sleeps, not
-  // libgomp's 300 000 (openmp_wait.hpp). The sphshear program already runs so, and its children inherit it;
-  // this is for other programs that call run_sweep. With the default, the smoke tier of the paper's sweep took
-  // 352 s beside one busy process, against 70 s with 1000 spins, and about 30 s alone either way.
-  std::vector<std::string> env;
-  for (char** e = environ; *e != nullptr; ++e)
-    if (std::strncmp(*e, "OMP_PROC_BIND=", 14) != 0) env.emplace_back(*e);
-  env.emplace_back("OMP_PROC_BIND=false");
-  if (short_spin_waits_apply()) env.emplace_back(fmt::format("GOMP_SPINCOUNT={}", kShortSpinCount));
-  return env;
-}
-
-namespace {
-
-void start_child(Child& child, std::vector<Job>& jobs, const std::string& exe, int threads,
-                 const std::vector<std::string>& extra) {
-  std::vector<std::string> args = {exe, child.jobs.size() == 1 ? "run" : "ensemble"};
-  for (std::size_t j : child.jobs) args.push_back(jobs[j].toml_path);
-  // --resume: a run interrupted in an earlier start continues from its checkpoint (or starts, without one);
-  // --overwrite: one that cannot (another input, a damaged file) replaces the file (the sweep's own).
-  for (const char* a : {"--allow-long", "--resume", "--overwrite", "--progress", "lines"}) args.emplace_back(a);
-  args.push_back(fmt::format("--kokkos-threads={}", threads));
-  args.insert(args.end(), extra.begin(), extra.end());
-  // Everything the child needs is built before fork(): after it, the child only calls what is safe in a copy
-  // of a threaded process (dup2, open, close, execve, write).
-  std::vector<std::string> env = child_environment();
-  std::vector<char*> argv, envp;
-  for (std::string& a : args) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  for (std::string& e : env) envp.push_back(e.data());
-  envp.push_back(nullptr);
-  const std::string exec_failed = fmt::format("sphshear sweep: cannot execute {}: ", exe);
-  int fds[2];
-  if (pipe2(fds, O_CLOEXEC) != 0) throw std::runtime_error(fmt::format("pipe failed: {}", std::strerror(errno)));
-  const pid_t parent = getpid();
-  const pid_t pid = fork();
-  if (pid < 0) throw std::runtime_error(fmt::format("fork failed: {}", std::strerror(errno)));
-  if (pid == 0) {
-    // If the sweep dies, however it dies (SIGKILL too), the kernel sends the child SIGTERM: it stops as on
-    // SIGTERM, with its run file kept. A parent already gone before this line: stop at once.
-    prctl(PR_SET_PDEATHSIG, SIGTERM);
-    if (getppid() != parent) _exit(130);
-    // Child: stderr into the pipe, stdout (the results tables) discarded.
-    dup2(fds[1], STDERR_FILENO);
-    close(fds[0]);
-    close(fds[1]);
-    const int devnull = open("/dev/null", O_WRONLY);
-    if (devnull >= 0) dup2(devnull, STDOUT_FILENO);
-    execve(exe.c_str(), argv.data(), envp.data());
-    const char* why = std::strerror(errno);
-    [[maybe_unused]] ssize_t w = write(STDERR_FILENO, exec_failed.data(), exec_failed.size());
-    w = write(STDERR_FILENO, why, std::strlen(why));
-    w = write(STDERR_FILENO, "\n", 1);
-    _exit(127);
-  }
-  close(fds[1]);
-  fcntl(fds[0], F_SETFL, fcntl(fds[0], F_GETFL) | O_NONBLOCK);
-  child.pid = pid;
-  child.err_fd = fds[0];
-  child.running = true;
-  for (std::size_t j : child.jobs) jobs[j].status = 1;
-}
-
-// Reads what a child wrote to stderr: progress (steps done), members of an ensemble that finished (returned,
-// as indices into child.jobs), and the last lines for messages.
-std::vector<int> drain(Child& child, std::vector<Job>& jobs) {
-  std::vector<int> finished;
-  char buf[4096];
-  for (;;) {
-    const ssize_t n = read(child.err_fd, buf, sizeof buf);
-    if (n <= 0) break;
-    child.err_buffer.append(buf, static_cast<std::size_t>(n));
-  }
-  std::size_t pos;
-  while ((pos = child.err_buffer.find('\n')) != std::string::npos) {
-    const std::string line = child.err_buffer.substr(0, pos);
-    child.err_buffer.erase(0, pos + 1);
-    long long k = 0, total = 0;
-    int member = 0;
-    if (std::sscanf(line.c_str(), "[sphshear] step %lld/%lld", &k, &total) == 2 && child.jobs.size() == 1)
-      jobs[child.jobs[0]].steps_done = k;
-    if (std::sscanf(line.c_str(), "[sphshear] ensemble steps %lld/%lld", &k, &total) == 2 && child.jobs.size() > 1) {
-      // Shared out over the members still running, for the sweep's step count.
-      std::vector<std::size_t> live;
-      for (std::size_t j : child.jobs)
-        if (jobs[j].status == 1) live.push_back(j);
-      std::int64_t rest = k;
-      for (std::size_t j : child.jobs)
-        if (jobs[j].status != 1) rest -= jobs[j].config.shear.shear_rate > 0 ? derive(jobs[j].config).n_steps : 0;
-      for (std::size_t j : live) jobs[j].steps_done = live.empty() ? 0 : std::max<std::int64_t>(0, rest) / live.size();
-    }
-    // sscanf counts %d as matched even when the text after it differs: %n marks a full match.
-    int end = 0;
-    if (std::sscanf(line.c_str(), "[sphshear] member %d complete%n", &member, &end) == 1 && end > 0 && member >= 0 &&
-        member < static_cast<int>(child.jobs.size()))
-      finished.push_back(member);
-    end = 0;
-    if (std::sscanf(line.c_str(), "[sphshear] member %d failed%n", &member, &end) == 1 && end > 0 && member >= 0 &&
-        member < static_cast<int>(child.jobs.size()))
-      jobs[child.jobs[member]].message = line;
-    if (line.find("WARNING") == std::string::npos && line.find("OMP_P") == std::string::npos &&
-        line.find("For ") == std::string::npos && line.find("In general") == std::string::npos)
-      child.last_lines = line;
-  }
-  return finished;
-}
-
-// The sweep file, written whole to a temporary file and renamed over the old one, so it is never half
-// written (docs/sweep.md has the layout).
-void write_sweep_file(const std::string& path, const SweepSpec& spec, const SweepPlan& plan,
-                      const std::vector<Job>& jobs,
-                      const std::vector<std::pair<int, double>>& similarity = {}) {
-  const std::string tmp = path + ".tmp";
-  {
-    h5::File f = h5::File::create(tmp);
-    f.write_attribute("schema", std::string("sphshear-sweep/1"));
-    f.write_attribute("name", spec.name);
-    f.write_attribute("code_version", std::string(SPHSHEAR_VERSION_STRING));
-    f.write_attribute("updated_utc", utc_now());
-    for (const auto& [name, value] : provenance_attributes()) f.write_attribute(name, value);
-    f.write_attribute("kokkos_version", kokkos_version_string());
-    f.write_attribute("tier", plan.tier);
-    f.write_attribute("step_cap", plan.step_cap);
-    f.write_attribute("grid_size", static_cast<std::int64_t>(plan.grid_size));
-    f.write_attribute("max_re_system", spec.max_re_system);
-    f.write_attribute("base_input_toml", to_toml(spec.base));
-    f.write_attribute("status_codes", std::string("0 outside the tier, 1 pending, 2 complete, 3 failed"));
-
-    // Per class: status, and the normalised results over its seeds (mean_over_seeds), with each seed's own.
-    const std::size_t nc = plan.classes.size(), nm = plan.members.size();
-    const std::size_t ns = static_cast<std::size_t>(plan.seeds);
-    constexpr int nq = NormalisedResults::count;
-    std::vector<std::int64_t> cstatus(nc, 0), crep(nc), cmembers(nc), csteps(nc), cid(nc), cseeds(nc, 0);
-    std::vector<double> cre(nc), cma(nc), cdrift(nc, NAN);
-    std::vector<std::vector<double>> cval(nq, std::vector<double>(nc, NAN)), cerr(nq, std::vector<double>(nc, NAN)),
-        cspread(nq, std::vector<double>(nc, NAN));
-    // Per seed: (class, seed index) row-major, nc x ns.
-    std::vector<std::int64_t> sseed(nc * ns, -1), sstatus(nc * ns, 0), sarr(nc * ns, 0);
-    std::vector<double> sdrift(nc * ns, NAN), slayer(nc * ns, NAN), sQ6(nc * ns, NAN);
-    std::vector<std::vector<double>> sval(nq, std::vector<double>(nc * ns, NAN)),
-        serr(nq, std::vector<double>(nc * ns, NAN));
-    std::vector<std::vector<std::string>> crun(nc, std::vector<std::string>(ns));
-    for (const SweepClass& c : plan.classes) {
-      cid[c.id] = c.id;
-      cre[c.id] = c.Re;
-      cma[c.id] = c.Ma;
-      csteps[c.id] = c.n_steps;
-      crep[c.id] = plan.members[c.representative].index;
-      cmembers[c.id] = static_cast<std::int64_t>(c.members.size());
-    }
-    // Status per class: 2 when every seed is complete, 3 when one failed, 1 while some are pending, 0 outside
-    // the tier (and never run).
-    std::vector<int> n_total(nc, 0), n_done(nc, 0), n_failed(nc, 0), n_outside(nc, 0);
-    std::vector<std::vector<std::vector<Estimate>>> est(nq, std::vector<std::vector<Estimate>>(nc));
-    for (const Job& j : jobs) {
-      if (j.check) continue;
-      const SweepMember& m = plan.members[j.member];
-      const std::size_t c = static_cast<std::size_t>(m.class_id), q = c * ns + static_cast<std::size_t>(j.seed_index);
-      ++n_total[c];
-      sseed[q] = j.config.packing.seed;
-      const bool done = j.status == 2 || j.status == 4;
-      sstatus[q] = done ? 2 : (j.status == 3 ? 3 : (j.status == 5 ? 0 : 1));
-      if (done) ++n_done[c];
-      if (j.status == 3) ++n_failed[c];
-      if (j.status == 5) ++n_outside[c];
-      crun[c][static_cast<std::size_t>(j.seed_index)] =
-          j.status == 5 ? std::string() : fs::path(j.run_path).lexically_relative(fs::path(path).parent_path()).string();
-      if (!done) continue;
-      const NormalisedResults n = normalise(j.results, derive(j.config), j.config);
-      sdrift[q] = j.results.max_abs_drift;
-      slayer[q] = j.results.layer_order;
-      sQ6[q] = j.results.Q6_global;
-      // Arrangement codes as in analysis.hpp: 0 unknown, 1 disordered, 2 layered.
-      sarr[q] = j.results.arrangement == "layered" ? 2 : (j.results.arrangement == "disordered" ? 1 : 0);
-      for (int k = 0; k < nq; ++k) {
-        sval[k][q] = n.value[k];
-        serr[k][q] = n.stderr_[k];
-        Estimate e;
-        e.value = n.value[k];
-        e.stderr_ = n.stderr_[k];
-        est[k][c].push_back(e);
-      }
-    }
-    for (std::size_t c = 0; c < nc; ++c) {
-      if (n_total[c] == 0) continue;
-      cstatus[c] = n_done[c] == n_total[c] ? 2 : (n_failed[c] > 0 ? 3 : (n_outside[c] == n_total[c] ? 0 : 1));
-      cseeds[c] = n_done[c];
-      for (std::size_t k = 0; k < ns; ++k)
-        if (!std::isnan(sdrift[c * ns + k]) && (std::isnan(cdrift[c]) || sdrift[c * ns + k] > cdrift[c]))
-          cdrift[c] = sdrift[c * ns + k];
-      if (cstatus[c] != 2) continue;
-      for (int k = 0; k < nq; ++k) {
-        const SeedMean sm = mean_over_seeds(est[k][c]);
-        cval[k][c] = sm.mean.value;
-        cerr[k][c] = sm.mean.stderr_;
-        cspread[k][c] = sm.spread;
-      }
-    }
-    h5::Group g = f.create_group("classes");
-    g.write_attribute("seeds", static_cast<std::int64_t>(plan.seeds));
-    g.write_dataset("id", cid, {nc});
-    g.write_dataset("Re", cre, {nc});
-    g.write_dataset("Ma", cma, {nc});
-    g.write_dataset("n_steps", csteps, {nc});
-    g.write_dataset("representative", crep, {nc});
-    g.write_dataset("n_members", cmembers, {nc});
-    g.write_dataset("status", cstatus, {nc});
-    g.write_dataset("n_seeds", cseeds, {nc});
-    g.write_dataset("max_abs_drift", cdrift, {nc});
-    for (int k = 0; k < nq; ++k) {
-      g.write_dataset(NormalisedResults::names[k], cval[k], {nc});
-      g.write_dataset(std::string(NormalisedResults::names[k]) + "_stderr", cerr[k], {nc});
-      g.write_dataset(std::string(NormalisedResults::names[k]) + "_spread", cspread[k], {nc});
-    }
-    for (std::size_t c = 0; c < nc; ++c) {
-      g.write_attribute(fmt::format("run_file_{:03d}", c), crun[c][0]);
-      for (std::size_t k = 0; k < ns; ++k) g.write_attribute(fmt::format("run_file_{:03d}_seed{:02d}", c, k), crun[c][k]);
-    }
-    h5::Group sg = g.create_group("seeds");
-    sg.write_dataset("seed", sseed, {nc, ns});
-    sg.write_dataset("status", sstatus, {nc, ns});
-    sg.write_dataset("max_abs_drift", sdrift, {nc, ns});
-    sg.write_dataset("layer_order", slayer, {nc, ns});
-    sg.write_dataset("Q6_global", sQ6, {nc, ns});
-    sg.write_dataset("arrangement", sarr, {nc, ns});
-    for (int k = 0; k < nq; ++k) {
-      sg.write_dataset(NormalisedResults::names[k], sval[k], {nc, ns});
-      sg.write_dataset(std::string(NormalisedResults::names[k]) + "_stderr", serr[k], {nc, ns});
-    }
-
-    // Per member (one row per kept combination): inputs, numbers, status, and the normalised results of
-    // its class (or of its own run, for a similarity check) with the dimensional values they imply.
-    std::vector<std::int64_t> index(nm), mclass(nm), msteps(nm), mstatus(nm), own(nm, 0);
-    std::vector<double> s(nm), rate(nm), eta(nm), B(nm), re(nm), ma(nm), res(nm);
-    std::vector<std::vector<double>> mval(NormalisedResults::count, std::vector<double>(nm, NAN)),
-        merr(NormalisedResults::count, std::vector<double>(nm, NAN));
-    for (std::size_t k = 0; k < nm; ++k) {
-      const SweepMember& m = plan.members[k];
-      index[k] = m.index;
-      s[k] = m.spacing;
-      rate[k] = m.shear_rate;
-      eta[k] = m.eta0;
-      B[k] = m.B;
-      re[k] = m.Re;
-      ma[k] = m.Ma;
-      res[k] = m.Re_system;
-      mclass[k] = m.class_id;
-      msteps[k] = m.n_steps;
-      mstatus[k] = cstatus[m.class_id];
-      for (int q = 0; q < NormalisedResults::count; ++q) {
-        mval[q][k] = cval[q][m.class_id];
-        merr[q][k] = cerr[q][m.class_id];
-      }
-    }
-    for (const Job& j : jobs) {
-      if (!j.check) {
-        own[j.member] = 1;
-        continue;
-      }
-      const std::size_t k = static_cast<std::size_t>(j.member);
-      mstatus[k] = (j.status == 2 || j.status == 4) ? 2 : (j.status == 3 ? 3 : 1);
-      own[k] = 1;
-      if (mstatus[k] == 2) {
-        const NormalisedResults n = normalise(j.results, derive(j.config), j.config);
-        for (int q = 0; q < NormalisedResults::count; ++q) {
-          mval[q][k] = n.value[q];
-          merr[q][k] = n.stderr_[q];
-        }
-      }
-    }
-    h5::Group mg = f.create_group("members");
-    for (const auto& [index, deviation] : similarity)
-      mg.write_attribute(fmt::format("similarity_deviation_{:04d}", index), deviation);
-    mg.write_dataset("index", index, {nm});
-    mg.write_dataset("spacing", s, {nm});
-    mg.write_dataset("shear_rate", rate, {nm});
-    mg.write_dataset("eta0", eta, {nm});
-    mg.write_dataset("B", B, {nm});
-    mg.write_dataset("Re", re, {nm});
-    mg.write_dataset("Ma", ma, {nm});
-    mg.write_dataset("Re_system", res, {nm});
-    mg.write_dataset("class_id", mclass, {nm});
-    mg.write_dataset("n_steps", msteps, {nm});
-    mg.write_dataset("status", mstatus, {nm});
-    mg.write_dataset("own_run", own, {nm});
-    for (int q = 0; q < NormalisedResults::count; ++q) {
-      mg.write_dataset(NormalisedResults::names[q], mval[q], {nm});
-      mg.write_dataset(std::string(NormalisedResults::names[q]) + "_stderr", merr[q], {nm});
-    }
-    for (const Job& j : jobs)
-      if (j.status != 5 && j.seed_index == 0)
-        mg.write_attribute(fmt::format("run_file_{:04d}", plan.members[j.member].index),
-                         fs::path(j.run_path).lexically_relative(fs::path(path).parent_path()).string());
-    // The members' inputs carry units; every other column is normalised, a count, an index or a status code.
-    h5::write_missing_units(f, [](const std::string& name) {
-      if (name == "spacing") return std::string("m");
-      if (name == "shear_rate") return std::string("1/s");
-      if (name == "eta0") return std::string("Pa s");
-      if (name == "B") return std::string("Pa");
-      return std::string("1");
-    });
-    f.flush();
-  }
-  fs::rename(tmp, path);
-}
 
 // A word for a POSIX shell: as it is when it holds only characters no shell treats specially, else in single
 // quotes (a quote inside as '\'').
@@ -724,36 +240,11 @@ SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
 #endif
   }
 
-  // Children: the ensemble engine runs the pending members of each compatible group (same n_per_side,
-  // h_over_s, neighbour skin and pair list) as one `sphshear ensemble` process (all cores, or --threads-per-run); the process engine runs
+  // Children (study/sweep_engine.hpp): the ensemble engine runs the pending members of each compatible group as
+  // one `sphshear ensemble` process (all cores, or --threads-per-run), one at a time; the process engine runs
   // one `sphshear run` per member, several at once.
-  std::vector<Child> children;
-  if (ensemble) {
-    for (std::size_t j = 0; j < jobs.size(); ++j) {
-      if (jobs[j].status != 0) continue;
-      const Config& c = jobs[j].config;
-      Child* group = nullptr;
-      for (Child& ch : children) {
-        const Config& o = jobs[ch.jobs[0]].config;
-        if (o.particles.n_per_side == c.particles.n_per_side && o.particles.h_over_s == c.particles.h_over_s &&
-            effective_neighbor_skin(o) == effective_neighbor_skin(c) && o.run.pair_list == c.run.pair_list)
-          group = &ch;
-      }
-      if (!group) {
-        children.emplace_back();
-        group = &children.back();
-      }
-      group->jobs.push_back(j);
-    }
-  } else {
-    for (std::size_t j = 0; j < jobs.size(); ++j)
-      if (jobs[j].status == 0) {
-        children.emplace_back();
-        children.back().jobs.push_back(j);
-      }
-  }
+  std::vector<Child> children = plan_children(jobs, ensemble);
   const int children_at_once = ensemble ? 1 : jobs_at_once;
-
 
   g_sweep_signal = 0;
   auto old_int = std::signal(SIGINT, on_sweep_signal);

@@ -1,6 +1,6 @@
-// The sweep file (`sphshear sweep FILE.toml`, docs/sweep.md): its TOML read into a SweepSpec. Kept apart
-// from src/study/sweep.cpp, which runs the sweep, because it holds no Kokkos code: a GPU build compiles it with the
-// host compiler alone (CMakeLists.txt).
+// The sweep file (`sphshear sweep FILE.toml`, docs/sweep.md): its TOML read into a SweepSpec
+// (study/sweep_plan.hpp). Kept apart from the code that plans and runs the sweep because it holds no Kokkos
+// code: a GPU build compiles it with the host compiler alone (CMakeLists.txt).
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -13,7 +13,7 @@
 #include <fmt/format.h>
 #include <toml++/toml.h>
 
-#include "study/sweep.hpp"
+#include "study/sweep_plan.hpp"
 #include "io/toml_text.hpp"
 
 namespace fs = std::filesystem;
