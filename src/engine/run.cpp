@@ -15,8 +15,6 @@
 #include <sstream>
 #include <vector>
 
-#include <unistd.h>
-
 #include <fmt/format.h>
 
 #include "engine/averaging.hpp"
@@ -65,62 +63,6 @@ std::string describe_space(const E& exec) {
   const int c = exec.concurrency();
   return fmt::format("{} ({} {})", E::name(), c, c == 1 ? "thread" : "threads");
 }
-
-// Progress of the time loop: a live line on a terminal, log lines otherwise.
-class Progress {
- public:
-  Progress(ProgressMode mode, std::ostream& out, std::int64_t total, std::int64_t first = 0)
-      : out_(out), total_(total), first_(first), start_(Clock::now()), last_(start_) {
-    if (mode == ProgressMode::Auto) mode = isatty(STDERR_FILENO) && &out == &std::cerr ? ProgressMode::Auto : ProgressMode::Lines;
-    mode_ = mode;
-  }
-  // The newest stress sample, normalised: S_tot/Sigma_shear and P_tot/Sigma_stiff, shown on the line as LAMMPS'
-  // thermo output shows pxz.
-  void set_stress(double s_tot_norm, double p_tot_norm) {
-    stress_ = fmt::format("  S_tot/Sigma_shear {:.4g}  P_tot/Sigma_stiff {:.4g}", s_tot_norm, p_tot_norm);
-  }
-  void update(std::int64_t step, double strain) {
-    if (mode_ == ProgressMode::None) return;
-    const auto now = Clock::now();
-    const double since = std::chrono::duration<double>(now - last_).count();
-    const double elapsed = std::chrono::duration<double>(now - start_).count();
-    const int percent = total_ > 0 ? static_cast<int>(100 * step / total_) : 100;
-    bool show = false;
-    if (mode_ == ProgressMode::Auto) {
-      show = since >= 0.2 || step == total_;
-    } else {
-      show = (percent / 10 > last_decile_) || since >= 60.0 || step == total_;
-    }
-    if (!show) return;
-    last_ = now;
-    last_decile_ = percent / 10;
-    const double rate = elapsed > 0 ? (step - first_) / elapsed : 0.0;
-    const double left = rate > 0 ? (total_ - step) / rate : NAN;
-    const std::string line = fmt::format("step {}/{} ({:3d}%)  strain {:.3g}{}  {:.0f} steps/s  elapsed {}  left {}",
-                                         step, total_, percent, strain, stress_, rate, format_duration(elapsed),
-                                         format_duration(left));
-    if (mode_ == ProgressMode::Auto) {
-      out_ << '\r' << line << "\033[K" << std::flush;
-      live_ = true;
-    } else {
-      out_ << "[sphshear] " << line << '\n' << std::flush;
-    }
-  }
-  void finish() {
-    if (live_) out_ << '\n' << std::flush;
-    live_ = false;
-  }
-  ~Progress() { finish(); }
-
- private:
-  std::ostream& out_;
-  ProgressMode mode_ = ProgressMode::Lines;
-  std::int64_t total_, first_;
-  Clock::time_point start_, last_;
-  int last_decile_ = 0;
-  bool live_ = false;
-  std::string stress_;
-};
 
 bool finite_sample(const Sample& s) {
   for (const Tensor* t : {&s.stress_kinetic, &s.stress_potential, &s.stress_dissipative})
@@ -191,60 +133,6 @@ class MemberRun {
     has_sample = true;
     return true;
   }
-};
-
-// Progress of an ensemble: steps of all members together, members finished.
-class EnsembleProgress {
- public:
-  EnsembleProgress(ProgressMode mode, std::ostream& out, std::int64_t total, int members)
-      : out_(out), total_(total), members_(members), start_(Clock::now()), last_(start_ - std::chrono::hours(1)) {
-    if (mode == ProgressMode::Auto) mode = isatty(STDERR_FILENO) && &out == &std::cerr ? ProgressMode::Auto : ProgressMode::Lines;
-    mode_ = mode;
-  }
-  void update(std::int64_t done, int finished, bool force) {
-    if (mode_ == ProgressMode::None) return;
-    const auto now = Clock::now();
-    const double since = std::chrono::duration<double>(now - last_).count();
-    const int percent = total_ > 0 ? static_cast<int>(100 * done / total_) : 100;
-    // Log lines every 10 % and at least every 15 s: a sweep reads them for its own progress line.
-    const bool show = force || (mode_ == ProgressMode::Auto ? since >= 0.5 : (percent / 10 > last_decile_ || since >= 15.0));
-    if (!show) return;
-    last_ = now;
-    last_decile_ = percent / 10;
-    const double elapsed = std::chrono::duration<double>(now - start_).count();
-    const double rate = elapsed > 0 ? done / elapsed : 0.0;
-    const double left = rate > 0 ? (total_ - done) / rate : NAN;
-    const std::string line =
-        fmt::format("ensemble steps {}/{} ({:3d}%)  members done {}/{}  {:.0f} member-steps/s  elapsed {}  left {} (at "
-                    "the rate so far)",
-                    done, total_, percent, finished, members_, rate, format_duration(elapsed), format_duration(left));
-    if (mode_ == ProgressMode::Auto) {
-      out_ << '\r' << line << "\033[K" << std::flush;
-      live_ = true;
-    } else {
-      out_ << "[sphshear] " << line << '\n' << std::flush;
-    }
-  }
-  // A line of its own (member finished or failed), not overwritten by the live line.
-  void note(const std::string& text) {
-    if (mode_ == ProgressMode::None) return;
-    if (live_) out_ << '\r' << "\033[K";
-    out_ << "[sphshear] " << text << '\n' << std::flush;
-  }
-  void finish() {
-    if (live_) out_ << '\n' << std::flush;
-    live_ = false;
-  }
-  ~EnsembleProgress() { finish(); }
-
- private:
-  std::ostream& out_;
-  ProgressMode mode_ = ProgressMode::Lines;
-  std::int64_t total_;
-  int members_;
-  Clock::time_point start_, last_;
-  int last_decile_ = 0;
-  bool live_ = false;
 };
 
 // Steps between structure samples: output.structure_every, or 20 samples per run when it is 0.
@@ -778,13 +666,35 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
     return true;
   };
 
-  std::unique_ptr<Progress> progress;
-  std::unique_ptr<EnsembleProgress> eprogress;
-  if (single)
-    progress = std::make_unique<Progress>(options.progress, log, runs[index[0]].summary.derived.n_steps,
-                                          ens.step_count(0));
-  else
-    eprogress = std::make_unique<EnsembleProgress>(options.progress, log, total_steps, K);
+  // The progress line: of a single run its step, strain and newest stress sample (normalised, shown as
+  // LAMMPS' thermo output shows pxz), a line at most every 0.2 s live and otherwise every 10 % and at least
+  // every minute; of an ensemble the steps of all members together and the members done, every 0.5 s live and
+  // otherwise every 10 % and at least every 15 s (a sweep reads these lines for its own progress line), with
+  // a line of its own for each member that ends.
+  ProgressLine progress(options.progress, log, "[sphshear] ", !single);
+  const std::int64_t first_step = single ? ens.step_count(0) : 0;
+  std::string stress;
+  auto show_run = [&](std::int64_t step, double strain) {
+    const std::int64_t total = runs[index[0]].summary.derived.n_steps;
+    const int percent = total > 0 ? static_cast<int>(100 * step / total) : 100;
+    if (!progress.due(percent, 0.2, 60.0, step == total)) return;
+    const double elapsed = progress.elapsed();
+    const double rate = elapsed > 0 ? (step - first_step) / elapsed : 0.0;
+    const double left = rate > 0 ? (total - step) / rate : NAN;
+    progress.show(fmt::format("step {}/{} ({:3d}%)  strain {:.3g}{}  {:.0f} steps/s  elapsed {}  left {}", step, total,
+                              percent, strain, stress, rate, format_duration(elapsed), format_duration(left)));
+  };
+  auto show_ensemble = [&](std::int64_t done, int finished, bool force) {
+    const int percent = total_steps > 0 ? static_cast<int>(100 * done / total_steps) : 100;
+    if (!progress.due(percent, 0.5, 15.0, force)) return;
+    const double elapsed = progress.elapsed();
+    const double rate = elapsed > 0 ? done / elapsed : 0.0;
+    const double left = rate > 0 ? (total_steps - done) / rate : NAN;
+    progress.show(fmt::format("ensemble steps {}/{} ({:3d}%)  members done {}/{}  {:.0f} member-steps/s  elapsed {}  "
+                              "left {} (at the rate so far)",
+                              done, total_steps, percent, finished, K, rate, format_duration(elapsed),
+                              format_duration(left)));
+  };
   const auto t0 = Clock::now();
   for (int m = 0; m < K; ++m) {
     runs[index[m]].started = t0;
@@ -871,8 +781,9 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
         r.done = true;
         ens.set_active(m, false);
         ++finished;
-        if (eprogress) eprogress->note(fmt::format("member {} complete: {} steps{}", index[m], n,
-                                                   r.summary.file.empty() ? "" : ", " + r.summary.file));
+        if (!single)
+          progress.note(fmt::format("member {} complete: {} steps{}", index[m], n,
+                                    r.summary.file.empty() ? "" : ", " + r.summary.file));
       }
     }
     // Checkpoints due: every output.checkpoint_every steps, or output.checkpoint_seconds after the last one
@@ -889,12 +800,12 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
     }
     for (int m = 0; m < K; ++m) {
       MemberRun& r = runs[index[m]];
-      if (r.failed && eprogress && !r.done) {
+      if (r.failed && !single && !r.done) {
         r.done = true;  // reported once
-        eprogress->note(fmt::format("member {} failed: {}", index[m], r.error));
+        progress.note(fmt::format("member {} failed: {}", index[m], r.error));
       }
     }
-    if (progress) {
+    if (single) {
       const MemberRun& r = runs[index[0]];
       if (r.has_sample) {
         const Sample& q = r.last_sample;
@@ -903,14 +814,15 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
           s_tot -= (*t)[2];  // S = -sigma_xz
           p_tot += ((*t)[0] + (*t)[4] + (*t)[8]) / 3.0;
         }
-        progress->set_stress(s_tot / r.summary.derived.Sigma_shear, p_tot / r.summary.derived.Sigma_stiff);
+        stress = fmt::format("  S_tot/Sigma_shear {:.4g}  P_tot/Sigma_stiff {:.4g}",
+                             s_tot / r.summary.derived.Sigma_shear, p_tot / r.summary.derived.Sigma_stiff);
       }
-      progress->update(ens.step_count(0), ens.strain(0));
+      show_run(ens.step_count(0), ens.strain(0));
+    } else {
+      show_ensemble(done_steps, finished, false);
     }
-    if (eprogress) eprogress->update(done_steps, finished, false);
     if (g_stop_signal != 0) {
-      if (progress) progress->finish();
-      if (eprogress) eprogress->finish();
+      progress.finish();
       for (int m = 0; m < K; ++m) {
         if (!ens.active(m)) continue;
         MemberRun& r = runs[index[m]];
@@ -928,7 +840,7 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
       }
     }
   }
-  if (eprogress) eprogress->update(done_steps, finished, true);
+  if (!single) show_ensemble(done_steps, finished, true);
   for (MemberRun& r : runs)
     if (r.failed) r.done = false;
   return collect();

@@ -10,15 +10,10 @@
 
 #include "io/config.hpp"
 #include "io/json.hpp"
+#include "io/progress.hpp"
 #include "io/run_record.hpp"
 
 namespace sph {
-
-enum class ProgressMode {
-  Auto,   // a live line on a terminal, plain log lines otherwise
-  Lines,  // plain log lines (about every 10 % and at least every minute)
-  None
-};
 
 struct RunOptions {
   ProgressMode progress = ProgressMode::Auto;

@@ -249,9 +249,10 @@ SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
   g_sweep_signal = 0;
   auto old_int = std::signal(SIGINT, on_sweep_signal);
   auto old_term = std::signal(SIGTERM, on_sweep_signal);
-  const bool live = options.progress == ProgressMode::Auto && isatty(STDERR_FILENO) && &log == &std::cerr;
+  // The progress line of rank 0: runs done, kept, failed and running, at once, then every second live and
+  // every minute as log lines, and when the last child has ended.
+  ProgressLine progress(options.progress, log, "", true);
   const auto t0 = std::chrono::steady_clock::now();
-  auto last_report = t0 - std::chrono::hours(1);
   std::size_t next = 0;
   int running = 0;
   std::int64_t steps_finished = 0;
@@ -354,9 +355,7 @@ SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
       }
       continue;
     }
-    if (options.progress != ProgressMode::None &&
-        (now - last_report > std::chrono::seconds(live ? 1 : 60) || running == 0)) {
-      last_report = now;
+    if (progress.due(-1, 1.0, 60.0, running == 0)) {
       std::int64_t in_flight = 0;
       for (std::int64_t r : remote_in_flight) in_flight += r;
       int members_running = 0;
@@ -365,19 +364,17 @@ SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options) {
           in_flight += j.steps_done;
           ++members_running;
         }
-      const double elapsed = std::chrono::duration<double>(now - t0).count();
+      const double elapsed = progress.elapsed();
       const double done_steps = static_cast<double>(steps_finished + in_flight);
       const double rate = elapsed > 0 ? done_steps / elapsed : 0;
       const double left = rate > 0 ? (steps_total - steps_reused - done_steps) / rate : NAN;
-      const std::string line = fmt::format(
+      progress.show(fmt::format(
           "[sweep] runs {}/{} done ({} kept, {} failed, {} running)  {:.0f} steps/s  elapsed {}  left {}",
           outcome.runs_done + outcome.runs_reused, outcome.runs_total, outcome.runs_reused, outcome.runs_failed,
-          members_running, rate, format_duration(elapsed), format_duration(left));
-      if (live) log << '\r' << line << "\033[K" << std::flush;
-      else log << line << '\n' << std::flush;
+          members_running, rate, format_duration(elapsed), format_duration(left)));
     }
   }
-  if (live) log << '\n';
+  progress.finish();
   std::signal(SIGINT, old_int);
   std::signal(SIGTERM, old_term);
   // Every rank ends with rank 0's counts (so that every rank exits with the same status), and with the signal
