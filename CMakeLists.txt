@@ -152,11 +152,11 @@ target_include_directories(sphshear_kernels INTERFACE
 target_link_libraries(sphshear_kernels INTERFACE Kokkos::kokkos)
 
 # ---- Library: everything in src/ but src/app/main.cpp ---------------------------------------------
-# src/ is in layers, one folder each, that include only downward: app/ (the command line), study/ (sweeps,
-# calibration, analysis, prediction, fits), laws/ (the scaling laws) and engine/ (the time stepping, the run
-# driver and what it uses) side by side, and io/ (files, input, text) beneath all; kernels/ is beneath
-# engine/. src/ is the include root of the library's headers: they are included by their path below it
-# ("io/config.hpp").
+# src/ is in layers, one folder each, that include only downward and in no circle (scripts/check_layers.py,
+# the test layers.includes): app/ (the command line), study/ (sweeps, calibration, analysis, prediction,
+# fits), laws/ (the scaling laws) and engine/ (the time stepping, the run driver and what it uses) side by
+# side, and io/ (files, input, text) beneath all; kernels/ is beneath engine/. src/ is the include root of the
+# library's headers: they are included by their path below it ("io/config.hpp").
 file(GLOB_RECURSE SPHSHEAR_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 list(FILTER SPHSHEAR_SOURCES EXCLUDE REGEX ".*/src/app/main\\.cpp$")
 add_library(sphshear_core STATIC ${SPHSHEAR_SOURCES})
@@ -205,8 +205,8 @@ endif()
 # (scripts/gpu-compile-check.sh).
 set(SPHSHEAR_HOST_ONLY_SOURCES src/study/analysis.cpp src/study/predict.cpp src/study/sweep_spec.cpp
     src/study/sweep_comm.cpp src/laws/laws.cpp src/laws/scaling_laws.cpp src/engine/averaging.cpp
-    src/engine/checkpoint.cpp src/io/config.cpp src/io/h5io.cpp src/io/run_file.cpp src/io/file_safety.cpp
-    src/io/xdmf.cpp src/io/provenance.cpp)
+    src/engine/checkpoint.cpp src/io/config.cpp src/io/h5io.cpp src/io/run_file.cpp src/io/run_file_layout.cpp
+    src/io/file_safety.cpp src/io/xdmf.cpp src/io/provenance.cpp)
 if(CMAKE_CXX_COMPILER MATCHES "nvcc_wrapper$")
   set_source_files_properties(${SPHSHEAR_HOST_ONLY_SOURCES} PROPERTIES COMPILE_OPTIONS "--host-only")
 endif()

@@ -41,10 +41,10 @@ execute_process(COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${root}
 # empty one). Everything runs under AddressSanitizer and UndefinedBehaviorSanitizer.
 set(_sanitize -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
 add_library(sphshear_loaders STATIC
-  ${root}/src/io/config.cpp ${root}/src/study/sweep_spec.cpp ${root}/src/laws/laws.cpp
-  ${root}/src/laws/scaling_laws.cpp ${root}/src/io/h5io.cpp ${root}/src/io/run_file.cpp
-  ${root}/src/study/sweep_points.cpp ${root}/src/engine/averaging.cpp ${root}/src/io/file_safety.cpp
-  ${root}/src/engine/checkpoint.cpp ${root}/src/io/provenance.cpp ${root}/src/io/xdmf.cpp)
+  ${root}/src/io/config.cpp ${root}/src/io/h5io.cpp ${root}/src/io/run_file.cpp ${root}/src/io/run_file_layout.cpp
+  ${root}/src/io/file_safety.cpp ${root}/src/io/provenance.cpp ${root}/src/io/xdmf.cpp
+  ${root}/src/engine/averaging.cpp ${root}/src/engine/checkpoint.cpp ${root}/src/laws/laws.cpp
+  ${root}/src/laws/scaling_laws.cpp ${root}/src/study/sweep_spec.cpp ${root}/src/study/sweep_points.cpp)
 target_include_directories(sphshear_loaders PUBLIC ${root}/src ${CMAKE_CURRENT_BINARY_DIR}/generated
                            ${HDF5_C_INCLUDE_DIRS})
 # (A function-like macro: CMake passes it as a compile option, not as a definition.)

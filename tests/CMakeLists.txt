@@ -47,6 +47,13 @@ add_test(NAME long.threads2
 set_tests_properties(unit.threads2 PROPERTIES LABELS "unit" ENVIRONMENT "${_env}" TIMEOUT 900)
 set_tests_properties(long.threads2 PROPERTIES LABELS "long" ENVIRONMENT "${_env}" TIMEOUT 3600)
 
+# ---- layers.includes: the includes of src/ and kernels/ run only downward through the layers, without a circle
+# (scripts/check_layers.py, CMakeLists.txt "Library"); layers.self_test: the check finds each kind of fault in
+# trees made with one. Python alone, well under a second.
+add_test(NAME layers.includes COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/scripts/check_layers.py)
+add_test(NAME layers.self_test COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/scripts/check_layers.py --self-test)
+set_tests_properties(layers.includes layers.self_test PROPERTIES LABELS "unit" TIMEOUT 60)
+
 # ---- The XDMF sidecar (src/io/xdmf.hpp) read by meshio and by ParaView -----------------------------------
 # Each makes a small run of its own. They report "skipped" (exit 77) where python3-meshio, or ParaView's
 # pvpython with xvfb-run (Debian: python3-paraview, xvfb), is not installed.

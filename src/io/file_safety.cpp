@@ -1,5 +1,5 @@
 #include "io/file_safety.hpp"
-#include "io/run_file.hpp"
+#include "io/run_file_layout.hpp"
 
 #include <cerrno>
 #include <cstring>

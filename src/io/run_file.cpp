@@ -180,14 +180,6 @@ bool is_valid_status(const std::string& status) {
 
 }  // namespace
 
-std::string snapshot_name(std::int64_t step) {
-  if (step < 0 || step > 9999999999LL)
-    throw std::invalid_argument("snapshot step " + std::to_string(step) + " is outside 0..9999999999");
-  char name[16];
-  std::snprintf(name, sizeof name, "%010lld", static_cast<long long>(step));
-  return name;
-}
-
 // ---- Writer -------------------------------------------------------------------------------------------
 
 namespace {

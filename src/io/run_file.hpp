@@ -8,16 +8,11 @@
 #include <string>
 #include <vector>
 
+#include "io/run_file_layout.hpp"
 #include "io/run_record.hpp"
 #include "io/structure_sample.hpp"
 
 namespace sph {
-
-inline constexpr const char* run_file_schema = "sphshear-run/1";
-
-// Name of a snapshot group below /snapshots: the step as 10 digits, zero padded ("0000012345"), so that name
-// order is step order. Throws std::invalid_argument outside 0 <= step <= 9999999999.
-std::string snapshot_name(std::int64_t step);
 
 // Writes one run file. Every method throws std::runtime_error (naming the object) when HDF5 fails and
 // std::invalid_argument for records of the wrong size. Not thread-safe; use from one thread.

@@ -11,7 +11,7 @@
 
 #include "io/file_safety.hpp"
 #include "io/h5io.hpp"
-#include "io/run_file.hpp"
+#include "io/run_file_layout.hpp"
 
 namespace sph {
 

@@ -13,6 +13,7 @@
 
 #include "engine/run.hpp"
 #include "study/sweep_comm.hpp"
+#include "study/sweep_engine.hpp"  // child_environment
 #include "study/sweep_plan.hpp"
 
 namespace sph {
@@ -42,9 +43,5 @@ struct SweepOutcome {
 };
 
 SweepOutcome run_sweep(const SweepSpec& spec, const SweepOptions& options);
-
-// The environment of the sweep's children: the sweep's own, with OMP_PROC_BIND=false, and GOMP_SPINCOUNT=1000
-// (kShortSpinCount, openmp_wait.hpp) where short_spin_waits_apply() (docs/sweep.md).
-std::vector<std::string> child_environment();
 
 }  // namespace sph

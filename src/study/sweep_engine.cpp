@@ -16,7 +16,6 @@
 #include <fmt/format.h>
 
 #include "engine/openmp_wait.hpp"
-#include "study/sweep.hpp"
 
 namespace sph {
 

@@ -13,6 +13,14 @@
 
 #include "study/sweep_job.hpp"
 
+namespace sph {
+
+// The environment of the sweep's children: the sweep's own, with OMP_PROC_BIND=false, and GOMP_SPINCOUNT=1000
+// (kShortSpinCount, openmp_wait.hpp) where short_spin_waits_apply() (docs/sweep.md).
+std::vector<std::string> child_environment();
+
+}  // namespace sph
+
 namespace sph::sweep_detail {
 
 // A child process of the sphshear binary: `run` of one member (process engine) or `ensemble` of several.
