@@ -113,7 +113,7 @@ if [ -n "$failed" ]; then say "FAILED:$failed"; exit 1; fi
 # report (nvcc --resource-usage; clang's kernel-resource-usage remarks for HIP), the object to a scratch
 # file, and a table of the largest figures over each kernel's instantiations.
 resources() {
-  local b=$1 bdir="build/$1-compile${ksrc:+-kokkos4}" obj=CMakeFiles/sphshear_core.dir/src/ensemble.cpp.o cmd
+  local b=$1 bdir="build/$1-compile${ksrc:+-kokkos4}" obj=CMakeFiles/sphshear_core.dir/src/engine/ensemble.cpp.o cmd
   cmd=$(cd "$bdir" && ninja -t commands "$obj" | tail -n 1)
   cmd=$(printf '%s' "$cmd" | sed -e 's# -MD -MT [^ ]* -MF [^ ]*##' -e "s# -o $obj# -o resources.o#")
   case "$b" in
