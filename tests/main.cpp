@@ -12,7 +12,7 @@
 #include <Kokkos_Core.hpp>
 #include <gtest/gtest.h>
 
-#include "kokkos_args.hpp"
+#include "app/kokkos_args.hpp"
 
 namespace {
 

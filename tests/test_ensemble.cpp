@@ -20,14 +20,14 @@
 
 #include "backends.hpp"
 #include "cell_list.hpp"
-#include "config.hpp"
-#include "engine_environment.hpp"
-#include "ensemble.hpp"
+#include "app/engine_environment.hpp"
+#include "io/config.hpp"
+#include "engine/ensemble.hpp"
 #include "pair_scatter.hpp"
-#include "run.hpp"
-#include "run_file.hpp"
+#include "engine/run.hpp"
+#include "io/run_file.hpp"
 #include "test_util.hpp"
-#include "simulation.hpp"
+#include "engine/simulation.hpp"
 
 namespace fs = std::filesystem;
 
@@ -433,7 +433,7 @@ TYPED_TEST(EnsembleEngine, StepLaunchesFromTheOptions) {
   EXPECT_TRUE(sph::Simulation<TypeParam>(c).ensemble().one_launch());
 }
 
-// The programs' reading of the engine options from the environment (src/engine_environment.hpp): each
+// The programs' reading of the engine options from the environment (src/app/engine_environment.hpp): each
 // variable's values, and another value refused with the variable's name and what is allowed.
 TEST(EngineEnvironment, OptionsFromTheEnvironment) {
   {

@@ -9,9 +9,9 @@
 #include <gtest/gtest.h>
 
 #include "backends.hpp"
-#include "config.hpp"
+#include "io/config.hpp"
 #include "pair_model.hpp"
-#include "simulation.hpp"
+#include "engine/simulation.hpp"
 
 namespace {
 
