@@ -19,7 +19,7 @@ using HipExecutionSpace = Kokkos::Experimental::HIP;
 #endif
 
 // Whether memory space M is the host's own (not a device's, nor the tests' emulated device,
-// src/device_emulation.hpp).
+// src/engine/device_emulation.hpp).
 template <class M>
 inline constexpr bool kHostMemory = std::is_same<M, Kokkos::HostSpace>::value;
 

@@ -1,7 +1,7 @@
 // The batch every kernel works on: K members (independent simulations with the same particle count n) stored
 // one after another in the same Views (particle g = k n + i is particle i of member k), a table of per-member
 // constants, and the list of members a launch works on. A single run is a batch of one member; the ensemble
-// engine (src/ensemble.hpp) is a batch of many, advanced by the same launches.
+// engine (src/engine/ensemble.hpp) is a batch of many, advanced by the same launches.
 //
 // Work item t of a launch maps to member tasks(t / n) and its particle t % n: one flat range over all
 // particles of all members in the launch, so a launch fills the machine whatever K is.

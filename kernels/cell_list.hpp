@@ -281,7 +281,7 @@ struct NeighborList {
   // shift of that image, -n jump (0 for plain periodic boxes), so that v_g - v_j + shift is v_ij
   // (kernels/pair_geometry.hpp). The force launch of the same positions then reads them instead of
   // recomputing. Whether it pays depends on where the 40 bytes per pair live: the engine
-  // keeps it on host backends while it fits in about a cache (src/ensemble.hpp, PairGeometry).
+  // keeps it on host backends while it fits in about a cache (src/engine/ensemble.hpp, PairGeometry).
   // The entry index is the last: on host (LayoutRight) each component of a row is contiguous, which the
   // vectorised pair loops need (kernels/row_chunks.hpp); on GPUs (LayoutLeft) the row index is the
   // fastest, so that a warp's loads coalesce, as for `neighbors`.

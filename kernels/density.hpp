@@ -1,7 +1,7 @@
 // Density by summation with the self term, rho_i = m sum_j W_ij, the Tait pressure P_i = P(rho_i), and the
 // per-particle factors of the pair loops (P_i / rho_i^2 and 1 / rho_i), for the batch's members, over their
 // pair lists. The pair list is filtered from the stored (Verlet) list (kernels/cell_list.hpp) with a small
-// pair skin, so that it stays valid for several steps (src/ensemble.cpp decides when to filter again). Where
+// pair skin, so that it stays valid for several steps (src/engine/ensemble.cpp decides when to filter again). Where
 // the pair list keeps the pair geometry, the density pass stores each entry's pair vector and the force
 // launch reads it instead of recomputing it. The density launch can also form the integrator's predicted
 // velocity v~ = v + a dt/2 (it needs nothing from the neighbours).

@@ -2,7 +2,7 @@
 // compile-time types of the pair kernels (kernels/density.hpp, forces.hpp, stress.hpp). The registry below
 // lists the choices; a new kernel function or viscosity model is one header (with the interface of
 // CubicSpline or ClearyViscosity and a `name`) and one entry in its list. The input names are those of
-// config (src/config.cpp, kKernelChoices and kViscosityChoices), which a test holds equal to these.
+// config (src/io/config.cpp, validate), which a test holds equal to these (PairModels.RegistryNamesAreTheInputChoices).
 #pragma once
 
 #include <stdexcept>

@@ -93,7 +93,7 @@ struct PairScatter {
   PairScatter() = default;
   // Room for `entries` sums, all zero. A copy per thread on host backends with at most kMaxCopies threads,
   // else one copy, added to atomically; copies_allowed = false asks for the atomic form anyway (the engine's
-  // device paths run on a host: src/device_emulation.hpp).
+  // device paths run on a host: src/engine/device_emulation.hpp).
   template <class Label>  // a string literal or a string object: whatever Kokkos::View takes as a label
   PairScatter(const ExecutionSpace& exec, int entries, const Label& label, const bool copies_allowed = true)
       : token(exec) {

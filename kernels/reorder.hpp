@@ -1,4 +1,4 @@
-// Particles in the order of their cells (run.reorder, src/config.hpp uses_reorder): after a cell list of the
+// Particles in the order of their cells (run.reorder, src/io/config.hpp uses_reorder): after a cell list of the
 // batch's members (build_cell_list), slot s of member k takes the particle that is (s - k n)-th in k's cells
 // (cells in order, each sorted by slot), with its position, velocity, acceleration, density and pressure; the
 // slot -> particle order moves along. Two launches: a gather into scratch, and the copy back.

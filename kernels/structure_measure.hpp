@@ -2,7 +2,7 @@
 // Steinhardt bond-orientational order l = 6 (per particle q6_i, global Q6, coordination) and the order of
 // layers of constant x (the planes that slide past each other under the shear). One launch over a full
 // neighbour list gathers the pair terms, one more the layer modes; the host turns the sums into a
-// StructureSample (compute_structure, src/structure_compute.hpp).
+// StructureSample (compute_structure, src/engine/structure_compute.hpp).
 //
 // Pair vectors are the box's nearest images (kernels/pair_geometry.hpp), so the box decides the geometry: a
 // LeesEdwardsBox for a sheared state (its offset delta; the velocity jump plays no part), a PeriodicBox for

@@ -14,7 +14,7 @@ namespace sph {
 
 // The layout of the engine's Views of more than one index in memory space M: LayoutRight in the host's own
 // space, LayoutLeft in any other (the default of the CUDA and HIP spaces, and the tests' emulated device of
-// src/device_emulation.hpp, so that it runs the devices' layout).
+// src/engine/device_emulation.hpp, so that it runs the devices' layout).
 template <class M>
 using FieldLayout =
     std::conditional_t<kHostMemory<M>, Kokkos::LayoutRight, Kokkos::LayoutLeft>;

@@ -45,7 +45,7 @@ using Clock = std::chrono::steady_clock;
 
 // Whether an engine with its fields in memory space M takes the host's paths (half lists, kept pair geometry,
 // a copy of the scatter per thread, the vectorised rows): M is the host's own space. A device, or the emulated
-// device of the tests (src/device_emulation.hpp), takes the device paths.
+// device of the tests (src/engine/device_emulation.hpp), takes the device paths.
 template <class M>
 constexpr bool is_host_backend() {
   return kHostMemory<M>;

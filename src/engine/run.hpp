@@ -30,7 +30,7 @@ struct RunOptions {
   bool resume = false;
   std::vector<std::string> input_files;
   std::ostream* log = nullptr; // where progress and log lines go (default std::cerr)
-  EngineOptions engine;        // how the engine runs its steps (speed only; src/ensemble.hpp)
+  EngineOptions engine;        // how the engine runs its steps (speed only; src/engine/ensemble.hpp)
   // Fault injection for tests (0: never): after this step, make one velocity NaN, or raise SIGINT.
   std::int64_t inject_nan_at_step = 0;
   std::int64_t raise_sigint_at_step = 0;
