@@ -88,6 +88,31 @@ struct NoScatter {
   KOKKOS_INLINE_FUNCTION void add(const int, const double) const {}
 };
 
+namespace detail {
+// Pass 1 of a chunk of a term that keeps five values per entry (the density pass's pair geometry): the pairs
+// of the chunk's mv entries, their first values into `buffer` and the kept ones straight into the term's
+// rows. The rows are restrict parameters, so that the compiler may vectorise the loop although it stores to
+// them while the pairs gather from the particles' fields.
+template <class Term, int N>
+KOKKOS_FORCEINLINE_FUNCTION void chunk_pairs_keeping(const Term& term, const int* const nb, const int q0,
+                                                     const int mv, double (&buffer)[N][kRowChunk],
+                                                     double* __restrict__ k0, double* __restrict__ k1,
+                                                     double* __restrict__ k2, double* __restrict__ k3,
+                                                     double* __restrict__ k4) {
+  static_assert(Term::kKept == 5, "chunk_pairs_keeping: a term that keeps five values per entry");
+  constexpr int S = N - 5;
+  for (int u = 0; u < mv; ++u) {
+    const auto p = term.pair(q0 + u, nb[u]);
+    for (int c = 0; c < S; ++c) buffer[c][u] = p.v[c];
+    k0[u] = p.v[S];
+    k1[u] = p.v[S + 1];
+    k2[u] = p.v[S + 2];
+    k3[u] = p.v[S + 3];
+    k4[u] = p.v[S + 4];
+  }
+}
+}  // namespace detail
+
 // ---- The row iteration ----------------------------------------------------------------------------------
 
 // Row g of pair list nl through `term` into `sum`: each entry's pair, its share into the row's sum and, for
@@ -109,26 +134,27 @@ KOKKOS_FORCEINLINE_FUNCTION void for_each_pair(const Term& term, const NeighborL
     }
   } else if constexpr (std::is_same<Loop, ChunkLoop>::value) {
     using Pair = typename Term::Pair;
-    constexpr int N = Pair::size;
+    constexpr int N = Pair::size, S = N - Term::kKept;  // S values for the sums, then the kept ones
     const int* const nb = row_pointer(nl.neighbors, g);
     double buffer[N][kRowChunk];
+    double* kept[Term::kKept > 0 ? Term::kKept : 1] = {nullptr};
+    if constexpr (Term::kKept > 0)
+      for (int c = 0; c < Term::kKept; ++c) kept[c] = term.kept_row(c);
     for (int q0 = 0; q0 < count; q0 += kRowChunk) {
       const int m = count - q0 < kRowChunk ? count - q0 : kRowChunk, mv = padded_count(m);
       // Whole vectors: the lanes past m hold the row's padding (valid partners) and are not used.
-      for (int u = 0; u < mv; ++u) {
-        const Pair p = term.pair(q0 + u, nb[q0 + u]);
-        for (int c = 0; c < N; ++c) buffer[c][u] = p.v[c];
-      }
-      // The values the term keeps per entry (the last kKept of a pair), copied whole vectors at a time.
       if constexpr (Term::kKept > 0)
-        for (int c = 0; c < Term::kKept; ++c) {
-          double* const kept = term.kept_row(c) + q0;
-          const double* const values = buffer[N - Term::kKept + c];
-          for (int u = 0; u < mv; ++u) kept[u] = values[u];
+        detail::chunk_pairs_keeping(term, nb + q0, q0, mv, buffer, kept[0] + q0, kept[1] + q0, kept[2] + q0,
+                                    kept[3] + q0, kept[4] + q0);
+      else
+        for (int u = 0; u < mv; ++u) {
+          const Pair p = term.pair(q0 + u, nb[q0 + u]);
+          for (int c = 0; c < S; ++c) buffer[c][u] = p.v[c];
         }
       for (int u = 0; u < m; ++u) {
         Pair p;
-        for (int c = 0; c < N; ++c) p.v[c] = buffer[c][u];
+        for (int c = 0; c < S; ++c) p.v[c] = buffer[c][u];
+        for (int c = S; c < N; ++c) p.v[c] = 0.0;  // kept: already stored
         const int j = nb[q0 + u];
         const bool alone = List::half && (!Blocks::test || block.contains(j));
         term.add(sum, q0 + u, p, alone ? 1.0 : 0.5);
