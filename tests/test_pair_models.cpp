@@ -224,10 +224,12 @@ void expect_engine_equals_direct_sums(const std::string& kernel, const std::stri
   EXPECT_GT(want.dissipation, 0.0);
   EXPECT_NEAR(s.dissipation, want.dissipation, 1e-11 * want.dissipation);
   // The viscous stress of Cleary's force is symmetric (f^diss along r_ij); Morris' is not, in general.
-  if (viscosity == "cleary")
+  if (viscosity == "cleary") {
     for (int a3 = 0; a3 < 3; ++a3)
-      for (int b = 0; b < 3; ++b)
+      for (int b = 0; b < 3; ++b) {
         EXPECT_NEAR(s.dissipative.t[3 * a3 + b], s.dissipative.t[3 * b + a3], 1e-12 * diss_scale);
+      }
+  }
 }
 
 template <class E>
