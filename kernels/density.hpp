@@ -164,7 +164,7 @@ struct DensityPass {
   bool predict;
 
   KOKKOS_INLINE_FUNCTION const Reads& reads() const { return in; }
-  std::size_t mirror_doubles(const std::size_t total) const { return 3 * total; }
+  KOKKOS_INLINE_FUNCTION std::size_t mirror_doubles(const std::size_t total) const { return 3 * total; }
   KOKKOS_INLINE_FUNCTION Reads mirrored(const Reads& r, double* const mirror, const std::size_t first,
                                         const std::size_t last, const std::size_t total) const {
     for (std::size_t e = 3 * first; e < 3 * last; ++e) mirror[e] = r.x.data()[e];

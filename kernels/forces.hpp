@@ -119,7 +119,7 @@ struct ForcePass {
   bool kick;
 
   KOKKOS_INLINE_FUNCTION const Reads& reads() const { return in; }
-  std::size_t mirror_doubles(const std::size_t total) const { return (cached ? 5 : 8) * total; }
+  KOKKOS_INLINE_FUNCTION std::size_t mirror_doubles(const std::size_t total) const { return (cached ? 5 : 8) * total; }
   KOKKOS_INLINE_FUNCTION Reads mirrored(const Reads& r, double* const mirror, const std::size_t first,
                                         const std::size_t last, const std::size_t total) const {
     double* const mv = mirror;
