@@ -11,7 +11,7 @@
 
 #include <fmt/format.h>
 
-#include "engine/ensemble.hpp"
+#include "engine/engine_options.hpp"
 
 namespace sph {
 

@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-#include "engine/ensemble.hpp"
+#include "engine/engine_options.hpp"
 #include "io/config.hpp"
 #include "io/json.hpp"
 #include "io/progress.hpp"
