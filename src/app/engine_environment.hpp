@@ -1,4 +1,4 @@
-// The engine's options (EngineOptions, src/engine/ensemble.hpp) from the environment, for the programs
+// The engine's options (EngineOptions, src/engine/engine_options.hpp) from the environment, for the programs
 // (src/app/main.cpp, the benchmarks): SPHSHEAR_PAIR_GEOMETRY, SPHSHEAR_ROW_BLOCKS, SPHSHEAR_STEP_LAUNCHES and
 // SPHSHEAR_CHECK_EVERY (docs/input.md, "Not an input key"). The library itself never reads the environment
 // for them. Unset or empty: the default; another value than those allowed: std::invalid_argument naming the
