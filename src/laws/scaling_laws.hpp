@@ -64,10 +64,14 @@ struct ScalingLaws {
 // Where each law lives in ScalingLaws: whether it is present, its fit, and the value and standard error of
 // each of its parameters, in the order of laws::LawInfo::parameters followed by its derived ones.
 struct ScalingLawFields {
+  // (Aliases: nvcc's host pass writes a plain member-pointer declaration with parentheses, which GCC warns of.)
+  using Flag = bool ScalingLaws::*;
+  using Fit = LawFitInfo ScalingLaws::*;
+  using Value = double ScalingLaws::*;
   laws::Law law;
-  bool ScalingLaws::*present;
-  LawFitInfo ScalingLaws::*fit;
-  std::vector<double ScalingLaws::*> value, stderr_;
+  Flag present;
+  Fit fit;
+  std::vector<Value> value, stderr_;
 };
 // The four laws, in the order of laws::all().
 const std::vector<ScalingLawFields>& scaling_law_fields();
