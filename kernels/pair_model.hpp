@@ -1,12 +1,10 @@
 // The pair model of a run: its kernel function (fluid.kernel) and its viscosity model (fluid.viscosity), as
 // compile-time types of the pair kernels (kernels/density.hpp, forces.hpp, stress.hpp). The registry below
 // lists the choices; a new kernel function or viscosity model is one header (with the interface of
-// CubicSpline or ClearyViscosity and a `name`) and one entry in its list. The input names are those of
-// config (src/io/config.cpp, validate), which a test holds equal to these (PairModels.RegistryNamesAreTheInputChoices).
+// CubicSpline or ClearyViscosity and a `name`) and one entry in its list. The host turns the input's names
+// into these types (src/engine/pair_model_names.hpp); config validates the names (src/io/config.cpp), and a
+// test holds the two lists equal (PairModels.RegistryNamesAreTheInputChoices).
 #pragma once
-
-#include <stdexcept>
-#include <string>
 
 #include "cubic_spline.hpp"
 #include "viscosity.hpp"
@@ -29,50 +27,5 @@ struct TypeList {};
 // The registry.
 using KernelFunctions = TypeList<CubicSpline, WendlandC2>;
 using ViscosityModels = TypeList<ClearyViscosity, MorrisViscosity>;
-
-namespace detail {
-template <class F>
-bool dispatch_name(const std::string&, F&&, TypeList<>) {
-  return false;
-}
-template <class F, class T, class... Rest>
-bool dispatch_name(const std::string& name, F&& f, TypeList<T, Rest...>) {
-  if (name == T::name) {
-    f(T{});
-    return true;
-  }
-  return dispatch_name(name, f, TypeList<Rest...>{});
-}
-template <class... T>
-std::string names_of(TypeList<T...>) {
-  std::string out;
-  ((out += (out.empty() ? "" : ", ") + std::string(T::name)), ...);
-  return out;
-}
-}  // namespace detail
-
-// The names of the registered choices, "a, b, ..." (error messages, tests).
-inline std::string kernel_function_names() { return detail::names_of(KernelFunctions{}); }
-inline std::string viscosity_model_names() { return detail::names_of(ViscosityModels{}); }
-
-// f(PairModel<K, V>{}) for the kernel function and viscosity model of these names; std::invalid_argument
-// for a name that is not registered.
-template <class F>
-void with_pair_model(const std::string& kernel, const std::string& viscosity, F&& f) {
-  bool viscosity_found = false;
-  const bool kernel_found = detail::dispatch_name(
-      kernel,
-      [&](auto k) {
-        viscosity_found = detail::dispatch_name(
-            viscosity, [&](auto v) { f(PairModel<decltype(k), decltype(v)>{}); }, ViscosityModels{});
-      },
-      KernelFunctions{});
-  if (!kernel_found)
-    throw std::invalid_argument("fluid.kernel = \"" + kernel + "\" is not a kernel function of this build (" +
-                                kernel_function_names() + ")");
-  if (!viscosity_found)
-    throw std::invalid_argument("fluid.viscosity = \"" + viscosity + "\" is not a viscosity model of this build (" +
-                                viscosity_model_names() + ")");
-}
 
 }  // namespace sph

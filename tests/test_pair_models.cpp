@@ -10,7 +10,7 @@
 
 #include "backends.hpp"
 #include "io/config.hpp"
-#include "pair_model.hpp"
+#include "engine/pair_model_names.hpp"
 #include "engine/simulation.hpp"
 
 namespace {

@@ -28,7 +28,7 @@
 #include "engine/engine_options.hpp"
 #include "io/config.hpp"
 #include "engine/device_emulation.hpp"
-#include "pair_model.hpp"
+#include "engine/pair_model_names.hpp"
 #include "pair_scatter.hpp"
 #include "io/run_record.hpp"
 #include "step_launch.hpp"
