@@ -336,6 +336,61 @@ TEST(RunResume, EnsembleMembersKilledBetweenTheirCheckpointsContinueTogether) {
   }
 }
 
+TEST(RunResume, AMemberWithoutACheckpointStartsTheEnsembleAgain) {
+  // Member 1 killed before its first checkpoint (both its checkpoints removed), member 0 with checkpoints at
+  // 300 and 350: both start again from step 0, and both files end as those of the ensemble never stopped.
+  std::vector<sph::Config> ref = {small_run("f0-whole.h5"), small_run("f1-whole.h5", 2000.0)};
+  ASSERT_EQ(interrupted_exit_code(ref, quiet_options()), 0);
+  std::vector<sph::Config> c = {small_run("f0-cut.h5"), small_run("f1-cut.h5", 2000.0)};
+  for (auto& x : c) x.output.checkpoint_every = 300;
+  sph::RunOptions stop = quiet_options();
+  stop.raise_sigint_at_step = 350;
+  EXPECT_EQ(interrupted_exit_code(c, stop), 130);
+  ASSERT_EQ(sph::read_checkpoints(c[0].output.file, 216).size(), 2u);
+  std::filesystem::remove(sph::checkpoint_path(c[1].output.file));
+  std::filesystem::remove(c[1].output.file + ".checkpoint.prev");
+  sph::RunOptions resume = quiet_options();
+  resume.resume = true;
+  const std::vector<sph::MemberOutcome> out = sph::run_ensemble_default(c, resume);
+  for (int k = 0; k < 2; ++k) {
+    SCOPED_TRACE(k);
+    ASSERT_TRUE(out[k].ok) << out[k].error;
+    EXPECT_EQ(out[k].summary.resumed_from_step, -1);
+    expect_same_run_file(ref[k].output.file, c[k].output.file);
+  }
+}
+
+TEST(RunResume, AMemberWithoutARunFileJoinsTheMembersThatContinue) {
+  // Member 0 stopped at step 350 (checkpoint at 300 and 350), then resumed beside a new member 1, which starts
+  // at step 0 while member 0 continues. Member 1's start (its first snapshot, taken after member 0 was put back)
+  // must be that of an ensemble started together, bit for bit, and finite: the restore of member 0 allocates
+  // the kept pair geometry, whose rows of member 1 are not filled until its first step.
+  std::vector<sph::Config> ref = {small_run("j0-whole.h5"), small_run("j1-whole.h5", 2000.0)};
+  ASSERT_EQ(interrupted_exit_code(ref, quiet_options()), 0);
+  std::vector<sph::Config> c = {small_run("j0-cut.h5"), small_run("j1-cut.h5", 2000.0)};
+  c[0].output.checkpoint_every = 300;
+  sph::RunOptions stop = quiet_options();
+  stop.raise_sigint_at_step = 350;
+  EXPECT_EQ(interrupted_exit_code({c[0]}, stop), 130);
+  sph::RunOptions resume = quiet_options();
+  resume.resume = true;
+  const std::vector<sph::MemberOutcome> out = sph::run_ensemble_default(c, resume);
+  ASSERT_TRUE(out[0].ok) << out[0].error;
+  ASSERT_TRUE(out[1].ok) << out[1].error;
+  EXPECT_EQ(out[0].summary.resumed_from_step, 350);
+  EXPECT_EQ(out[1].summary.resumed_from_step, -1);
+  for (const sph::Config& x : c) {
+    const std::vector<std::string> problems = sph::validate_run_file(x.output.file, true);
+    EXPECT_TRUE(problems.empty()) << x.output.file << ": " << problems.front();
+  }
+  const sph::Snapshot a = sph::read_snapshot(ref[1].output.file, 0), b = sph::read_snapshot(c[1].output.file, 0);
+  EXPECT_EQ(a.position, b.position);
+  EXPECT_EQ(a.velocity, b.velocity);
+  EXPECT_EQ(a.acceleration, b.acceleration);
+  EXPECT_EQ(a.density, b.density);
+  EXPECT_EQ(a.pressure, b.pressure);
+}
+
 TEST(RunResume, ResumeRefusesAnotherInputAndStartsWithoutAFile) {
   sph::Config c = small_run("refuse.h5");
   c.output.checkpoint_every = 500;

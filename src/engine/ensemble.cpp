@@ -441,7 +441,10 @@ void Ensemble<E, M>::step() {
 template <class E, class M>
 void Ensemble<E, M>::step_members(const std::vector<int>& members) {
   if (members.empty()) return;
-  for (int k : members) ++members_[k].step;
+  for (int k : members) {
+    ++members_[k].step;
+    members_[k].geometry_unfilled = false;  // this step's density pass fills its rows
+  }
   write_member_table();  // offsets at the new time, for the remap and the pair geometry
   Batch<memory_space> b = batch_of(members, task_storage_);
   bool kicked = false;
@@ -817,6 +820,8 @@ void Ensemble<E, M>::restore_member_state(int k, const MemberState& s) {
     for (int i = 0; i < n_; ++i) h(k * n_ + i) = order[i];
     Kokkos::deep_copy(order_, h);
   }
+  // Whether the filter below allocates the storage of the pair geometry (see the density pass at the end).
+  const bool allocates = exact_.keep_geometry && !exact_.has_geometry();
   // The stored list.
   write_rows(f_.x, k, s.x_ref);
   m.step = s.build_step;
@@ -841,6 +846,12 @@ void Ensemble<E, M>::restore_member_state(int k, const MemberState& s) {
   m.filters = s.filters;
   m.reorders = s.reorders;
   write_member_table();
+  // The density pass stores this member's pair geometry. When the filter above allocated that storage (the
+  // first after prepare() decided to keep it), the rows of the other members hold nothing yet: until their
+  // next step fills them, their snapshots compute the geometry (a member that starts fresh beside continuing
+  // ones takes its first snapshot after their restores, as it would have right after prepare()).
+  if (allocates)
+    for (int j = 0; j < size(); ++j) members_[j].geometry_unfilled = j != k;
   Batch<memory_space> b = batch_of(one, task_storage_);
   with_box([&](auto box) { with_model([&](auto model) { compute_density<decltype(box), typename decltype(model)::Kernel>(exec_, b, f_, exact_, false, density_scatter_); }); });
   exec_.fence();
@@ -863,7 +874,9 @@ Snapshot Ensemble<E, M>::snapshot(int k) {
   const std::vector<double> a_keep = accelerations(k);
   write_member_table();
   const Batch<memory_space> b = batch_of({k}, sample_storage_);
-  with_box([&](auto box) { with_model([&](auto model) { compute_accelerations<decltype(box), decltype(model)>(exec_, b, f_, f_.v, exact_, false, force_scatter_); }); });
+  NeighborList<memory_space> pairs = exact_;
+  if (members_[k].geometry_unfilled) pairs.keep_geometry = false;  // its rows of the stored geometry are not filled
+  with_box([&](auto box) { with_model([&](auto model) { compute_accelerations<decltype(box), decltype(model)>(exec_, b, f_, f_.v, pairs, false, force_scatter_); }); });
   Snapshot out;
   out.step = members_[k].step;
   out.time = time(k);
@@ -890,6 +903,7 @@ std::vector<std::vector<int>> Ensemble<E, M>::neighbor_sets(int k) {
   const std::vector<int> refilter = update_lists({k}, true);
   count_blocks(b, {k});
   exact_lists_and_density(b, refilter, false);  // the same densities again, same positions
+  members_[k].geometry_unfilled = false;
   return current_neighbor_sets(k);
 }
 

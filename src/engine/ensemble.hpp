@@ -214,6 +214,7 @@ class Ensemble {
     bool active = true;
     bool reorder = false;  // run.reorder (uses_reorder)
     std::int64_t reorders = 0;  // reorderings so far: the next comes at the build (reorders + 1) kReorderBuilds
+    bool geometry_unfilled = false;  // its rows of the kept pair geometry hold nothing (restore_member_state)
   };
   // The row blocks for the next rebuild (set_row_blocks).
   int next_row_blocks() const;

@@ -251,9 +251,10 @@ std::string first_difference(const std::string& stored, const std::string& here)
 // What --resume does with a member whose output is `path` (locked by us): start it (Fresh), continue it from
 // its checkpoint (Continue), or nothing (Complete). Throws RunError (exit status 5) when the file is not a
 // run of this input and `overwrite` is not given, or when its run failed in a way a continuation repeats.
+// `without_checkpoint`: Fresh because the file holds this run but no checkpoint it can continue from.
 enum class ResumeKind { Fresh, Continue, Complete };
 ResumeKind plan_resume(const std::string& path, const Config& config, bool overwrite,
-                       std::vector<CheckpointRecord>& checkpoints, std::string& note) {
+                       std::vector<CheckpointRecord>& checkpoints, std::string& note, bool& without_checkpoint) {
   namespace fs = std::filesystem;
   std::error_code ec;
   if (!fs::exists(path, ec)) {
@@ -327,6 +328,7 @@ ResumeKind plan_resume(const std::string& path, const Config& config, bool overw
     if (c.run_created_utc == id.created_utc && other == resume_relevant_toml(config)) checkpoints.push_back(std::move(c));
   }
   if (checkpoints.empty()) {
+    without_checkpoint = true;
     note = found.empty() && problems.empty() ? "no checkpoint yet: starting the run again from the beginning"
            : problems.empty()
                ? "the checkpoints belong to another run file: starting the run again from the beginning"
@@ -366,6 +368,7 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
   // member, newest first).
   std::vector<ResumeKind> plans(configs.size(), ResumeKind::Fresh);
   std::vector<std::vector<CheckpointRecord>> candidates(configs.size());
+  std::vector<char> started_before(configs.size(), 0);  // a run file of this input, without a checkpoint
   for (std::size_t k = 0; k < configs.size(); ++k) {
     MemberRun& r = runs[k];
     try {
@@ -378,14 +381,14 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
           // Never an input, a file of another kind or one that another process holds open.
           check_output(path, "output.file", true, run_file_schema, options.input_files);
           std::string note;
-          plans[k] = plan_resume(path, configs[k], options.overwrite, candidates[k], note);
+          bool without_checkpoint = false;
+          plans[k] = plan_resume(path, configs[k], options.overwrite, candidates[k], note, without_checkpoint);
+          started_before[k] = without_checkpoint;
           if (!quiet) log << fmt::format("[sphshear] {}--resume: {}\n", tag(k), note);
         } else {
           check_output(path, "output.file", options.overwrite, run_file_schema, options.input_files);
         }
         check_xdmf_sidecar(xdmf_sidecar_path(path));
-        // A fresh start leaves no checkpoint of an earlier run beside its file.
-        if (plans[k] == ResumeKind::Fresh) remove_checkpoints(path);
       } catch (const OutputError& e) {
         throw RunError(e.what(), 5);
       }
@@ -395,6 +398,26 @@ std::vector<MemberOutcome> run_ensemble(const std::vector<Config>& configs, cons
       r.fail(e.what(), 2);
     }
   }
+  // A member whose run file is there but holds no checkpoint to continue from (killed before its first, or
+  // between the members' writes of their first) starts again from the beginning; the members that would
+  // continue do so too, so that all of them step together from step 0 as in the run that was never killed and
+  // give its bits (the row blocks of a member follow the members stepping beside it). That costs at most the
+  // steps to their first checkpoint. A member with no run file yet (added to the ensemble) joins the others
+  // where they are instead.
+  std::size_t restarted = configs.size();
+  for (std::size_t k = 0; k < configs.size(); ++k)
+    if (!runs[k].failed && plans[k] == ResumeKind::Fresh && started_before[k]) restarted = k;
+  for (std::size_t k = 0; k < configs.size() && restarted < configs.size(); ++k)
+    if (!runs[k].failed && plans[k] == ResumeKind::Continue) {
+      plans[k] = ResumeKind::Fresh;
+      if (!quiet)
+        log << fmt::format("[sphshear] {}--resume: member {} starts again from the beginning, so this member does "
+                           "too (from step 0 instead of its checkpoint at step {}), to step beside it as before\n",
+                           tag(k), restarted, candidates[k].front().state.step);
+    }
+  // A fresh start leaves no checkpoint of an earlier run beside its file.
+  for (std::size_t k = 0; k < configs.size(); ++k)
+    if (!runs[k].failed && options.write_file && plans[k] == ResumeKind::Fresh) remove_checkpoints(configs[k].output.file);
   // Members that continue go on from one step where they can: the newest step they all have a checkpoint of
   // (members killed between their checkpoints: one of them has a newer one), so that the ensemble continues
   // as it ran. A member without a checkpoint of that step continues from its newest.
