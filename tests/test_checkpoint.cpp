@@ -18,6 +18,7 @@
 #include <unistd.h>
 
 #include "backends.hpp"
+#include "test_util.hpp"
 #include "engine/checkpoint.hpp"
 #include "io/config.hpp"
 #include "engine/ensemble.hpp"
@@ -32,20 +33,8 @@ class Checkpoint : public ::testing::Test {};
 TYPED_TEST_SUITE(Checkpoint, sph::test::Backends, sph::test::BackendName);
 
 // Two members under strong shear (lists rebuilt and filtered every few steps), from perturbed lattices.
-std::vector<sph::Config> members(const std::string& pair_list, const std::string& reorder = "never") {
-  std::vector<sph::Config> out;
-  const double rate[2] = {5000.0, 2000.0}, eta0[2] = {1.0, 0.1};
-  for (int k = 0; k < 2; ++k) {
-    sph::Config c = sph::default_config();
-    c.fluid.B = 1.0e3;
-    c.fluid.eta0 = eta0[k];
-    c.shear.shear_rate = rate[k];
-    c.run.pair_list = pair_list;
-    c.run.reorder = reorder;
-    out.push_back(c);
-  }
-  return out;
-}
+using sph::test::sheared_members;
+using sph::test::start_perturbed;
 
 template <class Engine>
 bool order_moved(const Engine& e, int k) {
@@ -55,26 +44,14 @@ bool order_moved(const Engine& e, int k) {
   return false;
 }
 
-template <class Engine>
-void start(Engine& ens) {
-  using E = typename Engine::execution_space;
-  for (int k = 0; k < ens.size(); ++k) {
-    sph::Simulation<E> sim(ens.config(k));
-    sim.perturb(0.2, 30 + k);
-    sim.set_streaming_velocity();
-    ens.set_state(k, sim.positions(), sim.velocities());
-  }
-  ens.prepare();
-}
-
 // Runs `steps` steps without a stop, and again with a stop after each step in `stops`: a new engine put back
 // into the state taken there. Every field of every member must come out equal, bit for bit.
 template <class Engine>
 void expect_resume_bitwise(const std::string& pair_list, int steps, const std::vector<int>& stops,
                            const std::string& reorder = "never") {
-  const std::vector<sph::Config> configs = members(pair_list, reorder);
+  const std::vector<sph::Config> configs = sheared_members(2, pair_list, reorder);
   Engine whole(configs);
-  start(whole);
+  start_perturbed(whole, 30);
   for (int s = 0; s < steps; ++s) whole.step();
   for (int k = 0; k < 2; ++k) {
     ASSERT_GT(whole.list_builds(k), 3) << "the case must rebuild its lists";
@@ -87,7 +64,7 @@ void expect_resume_bitwise(const std::string& pair_list, int steps, const std::v
   }
 
   auto engine = std::make_unique<Engine>(configs);
-  start(*engine);
+  start_perturbed(*engine, 30);
   int done = 0;
   for (int stop : stops) {
     for (; done < stop; ++done) engine->step();
@@ -155,10 +132,10 @@ TEST(CheckpointDevicePaths, ResumedMembersContinueBitwise) {
 // made new by prepare(), as a restart from a snapshot would) do not give the same bits, so the test above
 // can tell.
 TYPED_TEST(Checkpoint, PositionsAndVelocitiesAloneDoNotContinueBitwise) {
-  const std::vector<sph::Config> configs = members("auto");
+  const std::vector<sph::Config> configs = sheared_members(2, "auto");
   sph::Ensemble<TypeParam> whole(configs), cut(configs);
-  start(whole);
-  start(cut);
+  start_perturbed(whole, 30);
+  start_perturbed(cut, 30);
   for (int s = 0; s < 40; ++s) {
     whole.step();
     cut.step();
@@ -178,9 +155,9 @@ TYPED_TEST(Checkpoint, PositionsAndVelocitiesAloneDoNotContinueBitwise) {
 }
 
 TYPED_TEST(Checkpoint, StateOfAnotherCaseIsRefused) {
-  const std::vector<sph::Config> configs = members("auto");
+  const std::vector<sph::Config> configs = sheared_members(2, "auto");
   sph::Ensemble<TypeParam> ens(configs);
-  start(ens);
+  start_perturbed(ens, 30);
   ens.step();
   sph::MemberState s = ens.member_state(0);
   EXPECT_THROW(ens.restore_member_state(1, s), std::invalid_argument);  // another time step
@@ -194,14 +171,6 @@ TYPED_TEST(Checkpoint, StateOfAnotherCaseIsRefused) {
 
 // ---- Runs and their files ----------------------------------------------------------------------------
 
-std::string temp_file(const std::string& name) {
-  const auto dir = std::filesystem::temp_directory_path() / "sphshear-tests" / "checkpoint";
-  std::filesystem::create_directories(dir);
-  for (const char* suffix : {"", ".checkpoint", ".checkpoint.prev", ".checkpoint.new"})
-    std::filesystem::remove(dir / (name + suffix));
-  return (dir / name).string();
-}
-
 // 216 particles to strain 8 (1600 steps), every output kind on, checkpoints only when asked.
 sph::Config small_run(const std::string& file, double shear_rate = 1000.0) {
   sph::Config c = sph::default_config();
@@ -213,7 +182,7 @@ sph::Config small_run(const std::string& file, double shear_rate = 1000.0) {
   c.output.structure_every = 100;
   c.output.checkpoint_every = 0;
   c.output.checkpoint_seconds = 0.0;
-  c.output.file = temp_file(file);
+  c.output.file = sph::test::temp_file(file, "checkpoint");
   return c;
 }
 

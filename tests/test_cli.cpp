@@ -20,6 +20,7 @@
 #include "io/file_safety.hpp"
 #include "io/h5io.hpp"
 #include "io/run_file.hpp"
+#include "test_util.hpp"
 
 namespace fs = std::filesystem;
 
@@ -52,13 +53,6 @@ Outcome sphshear(const fs::path& dir, const std::string& args, const std::string
   return o;
 }
 
-fs::path fresh_dir(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / "sphshear-tests" / "cli" / name;
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
-
 // A short run from the perfect lattice (no packing): 2000 steps to strain 10, 100 samples in the window.
 const std::string kQuick =
     "--kokkos-threads=1 --progress none --set packing.start=lattice --set packing.perturbation=0 "
@@ -67,7 +61,7 @@ const std::string kQuick =
 #define EXPECT_CONTAINS(text, part) EXPECT_NE(std::string(text).find(part), std::string::npos) << (text)
 
 TEST(Cli, KokkosWarningsGoToStderrAndPrintConfigFeedsRun) {
-  const fs::path dir = fresh_dir("stdout");
+  const fs::path dir = sph::test::fresh_dir("cli", "stdout");
   // Without OMP_PROC_BIND, Kokkos 3.4's OpenMP backend warns; stdout must stay the TOML alone.
   const Outcome o = sphshear(dir, "run --print-config", "-u OMP_PROC_BIND");
   ASSERT_EQ(o.status, 0) << o.err;
@@ -80,7 +74,7 @@ TEST(Cli, KokkosWarningsGoToStderrAndPrintConfigFeedsRun) {
 }
 
 TEST(Cli, KokkosOptionsAreCheckedWithOneLineErrors) {
-  const fs::path dir = fresh_dir("kokkos-options");
+  const fs::path dir = sph::test::fresh_dir("cli", "kokkos-options");
   for (const char* bad : {"--kokkos-threads=0", "--kokkos-threads=abc", "--kokkos-threads=-5", "--kokkos-threads="}) {
     const Outcome o = sphshear(dir, std::string("info ") + bad);
     EXPECT_EQ(o.status, 2) << bad << ": " << o.err;
@@ -99,7 +93,7 @@ TEST(Cli, KokkosOptionsAreCheckedWithOneLineErrors) {
 
 // An unknown command or option is named in one line with what there is; no command lists the commands.
 TEST(Cli, UnknownCommandsAndOptionsAreNamedWithTheCommands) {
-  const fs::path dir = fresh_dir("unknown");
+  const fs::path dir = sph::test::fresh_dir("cli", "unknown");
   const Outcome cmd = sphshear(dir, "frobnicate");
   EXPECT_EQ(cmd.status, 2);
   EXPECT_EQ(cmd.err, "sphshear: unknown command 'frobnicate'; the commands are: run, ensemble, sweep, analyze, "
@@ -118,7 +112,7 @@ TEST(Cli, UnknownCommandsAndOptionsAreNamedWithTheCommands) {
 
 // `-` reads the input from standard input: the printed configuration fed back gives the same configuration.
 TEST(Cli, ADashReadsTheInputFromStandardInput) {
-  const fs::path dir = fresh_dir("stdin");
+  const fs::path dir = sph::test::fresh_dir("cli", "stdin");
   const Outcome printed = sphshear(dir, "run --print-config --set particles.n_per_side=7");
   ASSERT_EQ(printed.status, 0) << printed.err;
   { std::ofstream(dir / "in.toml") << printed.out; }
@@ -135,7 +129,7 @@ TEST(Cli, ADashReadsTheInputFromStandardInput) {
 }
 
 TEST(Cli, AnExistingOutputIsRefusedUnlessOverwriteAndNeverTheInput) {
-  const fs::path dir = fresh_dir("overwrite");
+  const fs::path dir = sph::test::fresh_dir("cli", "overwrite");
   Outcome o = sphshear(dir, "run " + kQuick + " --set output.file=a.h5");
   ASSERT_EQ(o.status, 0) << o.err;
   const auto size = fs::file_size(dir / "a.h5");
@@ -167,7 +161,7 @@ TEST(Cli, AnExistingOutputIsRefusedUnlessOverwriteAndNeverTheInput) {
 }
 
 TEST(Cli, ASecondWriterIsRefusedAndTheFirstFileSurvives) {
-  const fs::path dir = fresh_dir("second-writer");
+  const fs::path dir = sph::test::fresh_dir("cli", "second-writer");
   // The first run: 20 000 steps (strain 100), several seconds on one thread.
   const std::string first = "cd '" + dir.string() + "' && OMP_PROC_BIND=false '" + kExe + "' run " + kQuick +
                             " --set shear.total_strain=100 --set output.file=s.h5 >first.out 2>first.err";
@@ -186,7 +180,7 @@ TEST(Cli, ASecondWriterIsRefusedAndTheFirstFileSurvives) {
 }
 
 TEST(Cli, AFileHeldOpenByAReaderIsNotReplaced) {
-  const fs::path dir = fresh_dir("held-open");
+  const fs::path dir = sph::test::fresh_dir("cli", "held-open");
   ASSERT_EQ(sphshear(dir, "run " + kQuick + " --set output.file=r.h5").status, 0);
   const auto size = fs::file_size(dir / "r.h5");
   {
@@ -200,7 +194,7 @@ TEST(Cli, AFileHeldOpenByAReaderIsNotReplaced) {
 }
 
 TEST(Cli, ABadOutputPathFailsBeforePacking) {
-  const fs::path dir = fresh_dir("bad-path");
+  const fs::path dir = sph::test::fresh_dir("cli", "bad-path");
   const auto t0 = std::chrono::steady_clock::now();
   // A random start packs for seconds; the missing directory must be found first.
   const Outcome o = sphshear(dir, "run --kokkos-threads=1 --progress none --set output.file=no/such/dir/x.h5");
@@ -212,7 +206,7 @@ TEST(Cli, ABadOutputPathFailsBeforePacking) {
 }
 
 TEST(Cli, SigtermDuringPackingStopsWithAMessageAndLeavesNothing) {
-  const fs::path dir = fresh_dir("sigterm");
+  const fs::path dir = sph::test::fresh_dir("cli", "sigterm");
   const pid_t pid = fork();
   ASSERT_GE(pid, 0);
   if (pid == 0) {
@@ -240,7 +234,7 @@ TEST(Cli, SigtermDuringPackingStopsWithAMessageAndLeavesNothing) {
 }
 
 TEST(Cli, PackingCollapseIsDetectedAndNamesHOverS) {
-  const fs::path dir = fresh_dir("collapse");
+  const fs::path dir = sph::test::fresh_dir("cli", "collapse");
   for (const char* args : {"--set particles.h_over_s=1.5 --set packing.start=lattice --set packing.perturbation=0.2",
                            "--set particles.h_over_s=1.3 --set packing.start=lattice --set packing.perturbation=0.03"}) {
     const auto t0 = std::chrono::steady_clock::now();
@@ -256,7 +250,7 @@ TEST(Cli, PackingCollapseIsDetectedAndNamesHOverS) {
 }
 
 TEST(Cli, ValidateRequiresACompleteRunWhenAsked) {
-  const fs::path dir = fresh_dir("validate");
+  const fs::path dir = sph::test::fresh_dir("cli", "validate");
   ASSERT_EQ(sphshear(dir, "run " + kQuick + " --set output.file=v.h5").status, 0);
   EXPECT_EQ(sphshear(dir, "validate v.h5 --require-complete").status, 0);
   {
@@ -278,7 +272,7 @@ void write_one_class_sweep(const fs::path& path, long cap, const std::string& ex
 }
 
 TEST(Cli, OneSweepPerOutputDirectory) {
-  const fs::path dir = fresh_dir("sweep-lock");
+  const fs::path dir = sph::test::fresh_dir("cli", "sweep-lock");
   write_one_class_sweep(dir / "s.toml", 20000, "");
   fs::create_directories(dir / "out");
   {
@@ -294,7 +288,7 @@ TEST(Cli, OneSweepPerOutputDirectory) {
 
 // SIGKILL of the sweep: its child gets SIGTERM from the kernel and stops as on SIGTERM, file kept.
 TEST(Cli, AChildStopsWhenItsSweepIsKilled) {
-  const fs::path dir = fresh_dir("sweep-killed");
+  const fs::path dir = sph::test::fresh_dir("cli", "sweep-killed");
   write_one_class_sweep(dir / "s.toml", 0, "[base.shear]\ntotal_strain=500\n");
   const pid_t pid = fork();
   ASSERT_GE(pid, 0);
@@ -326,7 +320,7 @@ TEST(Cli, AChildStopsWhenItsSweepIsKilled) {
 }
 
 TEST(FileSafety, CheckOutputPolicy) {
-  const fs::path dir = fresh_dir("policy");
+  const fs::path dir = sph::test::fresh_dir("cli", "policy");
   const std::string a = (dir / "a.txt").string();
   EXPECT_NO_THROW(sph::check_output(a, "--out", false, "", {}));  // absent
   EXPECT_THROW(sph::check_output((dir / "none" / "a.txt").string(), "--out", true, "", {}), sph::OutputError);

@@ -12,25 +12,17 @@
 #include <gtest/gtest.h>
 
 #include "io/config.hpp"
+#include "test_util.hpp"
 
 namespace {
 
 using sph::Config;
 using sph::ConfigError;
 
-// The message of the ConfigError that `f` throws; fails the test if it throws nothing or something else.
+// The message of the ConfigError that `f` throws.
 template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const ConfigError& e) {
-    return e.what();
-  } catch (const std::exception& e) {
-    ADD_FAILURE() << "expected ConfigError, got another exception: " << e.what();
-    return {};
-  }
-  ADD_FAILURE() << "expected ConfigError, nothing was thrown";
-  return {};
+std::string config_error(F&& f) {
+  return sph::test::error_of<ConfigError>(f);
 }
 
 #define EXPECT_CONTAINS(text, part) EXPECT_NE(std::string(text).find(part), std::string::npos) \
@@ -143,17 +135,17 @@ TEST(ConfigParse, PartialInputKeepsOtherDefaults) {
 }
 
 TEST(ConfigParse, UnknownKeyRejectedWithFullNameAndAllowedKeys) {
-  const std::string msg = error_of([] { sph::parse_config("[fluid]\netta0 = 0.1\n", "case.toml"); });
+  const std::string msg = config_error([] { sph::parse_config("[fluid]\netta0 = 0.1\n", "case.toml"); });
   EXPECT_CONTAINS(msg, "unknown key 'fluid.etta0'");
   EXPECT_CONTAINS(msg, "rho0, eos_exponent, B, eta0, xi, epsilon");
   EXPECT_CONTAINS(msg, "case.toml:2");
 }
 
 TEST(ConfigParse, UnknownSectionAndTopLevelKeyRejected) {
-  EXPECT_CONTAINS(error_of([] { sph::parse_config("[fluidd]\nrho0 = 1.0\n"); }), "unknown section [fluidd]");
-  EXPECT_CONTAINS(error_of([] { sph::parse_config("rho0 = 1.0\n"); }), "'rho0'");
-  EXPECT_CONTAINS(error_of([] { sph::parse_config("fluid = 3\n"); }), "'fluid' must be the table [fluid]");
-  EXPECT_CONTAINS(error_of([] { sph::parse_config("[fluid.extra]\na = 1\n"); }), "unknown key 'fluid.extra'");
+  EXPECT_CONTAINS(config_error([] { sph::parse_config("[fluidd]\nrho0 = 1.0\n"); }), "unknown section [fluidd]");
+  EXPECT_CONTAINS(config_error([] { sph::parse_config("rho0 = 1.0\n"); }), "'rho0'");
+  EXPECT_CONTAINS(config_error([] { sph::parse_config("fluid = 3\n"); }), "'fluid' must be the table [fluid]");
+  EXPECT_CONTAINS(config_error([] { sph::parse_config("[fluid.extra]\na = 1\n"); }), "unknown key 'fluid.extra'");
 }
 
 TEST(ConfigParse, IntegerAcceptedForFloatKey) {
@@ -166,48 +158,48 @@ TEST(ConfigParse, IntegralFloatAcceptedForIntegerKeyButNotFraction) {
   const Config c = sph::parse_config("[packing]\nmax_steps = 1e4\n[particles]\nn_per_side = 12.0\n");
   EXPECT_EQ(c.packing.max_steps, 10000);
   EXPECT_EQ(c.particles.n_per_side, 12);
-  const std::string msg = error_of([] { sph::parse_config("[particles]\nn_per_side = 1.5\n"); });
+  const std::string msg = config_error([] { sph::parse_config("[particles]\nn_per_side = 1.5\n"); });
   EXPECT_CONTAINS(msg, "particles.n_per_side");
   EXPECT_CONTAINS(msg, "must be an integer");
   EXPECT_CONTAINS(msg, "1.5");
 }
 
 TEST(ConfigParse, WrongTypesRejectedWithKeyAndExpectedType) {
-  std::string msg = error_of([] { sph::parse_config("[fluid]\nrho0 = \"heavy\"\n"); });
+  std::string msg = config_error([] { sph::parse_config("[fluid]\nrho0 = \"heavy\"\n"); });
   EXPECT_CONTAINS(msg, "fluid.rho0");
   EXPECT_CONTAINS(msg, "must be a float");
   EXPECT_CONTAINS(msg, "string \"heavy\"");
   EXPECT_CONTAINS(msg, "input:2");
-  msg = error_of([] { sph::parse_config("[run]\nallow_long = 1\n"); });
+  msg = config_error([] { sph::parse_config("[run]\nallow_long = 1\n"); });
   EXPECT_CONTAINS(msg, "run.allow_long");
   EXPECT_CONTAINS(msg, "must be a boolean");
-  msg = error_of([] { sph::parse_config("[output]\nfile = 3\n"); });
+  msg = config_error([] { sph::parse_config("[output]\nfile = 3\n"); });
   EXPECT_CONTAINS(msg, "output.file");
   EXPECT_CONTAINS(msg, "must be a string");
-  msg = error_of([] { sph::parse_config("[shear]\nshear_rate = [1.0, 2.0]\n"); });
+  msg = config_error([] { sph::parse_config("[shear]\nshear_rate = [1.0, 2.0]\n"); });
   EXPECT_CONTAINS(msg, "shear.shear_rate");
   EXPECT_CONTAINS(msg, "an array");
-  msg = error_of([] { sph::parse_config("[packing]\nseed = true\n"); });
+  msg = config_error([] { sph::parse_config("[packing]\nseed = true\n"); });
   EXPECT_CONTAINS(msg, "packing.seed");
   EXPECT_CONTAINS(msg, "must be an integer");
 }
 
 TEST(ConfigParse, SyntaxErrorNamesOriginAndLine) {
-  const std::string msg = error_of([] { sph::parse_config("[fluid]\nrho0 = 1000.0\nB = = 3\n", "case.toml"); });
+  const std::string msg = config_error([] { sph::parse_config("[fluid]\nrho0 = 1000.0\nB = = 3\n", "case.toml"); });
   EXPECT_CONTAINS(msg, "case.toml:3");
   EXPECT_CONTAINS(msg, "TOML syntax error");
-  EXPECT_CONTAINS(error_of([] { sph::parse_config("[fluid]\nrho0 = 1.0\nrho0 = 2.0\n", "dup.toml"); }),
+  EXPECT_CONTAINS(config_error([] { sph::parse_config("[fluid]\nrho0 = 1.0\nrho0 = 2.0\n", "dup.toml"); }),
                   "dup.toml:3");
 }
 
 TEST(ConfigParse, RangeErrorFromFileNamesOrigin) {
-  const std::string msg = error_of([] { sph::parse_config("[fluid]\nrho0 = -5\n", "bad.toml"); });
+  const std::string msg = config_error([] { sph::parse_config("[fluid]\nrho0 = -5\n", "bad.toml"); });
   EXPECT_CONTAINS(msg, "bad.toml");
   EXPECT_CONTAINS(msg, "fluid.rho0 = -5.0");
 }
 
 TEST(ConfigLoad, MissingFileRejected) {
-  EXPECT_CONTAINS(error_of([] { sph::load_config_file("/nonexistent/dir/x.toml"); }), "/nonexistent/dir/x.toml");
+  EXPECT_CONTAINS(config_error([] { sph::load_config_file("/nonexistent/dir/x.toml"); }), "/nonexistent/dir/x.toml");
 }
 
 // ---- Validation ----------------------------------------------------------------------------------------
@@ -250,11 +242,11 @@ TEST(ConfigValidate, OutOfRangeMessagesNameKeyValueAndRange) {
   for (const RangeCase& rc : cases) {
     SCOPED_TRACE(rc.overrides.back());
     const Config c = with_overrides(rc.overrides);
-    const std::string msg = error_of([&] { sph::validate(c); });
+    const std::string msg = config_error([&] { sph::validate(c); });
     EXPECT_CONTAINS(msg, rc.key_and_value);
     EXPECT_CONTAINS(msg, rc.range);
   }
-  EXPECT_CONTAINS(error_of([] { sph::validate(with_overrides({"output.file=\"\""})); }), "output.file");
+  EXPECT_CONTAINS(config_error([] { sph::validate(with_overrides({"output.file=\"\""})); }), "output.file");
 }
 
 TEST(ConfigValidate, BoundaryValuesAccepted) {
@@ -285,24 +277,24 @@ TEST(ConfigValidate, BoundaryValuesAccepted) {
 // each refused with its numbers; values just inside pass.
 TEST(ConfigValidate, MethodRangeRefusedWithTheNumbers) {
   // Ma = 1e5 * 1e-4 / sqrt(7 * 0.01 / 1000) = 1195.
-  std::string msg = error_of(
+  std::string msg = config_error(
       [] { sph::validate(with_overrides({"fluid.B=0.01", "shear.shear_rate=1e5", "fluid.eta0=0.001"})); });
   EXPECT_CONTAINS(msg, "Ma = shear_rate s / c = 1195 is outside the method's range (Ma <= 0.3");
-  EXPECT_CONTAINS(error_of([] { sph::validate(with_overrides({"fluid.B=1e-300"})); }), "Ma = shear_rate s / c = 1.195e+150");
+  EXPECT_CONTAINS(config_error([] { sph::validate(with_overrides({"fluid.B=1e-300"})); }), "Ma = shear_rate s / c = 1.195e+150");
   // Ma = 0.25 at h = s without viscosity: dt = 0.25 h / c, so shear_rate dt = 0.0625.
   const double c = std::sqrt(7.0 * 400.0 / 1000.0);
   const std::string rate = fmt::format("shear.shear_rate={:.17g}", 0.25 * c / 1e-4);
-  msg = error_of([&] { sph::validate(with_overrides({"fluid.eta0=0", rate})); });
+  msg = config_error([&] { sph::validate(with_overrides({"fluid.eta0=0", rate})); });
   EXPECT_CONTAINS(msg, "shears the cell by shear_rate dt = 0.0625, above the method's 0.05");
   const std::string rate_ok = fmt::format("shear.shear_rate={:.17g}", 0.199 * c / 1e-4);  // 0.04975
   EXPECT_NO_THROW(sph::validate(with_overrides({"fluid.eta0=0", rate_ok, "shear.total_strain=50"})));
   // The default case: 10000 steps to strain 50, sample_every 10: the window (strain 25..50) holds 500 samples.
   EXPECT_NO_THROW(sph::validate(with_overrides({"run.min_window_samples=500"})));
-  msg = error_of([] { sph::validate(with_overrides({"run.min_window_samples=501"})); });
+  msg = config_error([] { sph::validate(with_overrides({"run.min_window_samples=501"})); });
   EXPECT_CONTAINS(msg, "holds about 500 stress samples at output.sample_every = 10, fewer than run.min_window_samples = 501");
-  msg = error_of([] { sph::validate(with_overrides({"shear.total_strain=0.5"})); });
+  msg = config_error([] { sph::validate(with_overrides({"shear.total_strain=0.5"})); });
   EXPECT_CONTAINS(msg, "holds about 5 stress samples");
-  EXPECT_CONTAINS(error_of([] { sph::validate(with_overrides({"run.min_window_samples=1"})); }), "[2, 1e9]");
+  EXPECT_CONTAINS(config_error([] { sph::validate(with_overrides({"run.min_window_samples=1"})); }), "[2, 1e9]");
   // No shear rate: no run length, left to `run` (it refuses with its own message).
   EXPECT_NO_THROW(sph::validate(with_overrides({"shear.shear_rate=0"})));
 }
@@ -311,11 +303,11 @@ TEST(ConfigValidate, MethodRangeRefusedWithTheNumbers) {
 // character, and U+00A1..U+0499 outside a comment, on which the parser has undefined behaviour (found by
 // fuzz/fuzz_config.cpp); in a basic string the \u escape gives the same character.
 TEST(ConfigParse, BytesTheTomlParserCannotReadAreRefusedFirst) {
-  EXPECT_CONTAINS(error_of([] { sph::parse_config("[output]\nfile = \"x.h5\" \xc3\xa9\n", "u.toml"); }),
+  EXPECT_CONTAINS(config_error([] { sph::parse_config("[output]\nfile = \"x.h5\" \xc3\xa9\n", "u.toml"); }),
                   "u.toml: TOML syntax error at line 2, column 15: the character U+00E9");
-  EXPECT_CONTAINS(error_of([] { sph::parse_config("[output]\nfile = \"r\xc3\xa9s.h5\"\n", "u.toml"); }),
+  EXPECT_CONTAINS(config_error([] { sph::parse_config("[output]\nfile = \"r\xc3\xa9s.h5\"\n", "u.toml"); }),
                   "write it as \\u00E9");
-  EXPECT_CONTAINS(error_of([] { sph::parse_config("[\x11output]\n", "c.toml"); }),
+  EXPECT_CONTAINS(config_error([] { sph::parse_config("[\x11output]\n", "c.toml"); }),
                   "line 1, column 2: the control character U+0011");
   // Allowed: the escape, Latin-1 in a comment, characters above U+0499 in strings.
   EXPECT_EQ(sph::parse_config("[output]\nfile = \"r\\u00E9s.h5\"\n", "u.toml").output.file, "r\xc3\xa9s.h5");
@@ -346,29 +338,29 @@ TEST(ConfigValidate, CheckpointKeys) {
   EXPECT_EQ(sph::default_config().output.checkpoint_every, 0);
   EXPECT_EQ(sph::default_config().output.checkpoint_seconds, 120.0);
   EXPECT_NO_THROW(sph::validate(with_overrides({"output.checkpoint_every=500", "output.checkpoint_seconds=0"})));
-  EXPECT_CONTAINS(error_of([] { sph::validate(with_overrides({"output.checkpoint_every=-1"})); }),
+  EXPECT_CONTAINS(config_error([] { sph::validate(with_overrides({"output.checkpoint_every=-1"})); }),
                   "output.checkpoint_every");
-  EXPECT_CONTAINS(error_of([] { sph::validate(with_overrides({"output.checkpoint_seconds=-5.0"})); }),
+  EXPECT_CONTAINS(config_error([] { sph::validate(with_overrides({"output.checkpoint_seconds=-5.0"})); }),
                   "output.checkpoint_seconds");
-  EXPECT_CONTAINS(error_of([] { sph::validate(with_overrides({"output.checkpoint_seconds=nan"})); }),
+  EXPECT_CONTAINS(config_error([] { sph::validate(with_overrides({"output.checkpoint_seconds=nan"})); }),
                   "output.checkpoint_seconds");
 }
 
 TEST(ConfigValidate, LeesEdwardsMinimumImageNeedsTwoHBelowHalfBox) {
   // n = 4, h = s: 2h = 2 s is not below L/2 = 2 s.
-  const std::string msg = error_of([] { sph::validate(with_overrides({"particles.n_per_side=4"})); });
+  const std::string msg = config_error([] { sph::validate(with_overrides({"particles.n_per_side=4"})); });
   EXPECT_CONTAINS(msg, "2h < L/2");
   EXPECT_CONTAINS(msg, "2*1.0 = 2.0 is not below 4/2 = 2.0");
   // n = 10, h = 2.5 s: 5 s is not below 5 s.
-  EXPECT_CONTAINS(error_of([] { sph::validate(with_overrides({"particles.h_over_s=2.5"})); }),
+  EXPECT_CONTAINS(config_error([] { sph::validate(with_overrides({"particles.h_over_s=2.5"})); }),
                   "2*2.5 = 5.0 is not below 10/2 = 5.0");
   EXPECT_NO_THROW(sph::validate(with_overrides({"particles.n_per_side=5"})));
   EXPECT_NO_THROW(sph::validate(with_overrides({"particles.h_over_s=2.4"})));
 }
 
 TEST(ConfigValidate, NeighborSkinRangeAndEffectiveValue) {
-  EXPECT_CONTAINS(error_of([] { sph::validate(with_overrides({"run.neighbor_skin=-0.1"})); }), "run.neighbor_skin");
-  EXPECT_CONTAINS(error_of([] { sph::validate(with_overrides({"run.neighbor_skin=1.5"})); }), "[0, 1]");
+  EXPECT_CONTAINS(config_error([] { sph::validate(with_overrides({"run.neighbor_skin=-0.1"})); }), "run.neighbor_skin");
+  EXPECT_CONTAINS(config_error([] { sph::validate(with_overrides({"run.neighbor_skin=1.5"})); }), "[0, 1]");
   EXPECT_NO_THROW(sph::validate(with_overrides({"run.neighbor_skin=0"})));
   // n = 10, h = s: room (L/2)/h - 2 = 3, so the default 0.3 is used as given.
   EXPECT_EQ(sph::effective_neighbor_skin(with_overrides({})), 0.3);
@@ -380,18 +372,18 @@ TEST(ConfigValidate, NeighborSkinRangeAndEffectiveValue) {
 TEST(ConfigValidate, NonFiniteDoublesRejectedByName) {
   Config c;
   c.fluid.eta0 = std::numeric_limits<double>::quiet_NaN();
-  std::string msg = error_of([&] { sph::validate(c); });
+  std::string msg = config_error([&] { sph::validate(c); });
   EXPECT_CONTAINS(msg, "fluid.eta0 = nan");
   EXPECT_CONTAINS(msg, "not a finite number");
 
   c = Config{};
   c.shear.total_strain = std::numeric_limits<double>::infinity();
-  EXPECT_CONTAINS(error_of([&] { sph::validate(c); }), "shear.total_strain = inf");
+  EXPECT_CONTAINS(config_error([&] { sph::validate(c); }), "shear.total_strain = inf");
 
   // The same from TOML text (nan and inf are valid TOML floats) and from an override.
-  EXPECT_CONTAINS(error_of([] { sph::parse_config("[fluid]\nB = nan\n"); }), "fluid.B = nan");
-  EXPECT_CONTAINS(error_of([] { sph::parse_config("[shear]\nshear_rate = +inf\n"); }), "shear.shear_rate = inf");
-  EXPECT_CONTAINS(error_of([] { sph::validate(with_overrides({"fluid.rho0=-inf"})); }), "fluid.rho0 = -inf");
+  EXPECT_CONTAINS(config_error([] { sph::parse_config("[fluid]\nB = nan\n"); }), "fluid.B = nan");
+  EXPECT_CONTAINS(config_error([] { sph::parse_config("[shear]\nshear_rate = +inf\n"); }), "shear.shear_rate = inf");
+  EXPECT_CONTAINS(config_error([] { sph::validate(with_overrides({"fluid.rho0=-inf"})); }), "fluid.rho0 = -inf");
 }
 
 TEST(Config, PairList) {
@@ -400,7 +392,7 @@ TEST(Config, PairList) {
   EXPECT_FALSE(sph::uses_half_list(with_overrides({}), false));
   EXPECT_TRUE(sph::uses_half_list(with_overrides({"run.pair_list=half"}), false));
   EXPECT_FALSE(sph::uses_half_list(with_overrides({"run.pair_list=full"}), true));
-  const std::string e = error_of([] { sph::validate(with_overrides({"run.pair_list=twice"})); });
+  const std::string e = config_error([] { sph::validate(with_overrides({"run.pair_list=twice"})); });
   EXPECT_CONTAINS(e, "run.pair_list");
   EXPECT_CONTAINS(e, "\"twice\"");
   EXPECT_CONTAINS(e, "\"auto\", \"half\" or \"full\"");
@@ -440,7 +432,7 @@ TEST(ConfigOverrides, QuotedAndBareStrings) {
   EXPECT_EQ(with_overrides({"output.file=run.h5"}).output.file, "run.h5");
   EXPECT_EQ(with_overrides({"output.file=2024"}).output.file, "2024");  // a bare value is taken literally
   EXPECT_EQ(with_overrides({"output.file=a=b.h5"}).output.file, "a=b.h5");  // split at the first '='
-  EXPECT_CONTAINS(error_of([] { with_overrides({"output.file=\"unterminated"}); }), "not a valid TOML value");
+  EXPECT_CONTAINS(config_error([] { with_overrides({"output.file=\"unterminated"}); }), "not a valid TOML value");
 }
 
 TEST(ConfigOverrides, LaterOverrideWins) {
@@ -449,31 +441,31 @@ TEST(ConfigOverrides, LaterOverrideWins) {
 }
 
 TEST(ConfigOverrides, UnknownKeysAndBadSyntaxRejectedNamingTheOverride) {
-  std::string msg = error_of([] { with_overrides({"fluid.etta0=1"}); });
+  std::string msg = config_error([] { with_overrides({"fluid.etta0=1"}); });
   EXPECT_CONTAINS(msg, "override 'fluid.etta0=1'");
   EXPECT_CONTAINS(msg, "unknown key 'fluid.etta0'");
   EXPECT_CONTAINS(msg, "allowed keys of [fluid]: rho0");
-  EXPECT_CONTAINS(error_of([] { with_overrides({"fluidd.rho0=1"}); }), "unknown section [fluidd]");
-  EXPECT_CONTAINS(error_of([] { with_overrides({"eta0=1"}); }), "not of the form section.key");
-  EXPECT_CONTAINS(error_of([] { with_overrides({"fluid.eta0"}); }), "override 'fluid.eta0': expected the form");
-  msg = error_of([] { with_overrides({"fluid.eta0=1..2"}); });
+  EXPECT_CONTAINS(config_error([] { with_overrides({"fluidd.rho0=1"}); }), "unknown section [fluidd]");
+  EXPECT_CONTAINS(config_error([] { with_overrides({"eta0=1"}); }), "not of the form section.key");
+  EXPECT_CONTAINS(config_error([] { with_overrides({"fluid.eta0"}); }), "override 'fluid.eta0': expected the form");
+  msg = config_error([] { with_overrides({"fluid.eta0=1..2"}); });
   EXPECT_CONTAINS(msg, "override 'fluid.eta0=1..2'");
   EXPECT_CONTAINS(msg, "not a valid TOML value");
-  EXPECT_CONTAINS(error_of([] { with_overrides({"fluid.eta0="}); }), "missing value");
-  EXPECT_CONTAINS(error_of([] { with_overrides({"fluid.eta0=1\n[run]\nallow_long=true"}); }),
+  EXPECT_CONTAINS(config_error([] { with_overrides({"fluid.eta0="}); }), "missing value");
+  EXPECT_CONTAINS(config_error([] { with_overrides({"fluid.eta0=1\n[run]\nallow_long=true"}); }),
                   "not a single TOML value");
 }
 
 TEST(ConfigOverrides, TypeErrorsNameKeyAndType) {
-  std::string msg = error_of([] { with_overrides({"particles.n_per_side=1.5"}); });
+  std::string msg = config_error([] { with_overrides({"particles.n_per_side=1.5"}); });
   EXPECT_CONTAINS(msg, "override 'particles.n_per_side=1.5'");
   EXPECT_CONTAINS(msg, "must be an integer");
-  msg = error_of([] { with_overrides({"run.allow_long=yes"}); });
+  msg = config_error([] { with_overrides({"run.allow_long=yes"}); });
   EXPECT_CONTAINS(msg, "override 'run.allow_long=yes'");
   EXPECT_CONTAINS(msg, "key 'run.allow_long' expects a boolean (true or false)");
-  msg = error_of([] { with_overrides({"run.allow_long=1"}); });
+  msg = config_error([] { with_overrides({"run.allow_long=1"}); });
   EXPECT_CONTAINS(msg, "key 'run.allow_long' must be a boolean");
-  msg = error_of([] { with_overrides({"fluid.B=\"stiff\""}); });
+  msg = config_error([] { with_overrides({"fluid.B=\"stiff\""}); });
   EXPECT_CONTAINS(msg, "key 'fluid.B' must be a float");
 }
 

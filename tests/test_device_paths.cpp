@@ -39,22 +39,8 @@ static_assert(std::is_same<decltype(std::declval<Device>().fields().x)::array_la
 static_assert(std::is_same<decltype(std::declval<Host>().fields().x)::array_layout, Kokkos::LayoutRight>::value,
               "the host keeps its vectors row by row (LayoutRight)");
 
-// Members that differ in every per-member parameter (B, eta0, shear rate, hence dt and offset), with pair
-// list `pair_list`.
-std::vector<sph::Config> members(int count, const std::string& pair_list) {
-  std::vector<sph::Config> out;
-  const double B[3] = {400.0, 4.0e4, 1.0e3}, eta0[3] = {0.1, 0.01, 1.0}, rate[3] = {1000.0, 300.0, 5000.0};
-  for (int k = 0; k < count; ++k) {
-    sph::Config c = sph::default_config();
-    c.fluid.B = B[k];
-    c.fluid.eta0 = eta0[k];
-    c.shear.shear_rate = rate[k];
-    c.run.pair_list = pair_list;
-    c.run.reorder = "never";  // the same particle order on both sides (reordering: tests/test_reorder.cpp)
-    out.push_back(c);
-  }
-  return out;
-}
+using sph::test::max_abs;
+using sph::test::sheared_members;
 
 // Member k's start: the lattice perturbed by 0.2 s with seed 11 + k, the streaming velocity, and the
 // Lees–Edwards offset of step 37 (a shifted seam from the first step on).
@@ -73,12 +59,6 @@ Engine started(const std::vector<sph::Config>& configs, const sph::EngineOptions
   for (int k = 0; k < e.size(); ++k) set_start(e, configs[k], k);
   e.prepare();
   return e;
-}
-
-double max_abs(const std::vector<double>& a) {
-  double m = 0.0;
-  for (double x : a) m = std::max(m, std::fabs(x));
-  return m;
 }
 
 // The largest difference between the stress sums of the two engines, relative to the largest entry of each
@@ -166,7 +146,7 @@ void expect_same_bits(const Comparison& c) {
 // density row of the device loop fails this; so does a device kick that forgets the filter's displacement,
 // or a device stress loop with a weight of 0.4999 for 0.5: all three tried.)
 TEST(DevicePaths, FullListsGiveTheHostsBits) {
-  const Comparison c = compare_engines(members(1, "full"), 120);
+  const Comparison c = compare_engines(sheared_members(1, "full"), 120);
   EXPECT_GE(c.builds, 3) << "the run should cross rebuilds of the stored list";
   EXPECT_GE(c.filters, 3) << "the run should cross filters of the pair list";
   expect_same_bits(c);
@@ -176,7 +156,7 @@ TEST(DevicePaths, FullListsGiveTheHostsBits) {
 // Half lists: the devices' atomic scatter against the host's copy of the sums (on Serial both add in the
 // same order).
 TEST(DevicePaths, AtomicHalfListsGiveTheHostsBits) {
-  const Comparison c = compare_engines(members(1, "half"), 120);
+  const Comparison c = compare_engines(sheared_members(1, "half"), 120);
   EXPECT_GE(c.builds, 3);
   expect_same_bits(c);
   EXPECT_LT(c.sums, 1e-12);
@@ -185,7 +165,7 @@ TEST(DevicePaths, AtomicHalfListsGiveTheHostsBits) {
 // Three members, each with its own time step, shear rate and offset: the batched launches, and the team
 // reductions of a sample, on the device paths.
 TEST(DevicePaths, ThreeMembersGiveTheHostsBits) {
-  const Comparison c = compare_engines(members(3, "full"), 60);
+  const Comparison c = compare_engines(sheared_members(3, "full"), 60);
   expect_same_bits(c);
   EXPECT_LT(c.sums, 1e-12);
 }
@@ -193,7 +173,7 @@ TEST(DevicePaths, ThreeMembersGiveTheHostsBits) {
 // Left to itself (run.pair_list = "auto", EngineOptions::pair_geometry = Auto) the emulated device takes the devices'
 // choices: full lists, pair vectors recomputed in the force pass; the host keeps the geometry at this size.
 TEST(DevicePaths, TheEmulatedDeviceChoosesAsADevice) {
-  const std::vector<sph::Config> configs = members(1, "auto");
+  const std::vector<sph::Config> configs = sheared_members(1, "auto");
   Device device = started<Device>(configs);
   Host host = started<Host>(configs);
   EXPECT_FALSE(device.keeps_pair_geometry());
@@ -213,7 +193,7 @@ using DeviceOpenMP = sph::Ensemble<Kokkos::OpenMP, sph::EmulatedDeviceSpaceOpenM
 
 // Full lists: each row is summed by one thread in entry order, whatever the threads, so the host's bits.
 TYPED_TEST(DevicePathsThreaded, FullListsGiveTheHostsBits) {
-  const Comparison c = compare_engines<DeviceOpenMP>(members(1, "full"), 120);
+  const Comparison c = compare_engines<DeviceOpenMP>(sheared_members(1, "full"), 120);
   expect_same_bits(c);
   EXPECT_LT(c.sums, 1e-12);
 }
@@ -224,7 +204,7 @@ TYPED_TEST(DevicePathsThreaded, FullListsGiveTheHostsBits) {
 // positions, velocities and densities, 1e-9 in accelerations (differences of large terms), after 120 steps
 // (seen on 2 threads: 2e-16, 5e-16, 8e-16 and 4e-13).
 TYPED_TEST(DevicePathsThreaded, AtomicHalfListsMatchTheHost) {
-  const Comparison c = compare_engines<DeviceOpenMP>(members(1, "half"), 120);
+  const Comparison c = compare_engines<DeviceOpenMP>(sheared_members(1, "half"), 120);
   std::printf("emulated device, %d threads, half lists: relative differences x %.3g v %.3g rho %.3g a %.3g "
               "(snapshot %.3g) sums %.3g\n",
               Kokkos::OpenMP().concurrency(), c.x, c.v, c.rho, c.a, c.snapshot_a, c.sums);

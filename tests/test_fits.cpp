@@ -13,6 +13,7 @@
 #include <gtest/gtest.h>
 
 #include "study/fits.hpp"
+#include "test_util.hpp"
 
 namespace {
 
@@ -50,20 +51,7 @@ std::vector<double> logspace(double lo, double hi, int n) {
   return v;
 }
 
-// The message of the exception of type E that f throws; fails the test otherwise.
-template <class E, class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const E& e) {
-    return e.what();
-  } catch (const std::exception& e) {
-    ADD_FAILURE() << "expected another exception type, got: " << e.what();
-    return {};
-  }
-  ADD_FAILURE() << "nothing was thrown";
-  return {};
-}
+using sph::test::error_of;
 
 #define EXPECT_CONTAINS(text, part)                                  \
   EXPECT_NE(std::string(text).find(part), std::string::npos)         \

@@ -24,6 +24,7 @@
 
 #include "engine/checkpoint.hpp"
 #include "io/run_file.hpp"
+#include "test_util.hpp"
 
 extern char** environ;
 
@@ -32,13 +33,6 @@ namespace fs = std::filesystem;
 namespace {
 
 const std::string kExe = std::string(SPHSHEAR_BINARY_DIR) + "/sphshear";
-
-fs::path fresh_dir(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / "sphshear-tests" / "kill" / name;
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
 
 // Starts the program with `args` in `dir` (stdout and stderr appended to dir/log), with `extra_env` added.
 pid_t spawn(const fs::path& dir, const std::vector<std::string>& args, const std::vector<std::string>& extra_env) {
@@ -77,12 +71,7 @@ int wait_for(pid_t pid) {
 
 int run_to_end(const fs::path& dir, const std::vector<std::string>& args) { return wait_for(spawn(dir, args, {})); }
 
-std::vector<fs::path> run_files(const fs::path& dir) {
-  std::vector<fs::path> out;
-  for (const auto& e : fs::recursive_directory_iterator(dir))
-    if (e.path().extension() == ".h5" && e.path().filename() != "sweep.h5") out.push_back(e.path());
-  return out;
-}
+using sph::test::run_files;
 
 // The checks after a kill: every run file readable (its schema, every dataset), every checkpoint generation
 // readable, and every run complete before still complete with the same S_diss.
@@ -260,7 +249,7 @@ void report(const KillCounts& c, const char* what) {
 }
 
 TEST(Kill, RunSurvivesSigkillAtTwentyMomentsAndEndsWithTheSameBits) {
-  const fs::path ref = fresh_dir("run-ref"), cut = fresh_dir("run-cut");
+  const fs::path ref = sph::test::fresh_dir("kill", "run-ref"), cut = sph::test::fresh_dir("kill", "run-cut");
   write_case(ref / "c.toml", "r.h5", 1000.0);
   write_case(cut / "c.toml", "r.h5", 1000.0);
   const std::vector<std::string> args = {"run", "c.toml", "--resume", "--progress", "none", "--kokkos-threads=2"};
@@ -271,7 +260,7 @@ TEST(Kill, RunSurvivesSigkillAtTwentyMomentsAndEndsWithTheSameBits) {
 }
 
 TEST(Kill, EnsembleSurvivesSigkillAtTwentyMomentsAndEndsWithTheSameBits) {
-  const fs::path ref = fresh_dir("ensemble-ref"), cut = fresh_dir("ensemble-cut");
+  const fs::path ref = sph::test::fresh_dir("kill", "ensemble-ref"), cut = sph::test::fresh_dir("kill", "ensemble-cut");
   for (const fs::path& d : {ref, cut}) {
     write_case(d / "a.toml", "a.h5", 1000.0);
     write_case(d / "b.toml", "b.h5", 2000.0);  // half the steps: it finishes first
@@ -285,7 +274,7 @@ TEST(Kill, EnsembleSurvivesSigkillAtTwentyMomentsAndEndsWithTheSameBits) {
 }
 
 TEST(Kill, SweepSurvivesSigkillAtTwentyMomentsAndEndsWithTheSameBits) {
-  const fs::path ref = fresh_dir("sweep-ref"), cut = fresh_dir("sweep-cut");
+  const fs::path ref = sph::test::fresh_dir("kill", "sweep-ref"), cut = sph::test::fresh_dir("kill", "sweep-cut");
   for (const fs::path& d : {ref, cut})
     std::ofstream(d / "s.toml") << "[sweep]\nname='kill'\noutput_dir='out'\nseeds=2\ndefault_tier='test'\n"
                                    "[grid]\nspacing=[1e-4]\nshear_rate=[1000.0]\neta0=[0.1]\nB=[400.0]\n"

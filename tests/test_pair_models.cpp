@@ -12,6 +12,7 @@
 #include "io/config.hpp"
 #include "engine/pair_model_names.hpp"
 #include "engine/simulation.hpp"
+#include "test_util.hpp"
 
 namespace {
 
@@ -173,11 +174,7 @@ Reference direct_sums(const sph::Config& c, const sph::Derived& d, const std::ve
   return out;
 }
 
-double max_abs(const std::vector<double>& v) {
-  double m = 0.0;
-  for (double e : v) m = std::max(m, std::fabs(e));
-  return m;
-}
+using sph::test::max_abs;
 
 template <class E>
 void expect_engine_equals_direct_sums(const std::string& kernel, const std::string& viscosity,

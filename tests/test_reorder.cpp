@@ -13,6 +13,7 @@
 #include "engine/device_emulation.hpp"
 #include "engine/ensemble.hpp"
 #include "engine/simulation.hpp"
+#include "test_util.hpp"
 
 namespace {
 
@@ -25,14 +26,7 @@ sph::Config sheared(const std::string& reorder, const std::string& pair_list) {
   return c;
 }
 
-template <class Engine>
-void start(Engine& e) {
-  sph::Simulation<Kokkos::Serial> sim(e.config(0));
-  sim.perturb(0.2, 5);
-  sim.set_streaming_velocity();
-  e.set_state(0, sim.positions(), sim.velocities());
-  e.prepare();
-}
+using sph::test::start_perturbed;
 
 double max_rel(const std::vector<double>& a, const std::vector<double>& b) {
   double scale = 0.0, worst = 0.0;
@@ -48,8 +42,8 @@ void expect_same_to_round_off(const std::string& reorder, const std::string& pai
   Engine moved({sheared(reorder, pair_list)}), fixed({sheared("never", pair_list)});
   ASSERT_TRUE(moved.reorders(0));
   ASSERT_FALSE(fixed.reorders(0));
-  start(moved);
-  start(fixed);
+  start_perturbed(moved, 5);
+  start_perturbed(fixed, 5);
   bool ever_moved = false;
   for (int s = 0; s < 150; ++s) {
     moved.step();

@@ -17,6 +17,7 @@
 #include "engine/ensemble.hpp"
 #include "engine/kernel_events.hpp"
 #include "engine/simulation.hpp"
+#include "test_util.hpp"
 
 #ifdef SPHSHEAR_HAS_DEVICE_EMULATION
 
@@ -24,39 +25,16 @@ namespace {
 
 using Device = sph::Ensemble<Kokkos::Serial, sph::EmulatedDeviceSpace>;
 
-std::vector<sph::Config> members(int count, const std::string& pair_list) {
-  std::vector<sph::Config> out;
-  const double B[3] = {1.0e3, 4.0e4, 400.0}, eta0[3] = {1.0, 0.01, 0.1}, rate[3] = {5000.0, 300.0, 2000.0};
-  for (int k = 0; k < count; ++k) {
-    sph::Config c = sph::default_config();
-    c.fluid.B = B[k];
-    c.fluid.eta0 = eta0[k];
-    c.shear.shear_rate = rate[k];
-    c.run.pair_list = pair_list;
-    c.run.reorder = "never";
-    out.push_back(c);
-  }
-  return out;
-}
-
-template <class Engine>
-void start(Engine& e) {
-  for (int k = 0; k < e.size(); ++k) {
-    sph::Simulation<Kokkos::Serial> sim(e.config(k));
-    sim.perturb(0.2, 21 + static_cast<unsigned>(k));
-    sim.set_streaming_velocity();
-    e.set_state(k, sim.positions(), sim.velocities());
-  }
-  e.prepare();
-}
+using sph::test::sheared_members;
+using sph::test::start_perturbed;
 
 // `steps` steps of step() against advance() to targets every `chunk` steps (as a run advances from sample to
 // sample), with the host's look every `check` steps: every field and counter equal, bit for bit.
 void expect_host_driven_bits(const std::string& pair_list, int count, int steps, int chunk, int check,
                              int overflow_limit = 0) {
-  Device driven(members(count, pair_list)), resident(members(count, pair_list));
-  start(driven);
-  start(resident);
+  Device driven(sheared_members(count, pair_list)), resident(sheared_members(count, pair_list));
+  start_perturbed(driven, 21);
+  start_perturbed(resident, 21);
   ASSERT_TRUE(resident.resident_steps_apply());
   resident.set_check_every(check);
   resident.set_resident_overflow_limit(overflow_limit);
@@ -106,8 +84,8 @@ TEST(ResidentSteps, AnOverflowedBuildIsCompletedByTheHost) { expect_host_driven_
 TEST(ResidentSteps, StepsMakeNineOrElevenLaunchesAndNoCopyOrFence) {
   for (const std::string pair_list : {"full", "half"}) {
     SCOPED_TRACE(pair_list);
-    Device e(members(2, pair_list));
-    start(e);
+    Device e(sheared_members(2, pair_list));
+    start_perturbed(e, 21);
     e.set_check_every(50);
     // One stretch of 50 steps and one of 200: each stretch costs the same copies and fences around it, and
     // each look the same; the steps themselves none.
@@ -151,9 +129,9 @@ TEST(ResidentSteps, StepsMakeNineOrElevenLaunchesAndNoCopyOrFence) {
 }
 
 TEST(ResidentSteps, TheHostKeepsItsOwnStep) {
-  sph::Ensemble<Kokkos::Serial> host(members(1, "auto"));
+  sph::Ensemble<Kokkos::Serial> host(sheared_members(1, "auto"));
   EXPECT_FALSE(host.resident_steps_apply());
-  start(host);
+  start_perturbed(host, 21);
   host.advance({25});
   EXPECT_EQ(host.step_count(0), 25);
   EXPECT_EQ(host.resident_steps(), 0);

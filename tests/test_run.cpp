@@ -10,16 +10,11 @@
 #include "io/config.hpp"
 #include "engine/run.hpp"
 #include "io/run_file.hpp"
+#include "test_util.hpp"
 
 namespace {
 
-// A path in the tests' directory, with no file there (a run refuses an existing output without --overwrite).
-std::string temp_file(const std::string& name) {
-  const auto dir = std::filesystem::temp_directory_path() / "sphshear-tests";
-  std::filesystem::create_directories(dir);
-  std::filesystem::remove(dir / name);
-  return (dir / name).string();
-}
+using sph::test::temp_file;
 
 TEST(Run, EmbeddedDefaultFromThePerfectLatticeToStrain50) {
   // The embedded default case from the perfect lattice (packing.start = "lattice", perturbation 0), which

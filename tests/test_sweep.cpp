@@ -99,16 +99,7 @@ std::string expected_threads(const int threads) {
 #endif
 }
 
-std::string small_sweep(const std::string& dir) {
-  // Six kept combinations; (1e-4, 1000, 0.1, 4e4) and (1e-3, 10, 0.1, 400) share Re = 0.1, Ma = 0.005976.
-  // Strain 0.05 (10, 34 and 335 steps); the tier cap leaves out the two slow classes (Re = 0.001, 1000 steps).
-  return "[sweep]\nname='small'\noutput_dir='" + dir + "'\nsimilarity_checks=1\nseeds=1\ndefault_tier='test'\n"
-         "[grid]\nspacing=[1e-4, 1e-3]\nshear_rate=[10.0, 1000.0]\neta0=[0.1]\nB=[400.0, 4e4]\n"
-         "[tiers]\ntest=400\n"
-         "[base.shear]\ntotal_strain=0.05\n[base.packing]\nstart='lattice'\nperturbation=0.2\n[base.output]\nsample_every=2\n"
-      // The shortest class has 10 steps (2 samples in its window): allowed here, where the mechanics are tested.
-      "[base.run]\nmin_window_samples=2\n";
-}
+using sph::test::small_sweep;
 
 // The sweep's children: unpinned threads, and short spin-waits unless the user chose how threads wait.
 TEST(Sweep, ChildrenGetShortSpinWaitsUnlessTheUserChose) {

@@ -19,23 +19,13 @@
 #include "io/run_file.hpp"
 #include "study/sweep.hpp"
 #include "study/sweep_comm.hpp"
+#include "test_util.hpp"
 
 namespace fs = std::filesystem;
 
 namespace {
 
 const std::string kExe = std::string(SPHSHEAR_BINARY_DIR) + "/sphshear";
-
-// Six kept combinations in five classes; the tier keeps three classes, one with a similarity check: four
-// runs of 10, 34, 335 and 34 steps (as in test_sweep.cpp); with two seeds, seven (the check has one seed).
-std::string small_sweep(const std::string& dir, int seeds) {
-  return "[sweep]\nname='ranks'\noutput_dir='" + dir + "'\nsimilarity_checks=1\nseeds=" + std::to_string(seeds) +
-         "\ndefault_tier='test'\n"
-         "[grid]\nspacing=[1e-4, 1e-3]\nshear_rate=[10.0, 1000.0]\neta0=[0.1]\nB=[400.0, 4e4]\n"
-         "[tiers]\ntest=400\n"
-         "[base.shear]\ntotal_strain=0.05\n[base.packing]\nstart='lattice'\nperturbation=0.2\n[base.output]\n"
-         "sample_every=2\nsnapshot_every=0\n[base.run]\nmin_window_samples=2\n";
-}
 
 struct Output {
   int status = -1;
@@ -59,17 +49,14 @@ std::string write_spec(const std::string& dir, int seeds) {
   fs::remove_all(dir);
   fs::create_directories(dir);
   const std::string path = dir + "/sweep.toml";
-  std::ofstream(path) << small_sweep(dir + "/out", seeds);
+  // The tier runs four runs of 10, 34, 335 and 34 steps; with two seeds, seven (the check has one seed).
+  std::ofstream(path) << sph::test::small_sweep(dir + "/out", seeds, "snapshot_every=0\n");
   return path;
 }
 
-std::vector<std::string> run_files(const std::string& dir) {
-  std::vector<std::string> files;
-  if (!fs::exists(dir)) return files;
-  for (const auto& e : fs::directory_iterator(dir))
-    if (e.path().extension() == ".h5") files.push_back(e.path().filename().string());
-  std::sort(files.begin(), files.end());
-  return files;
+// The names of the run files in `dir`, sorted.
+std::vector<std::string> run_names(const std::string& dir) {
+  return sph::test::file_names(sph::test::run_files(dir));
 }
 
 }  // namespace
@@ -97,11 +84,11 @@ TEST(SweepRanks, ListJobsWritesCommandsThatRunAloneAndASweepCollectsThem) {
     EXPECT_NE(c.find(" --resume"), std::string::npos) << c;
     EXPECT_NE(c.find(" --kokkos-threads=1"), std::string::npos) << c;
   }
-  EXPECT_TRUE(run_files(dir + "/out/runs").empty());  // nothing run yet
+  EXPECT_TRUE(run_names(dir + "/out/runs").empty());  // nothing run yet
   // Three of the four run, from another directory (the commands are self-contained).
   for (std::size_t k = 0; k < 3; ++k)
     EXPECT_EQ(shell("cd / && " + commands[k] + " >/dev/null 2>&1").status, 0) << commands[k];
-  EXPECT_EQ(run_files(dir + "/out/runs").size(), 3u);
+  EXPECT_EQ(run_names(dir + "/out/runs").size(), 3u);
   // The list now holds only the fourth.
   const Output again = shell("'" + kExe + "' sweep '" + spec + "' --list-jobs --threads-per-run 1 2>/dev/null");
   ASSERT_EQ(again.status, 0);
@@ -131,9 +118,9 @@ TEST(SweepRanks, TwoMpiRanksGiveTheResultsOfOneProcessBitForBit) {
   ASSERT_EQ(b.status, 0) << b.out;
   EXPECT_NE(b.out.find("7 pending runs over 2 ranks"), std::string::npos) << b.out;
   EXPECT_NE(b.out.find("7 runs: 7 done, 0 kept from before, 0 failed"), std::string::npos) << b.out;
-  const std::vector<std::string> files = run_files(base + "/one/out/runs");
+  const std::vector<std::string> files = run_names(base + "/one/out/runs");
   ASSERT_EQ(files.size(), 7u);
-  EXPECT_EQ(run_files(base + "/two/out/runs"), files);
+  EXPECT_EQ(run_names(base + "/two/out/runs"), files);
   for (const std::string& f : files) {
     const sph::Results x = sph::read_results(base + "/one/out/runs/" + f);
     const sph::Results y = sph::read_results(base + "/two/out/runs/" + f);
