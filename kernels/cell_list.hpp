@@ -74,11 +74,6 @@ KOKKOS_INLINE_FUNCTION int particle_cell(const View& x, const int g, const doubl
 }
 }  // namespace detail
 
-// On the host, a batch of at most this many particles is binned by the calling thread (build_cell_list): a
-// lone member of up to 4096 particles, or up to four members of 1000 rebuilt in the same step. Larger
-// batches keep the parallel launches.
-inline constexpr int kHostSerialBinning = 4096;
-
 namespace detail {
 // start(c) = the counts fill(0 .. c-1) summed, for c = 0 .. all_cells (one scan launch).
 template <class ExecutionSpace, class FillView, class StartView>
@@ -136,32 +131,6 @@ void build_cell_list(const ExecutionSpace& exec, const Batch<MemorySpace>& batch
   auto fill = cells.fill;
   auto particles = cells.particles;
 
-  // A small batch on the host: the calling thread bins it in one pass in index order, so each cell comes out
-  // sorted. That saves the six launches below and their atomics: on 2 threads at N = 1000 they took 43-69 us
-  // per rebuild (docs/performance.md). The cell list is the same, entry for entry.
-  if constexpr (kHostMemory<MemorySpace>) {
-    if (b.work() <= kHostSerialBinning) {
-      exec.fence();  // the positions of the launches before
-      for (int c = 0; c < all_cells; ++c) fill(c) = 0;
-      for (int t = 0; t < b.work(); ++t) {
-        const int k = b.member(t), g = b.particle(t);
-        cell_of(g) = detail::particle_cell(x, g, b.members(k).L, nc);
-        ++fill(k * ncells + cell_of(g));
-      }
-      int running = 0;
-      for (int c = 0; c <= all_cells; ++c) {
-        start(c) = running;
-        if (c < all_cells) running += fill(c);
-      }
-      for (int c = 0; c < all_cells; ++c) fill(c) = 0;
-      for (int t = 0; t < b.work(); ++t) {
-        const int k = b.member(t), g = b.particle(t);
-        const int c = k * ncells + cell_of(g);
-        particles(start(c) + fill(c)++) = g;
-      }
-      return;
-    }
-  }
   Kokkos::deep_copy(exec, fill, 0);
   Kokkos::parallel_for(
       "sph::bin_count", Kokkos::RangePolicy<ExecutionSpace>(exec, 0, b.work()), KOKKOS_LAMBDA(const int t) {
