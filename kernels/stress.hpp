@@ -147,8 +147,8 @@ KOKKOS_INLINE_FUNCTION void add_particle_sums(const MemberData& md, const Box& b
 // bound of 1024 threads a block (Kokkos 3.4, and 4.x unless built with
 // Kokkos_ENABLE_HIP_MULTIPLE_KERNEL_INSTANTIATIONS), which leaves it 64 VGPRs on CDNA GPUs: there these
 // kernels spilled up to 571 VGPRs to 584 bytes of scratch per lane (gfx908, hipcc 5.2). A bound of 512
-// threads gives them 128 VGPRs, and they spill at most 2 (at 2 waves per SIMD instead of 4; docs/performance.md,
-// "GPU compile check"). CUDA keeps Kokkos' default, no bound: nvcc fits them in 173 registers without a spill,
+// threads gives them 128 VGPRs at 2 waves per SIMD instead of 4, with 2-41 VGPRs spilled (docs/performance.md,
+// "GPU compile check"). CUDA keeps Kokkos' default, no bound: nvcc fits them in 174 registers without a spill,
 // where a bound of 512 threads would cap them at 128. Host backends ignore launch bounds.
 template <class ExecutionSpace>
 struct StressLaunchBounds {
