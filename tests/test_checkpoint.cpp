@@ -283,50 +283,54 @@ TEST(RunResume, RunsWrittenAfterTheCheckpointAreCutBack) {
   expect_same_run_file(ref.output.file, c.output.file);
 }
 
-TEST(RunResume, EnsembleMembersKilledBetweenTheirCheckpointsContinueTogether) {
-  // Two members of different lengths stopped at step 350 (checkpoints at 300 and 350 for both); member 1's
-  // newest is removed, as if the process died between the two members' writes: both continue from 300.
-  std::vector<sph::Config> ref = {small_run("e0-whole.h5"), small_run("e1-whole.h5", 2000.0)};
-  ASSERT_EQ(interrupted_exit_code(ref, quiet_options()), 0);
-  std::vector<sph::Config> c = {small_run("e0-cut.h5"), small_run("e1-cut.h5", 2000.0)};
-  for (auto& x : c) x.output.checkpoint_every = 300;
+// Two members of different lengths (1600 and 800 steps): run whole into <name>0-whole.h5 and <name>1-whole.h5,
+// and again into <name>0-cut.h5 and <name>1-cut.h5 with a checkpoint every 300 steps, stopped by SIGINT at step
+// 350 (checkpoints at 300 and 350 for both).
+struct StoppedPair {
+  std::vector<sph::Config> whole, cut;
+};
+StoppedPair stopped_pair(const std::string& name) {
+  StoppedPair p;
+  p.whole = {small_run(name + "0-whole.h5"), small_run(name + "1-whole.h5", 2000.0)};
+  EXPECT_EQ(interrupted_exit_code(p.whole, quiet_options()), 0);
+  p.cut = {small_run(name + "0-cut.h5"), small_run(name + "1-cut.h5", 2000.0)};
+  for (auto& x : p.cut) x.output.checkpoint_every = 300;
   sph::RunOptions stop = quiet_options();
   stop.raise_sigint_at_step = 350;
-  EXPECT_EQ(interrupted_exit_code(c, stop), 130);
-  std::filesystem::rename(c[1].output.file + ".checkpoint.prev", sph::checkpoint_path(c[1].output.file));
+  EXPECT_EQ(interrupted_exit_code(p.cut, stop), 130);
+  return p;
+}
+
+// Resumes the stopped pair: both members must continue from `step` (-1: start again) and end as the whole run.
+void expect_resumed_as_whole(const StoppedPair& p, std::int64_t step) {
   sph::RunOptions resume = quiet_options();
   resume.resume = true;
-  const std::vector<sph::MemberOutcome> out = sph::run_ensemble_default(c, resume);
+  const std::vector<sph::MemberOutcome> out = sph::run_ensemble_default(p.cut, resume);
   for (int k = 0; k < 2; ++k) {
     SCOPED_TRACE(k);
     ASSERT_TRUE(out[k].ok) << out[k].error;
-    EXPECT_EQ(out[k].summary.resumed_from_step, 300);
-    expect_same_run_file(ref[k].output.file, c[k].output.file);
+    EXPECT_EQ(out[k].summary.resumed_from_step, step);
+    expect_same_run_file(p.whole[k].output.file, p.cut[k].output.file);
   }
+}
+
+TEST(RunResume, EnsembleMembersKilledBetweenTheirCheckpointsContinueTogether) {
+  // Member 1's newest checkpoint is removed, as if the process died between the two members' writes: both
+  // continue from 300.
+  const StoppedPair p = stopped_pair("e");
+  const std::string& file = p.cut[1].output.file;
+  std::filesystem::rename(file + ".checkpoint.prev", sph::checkpoint_path(file));
+  expect_resumed_as_whole(p, 300);
 }
 
 TEST(RunResume, AMemberWithoutACheckpointStartsTheEnsembleAgain) {
   // Member 1 killed before its first checkpoint (both its checkpoints removed), member 0 with checkpoints at
   // 300 and 350: both start again from step 0, and both files end as those of the ensemble never stopped.
-  std::vector<sph::Config> ref = {small_run("f0-whole.h5"), small_run("f1-whole.h5", 2000.0)};
-  ASSERT_EQ(interrupted_exit_code(ref, quiet_options()), 0);
-  std::vector<sph::Config> c = {small_run("f0-cut.h5"), small_run("f1-cut.h5", 2000.0)};
-  for (auto& x : c) x.output.checkpoint_every = 300;
-  sph::RunOptions stop = quiet_options();
-  stop.raise_sigint_at_step = 350;
-  EXPECT_EQ(interrupted_exit_code(c, stop), 130);
-  ASSERT_EQ(sph::read_checkpoints(c[0].output.file, 216).size(), 2u);
-  std::filesystem::remove(sph::checkpoint_path(c[1].output.file));
-  std::filesystem::remove(c[1].output.file + ".checkpoint.prev");
-  sph::RunOptions resume = quiet_options();
-  resume.resume = true;
-  const std::vector<sph::MemberOutcome> out = sph::run_ensemble_default(c, resume);
-  for (int k = 0; k < 2; ++k) {
-    SCOPED_TRACE(k);
-    ASSERT_TRUE(out[k].ok) << out[k].error;
-    EXPECT_EQ(out[k].summary.resumed_from_step, -1);
-    expect_same_run_file(ref[k].output.file, c[k].output.file);
-  }
+  const StoppedPair p = stopped_pair("f");
+  ASSERT_EQ(sph::read_checkpoints(p.cut[0].output.file, 216).size(), 2u);
+  std::filesystem::remove(sph::checkpoint_path(p.cut[1].output.file));
+  std::filesystem::remove(p.cut[1].output.file + ".checkpoint.prev");
+  expect_resumed_as_whole(p, -1);
 }
 
 TEST(RunResume, AMemberWithoutARunFileJoinsTheMembersThatContinue) {
